@@ -275,6 +275,7 @@ fn build_shim(src: &Path, out_dir: &Path) -> Result<(), String> {
         .std("c++17")
         .file("shim/jsbsim_shim.cpp")
         .include(src)
+        .warnings(false) // JSBSim's own headers are noisy; the shim is small enough to read
         .define("JSBSIM_VERSION", Some(format!("\"{VERSION}\"").as_str()))
         .opt_level(2)
         .out_dir(out_dir)
