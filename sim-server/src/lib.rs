@@ -1,1 +1,19 @@
+//! The saa-hil simulation server: scenario files, the simulation clock, the
+//! JSBSim own aircraft, double-integrator intruders, sensor models, the
+//! flight controller in the loop, separation metrics, telemetry and summaries.
+//! The `saa-sim` binary (src/main.rs) is its command line.
 
+pub mod clock;
+pub mod error;
+pub mod intruder;
+pub mod metrics;
+pub mod own_aircraft;
+pub mod runner;
+pub mod scenario;
+pub mod sensors;
+pub mod summary;
+pub mod telemetry;
+
+pub use error::{Result, SimError};
+pub use runner::{RunOptions, run};
+pub use scenario::Scenario;

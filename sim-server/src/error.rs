@@ -1,0 +1,20 @@
+use std::path::PathBuf;
+
+/// Everything a run can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    #[error(transparent)]
+    Jsbsim(#[from] jsbsim::Error),
+    #[error("{0}")]
+    Setup(String),
+    #[error(transparent)]
+    Controller(#[from] hil_bridge::Error),
+    #[error("telemetry: {0}")]
+    Telemetry(String),
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+pub type Result<T> = std::result::Result<T, SimError>;

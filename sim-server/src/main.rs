@@ -1,0 +1,117 @@
+//! `saa-sim`: the command line of the saa-hil simulation server.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use sim_server::{RunOptions, Scenario};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "saa-sim", version, about = "Hardware-in-the-loop simulation for visual sense-and-avoid on small fixed-wing UAVs")]
+struct Cli {
+    /// Log filter (tracing's env-filter syntax), e.g. `debug` or `jsbsim=debug`; also RUST_LOG.
+    #[arg(long, global = true)]
+    log: Option<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one closed-loop encounter (faster than real time unless --realtime).
+    Run {
+        /// The scenario file (TOML); see docs/scenario-format.md.
+        scenario: PathBuf,
+        /// Output folder for summary.json and telemetry.mcap [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Overrides the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Flight controller: `loopback` (the in-process autopilot).
+        #[arg(long)]
+        fc: Option<String>,
+        /// Pace the simulation to the wall clock.
+        #[arg(long)]
+        realtime: bool,
+        /// Exit with status 3 when a pass criterion of the scenario fails.
+        #[arg(long)]
+        strict: bool,
+        /// Print summary.json instead of the human summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Parse and validate scenario files without running them.
+    Check {
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+    },
+    /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
+    DataDir,
+}
+
+fn init_logging(filter: Option<&str>) {
+    let filter = filter
+        .map(tracing_subscriber::EnvFilter::new)
+        .or_else(|| tracing_subscriber::EnvFilter::try_from_default_env().ok())
+        .unwrap_or_else(|| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(true).init();
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.log.as_deref());
+    match real_main(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn real_main(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Run { scenario, out, seed, fc, realtime, strict, json } => {
+            let text = std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
+            let parsed = Scenario::parse(&text, &scenario)?;
+            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
+            let opts = RunOptions {
+                out_dir,
+                seed,
+                fc,
+                realtime,
+                progress: std::io::stderr().is_terminal() && !json,
+                jsbsim_root: None,
+            };
+            // One thread: JSBSim's FDM never leaves the thread that made it.
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
+            let summary = runtime.block_on(sim_server::run(&scenario, &text, &parsed, &opts))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                println!("{}", summary.human());
+                println!("summary      {}", opts.out_dir.join("summary.json").display());
+            }
+            Ok(if strict && !summary.pass.passed { ExitCode::from(3) } else { ExitCode::SUCCESS })
+        }
+        Command::Check { scenarios } => {
+            let mut bad = 0;
+            for path in &scenarios {
+                match Scenario::load(path) {
+                    Ok(s) => println!("ok  {} ({})", path.display(), s.name),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        bad += 1;
+                    }
+                }
+            }
+            Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::DataDir => {
+            println!("{}", jsbsim::data::default_root()?.display());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

@@ -1,0 +1,351 @@
+//! One closed-loop run: JSBSim own aircraft, intruders, sensors and a flight
+//! controller stepped on the simulation clock, logged to MCAP, summarised.
+//!
+//! Per base tick, in this order (each only when its rate group is due):
+//! 1. FDM tick: read the own truth at this instant, step-free reads only;
+//!    update separations; log truth.
+//! 2. Sensors sample the latest truth; GPS fixes are queued for their latency.
+//! 3. Controller tick: the samples since its last tick (and delivered GPS
+//!    fixes) go in, actuator commands come out.
+//! 4. FDM tick: the current commands are written into JSBSim (and logged as
+//!    the step's inputs), JSBSim and the intruders advance one step.
+
+use crate::clock::Clock;
+use crate::error::{Result, SimError};
+use crate::intruder::Intruder;
+use crate::metrics::{Separation, SeparationSample};
+use crate::own_aircraft::{OwnAircraft, OwnTruth};
+use crate::scenario::{Scenario, encounter_start};
+use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
+use crate::summary::{Counts, FdmInfo, PassResult, Summary};
+use crate::telemetry::Telemetry;
+use autopilot::SensorInputs;
+use hil_bridge::{ControllerSpec, FlightController, Loopback};
+use nalgebra::Vector3;
+use saa_types::{Geodetic, Guidance, LocalFrame};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// How to run (the command line's options).
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub out_dir: PathBuf,
+    /// Overrides the scenario's seed.
+    pub seed: Option<u64>,
+    /// Overrides the scenario's flight-controller spec.
+    pub fc: Option<String>,
+    /// Pace to the wall clock.
+    pub realtime: bool,
+    pub progress: bool,
+    /// JSBSim data root; default: the embedded data.
+    pub jsbsim_root: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct FdmInputs<'a> {
+    step: u64,
+    values: &'a [f64],
+}
+
+#[derive(Serialize)]
+struct Intruders<'a> {
+    intruders: &'a [crate::intruder::IntruderTruth],
+}
+
+#[derive(Serialize)]
+struct Separations<'a> {
+    intruders: &'a [SeparationSample],
+}
+
+/// Builds the intruders from the scenario, in the origin frame.
+fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<Vec<Intruder>> {
+    let own_pos = Vector3::from(own.pos_ned_m);
+    let own_vel = Vector3::from(own.vel_ned_mps);
+    s.intruders
+        .iter()
+        .enumerate()
+        .map(|(i, cfg)| {
+            let name = cfg.name.clone().unwrap_or_else(|| format!("intruder-{i}"));
+            let (pos, vel) = match (&cfg.encounter, &cfg.initial) {
+                (Some(e), _) => {
+                    let st = encounter_start(own_pos, own_vel, s.own.heading_deg, e)
+                        .map_err(|m| SimError::Setup(format!("intruder[{i}].encounter: {m}")))?;
+                    (st.position_ned_m, st.velocity_ned_mps)
+                }
+                (None, Some(init)) => {
+                    let pos = match (init.position_ned_m, init.lat_deg, init.lon_deg, init.alt_m) {
+                        (Some(p), ..) => Vector3::from(p),
+                        (None, Some(lat), Some(lon), Some(alt)) => frame.to_ned(Geodetic::from_degrees(lat, lon, alt)),
+                        _ => return Err(SimError::Setup(format!("intruder[{i}].initial has no position"))),
+                    };
+                    (pos, Vector3::from(init.velocity_ned_mps))
+                }
+                (None, None) => return Err(SimError::Setup(format!("intruder[{i}] has no start"))),
+            };
+            Ok(Intruder::new(name, cfg.wingspan_m, cfg.length_m, pos, vel, cfg.maneuvers.clone()))
+        })
+        .collect()
+}
+
+/// Runs one scenario to the end and writes `summary.json` and `telemetry.mcap` into `opts.out_dir`.
+pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario, opts: &RunOptions) -> Result<Summary> {
+    let seed = opts.seed.unwrap_or(scenario.seed);
+    let fc_spec_text = opts.fc.clone().unwrap_or_else(|| scenario.flight_controller.spec.clone());
+    let fc_spec = ControllerSpec::parse(&fc_spec_text)?;
+
+    let sensors = &scenario.sensors;
+    let clock = Clock::new(&[
+        ("fdm", scenario.simulation.fdm_rate_hz),
+        ("imu", sensors.imu.rate_hz),
+        ("mag", sensors.mag.rate_hz),
+        ("baro", sensors.baro.rate_hz),
+        ("pitot", sensors.pitot.rate_hz),
+        ("gps", sensors.gps.rate_hz),
+        ("controller", scenario.flight_controller.rate_hz),
+    ])
+    .map_err(SimError::Setup)?;
+    let fdm_group = clock.group("fdm");
+    let groups = [clock.group("imu"), clock.group("mag"), clock.group("baro"), clock.group("pitot"), clock.group("gps")];
+    let ctrl_group = clock.group("controller");
+    let dt_s = fdm_group.period_s();
+
+    let origin = match &scenario.origin {
+        Some(o) => Geodetic::from_degrees(o.lat_deg, o.lon_deg, o.alt_m),
+        None => Geodetic::from_degrees(scenario.own.lat_deg, scenario.own.lon_deg, scenario.own.alt_m),
+    };
+    let frame = LocalFrame::new(origin);
+
+    let root = match &opts.jsbsim_root {
+        Some(r) => r.clone(),
+        None => jsbsim::data::default_root()?,
+    };
+    let mut own = OwnAircraft::new(&root, &scenario.own, frame, dt_s)?;
+    let mut truth = own.truth()?;
+    let mut intruders = build_intruders(scenario, &frame, &truth)?;
+    let mut separations: Vec<Separation> = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
+
+    std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
+    let mut log = Telemetry::create(&opts.out_dir.join("telemetry.mcap"))?;
+    let mut meta = BTreeMap::new();
+    meta.insert("format_version".into(), "1".into());
+    meta.insert("scenario_name".into(), scenario.name.clone());
+    meta.insert("scenario_toml".into(), scenario_text.to_owned());
+    meta.insert("seed".into(), seed.to_string());
+    meta.insert("jsbsim_version".into(), jsbsim::version().to_owned());
+    meta.insert("jsbsim_data".into(), jsbsim::data::DATA_KEY.to_owned());
+    meta.insert("model".into(), own.model().to_owned());
+    meta.insert("fdm_dt_s".into(), serde_json::to_string(&dt_s).unwrap_or_default());
+    meta.insert("fdm_rate_hz".into(), fdm_group.hz.to_string());
+    meta.insert("base_rate_hz".into(), clock.base_hz().to_string());
+    meta.insert("init_ops".into(), json(own.init_ops()));
+    meta.insert("fdm_inputs".into(), json(own.input_names()));
+    meta.insert("origin".into(), json(&origin));
+    meta.insert("flight_controller".into(), fc_spec.to_string());
+    log.metadata("saa-hil.run", meta)?;
+
+    let initial_cmd = own.initial_command()?;
+    let mut controller: Box<dyn FlightController> = match fc_spec {
+        ControllerSpec::Loopback => Box::new(Loopback::new(scenario.flight_controller.autopilot.clone(), initial_cmd)),
+    };
+    let mut imu = Imu::new(sensors.imu.clone(), seed);
+    let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
+    let mut baro = Barometer::new(sensors.baro.clone(), seed);
+    let mut pitot = Pitot::new(sensors.pitot.clone(), seed);
+    let mut gps = Gps::new(sensors.gps.clone(), seed, frame);
+
+    let end_tick = clock.ticks_for(scenario.duration_s);
+    // The run ends on an FDM tick: round the duration to whole FDM steps.
+    let end_tick = end_tick - end_tick % fdm_group.period_ticks();
+    let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
+    let guidance = Guidance::default();
+    let mut pending = SensorInputs::default();
+    let mut cmd = initial_cmd;
+    let mut counts = Counts::default();
+    let mut fdm_step: u64 = 0;
+    let mut seps = vec![SeparationSample { range_3d_m: 0.0, horizontal_m: 0.0, vertical_m: 0.0 }; intruders.len()];
+    let mut intruder_truths = Vec::with_capacity(intruders.len());
+
+    #[allow(clippy::disallowed_methods)] // wall time for the RTF and pacing, never for the simulation
+    let wall_start = tokio::time::Instant::now();
+    let mut deadline_misses = 0u64;
+    let mut max_lateness = Duration::ZERO;
+
+    let mut tick: u64 = 0;
+    loop {
+        let t = clock.time(tick);
+        let t_s = t.seconds();
+        let fdm_due = fdm_group.due(tick);
+
+        if fdm_due {
+            if opts.realtime {
+                let deadline = wall_start + Duration::from_nanos(t.nanos());
+                #[allow(clippy::disallowed_methods)]
+                let now = tokio::time::Instant::now();
+                if now > deadline {
+                    let late = now - deadline;
+                    max_lateness = max_lateness.max(late);
+                    if late > Duration::from_millis(2) {
+                        deadline_misses += 1;
+                    }
+                } else {
+                    tokio::time::sleep_until(deadline).await;
+                }
+            }
+            truth = own.truth()?;
+            let own_pos = Vector3::from(truth.pos_ned_m);
+            intruder_truths.clear();
+            for (k, intr) in intruders.iter().enumerate() {
+                seps[k] = separations[k].update(t_s, own_pos, intr.pos_ned_m(), &scenario.criteria);
+                intruder_truths.push(intr.truth());
+            }
+            log.write("/own/truth", t, &truth)?;
+            if !intruders.is_empty() {
+                log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
+                log.write("/separation", t, &Separations { intruders: &seps })?;
+            }
+        }
+
+        if groups[0].due(tick) {
+            let s = imu.sample(t_s, &truth);
+            log.write("/sensors/imu", t, &s)?;
+            pending.imu = Some(s);
+            counts.imu_samples += 1;
+        }
+        if groups[1].due(tick) {
+            let s = mag.sample(t_s, &truth);
+            log.write("/sensors/mag", t, &s)?;
+            pending.mag = Some(s);
+            counts.mag_samples += 1;
+        }
+        if groups[2].due(tick) {
+            let s = baro.sample(t_s, &truth);
+            log.write("/sensors/baro", t, &s)?;
+            pending.baro = Some(s);
+            counts.baro_samples += 1;
+        }
+        if groups[3].due(tick) {
+            let s = pitot.sample(t_s, &truth);
+            log.write("/sensors/pitot", t, &s)?;
+            pending.pitot = Some(s);
+            counts.pitot_samples += 1;
+        }
+        if groups[4].due(tick) {
+            gps.measure(t_s, &truth);
+        }
+        if let Some(fix) = gps.deliver(t_s) {
+            log.write("/sensors/gps", t, &fix)?;
+            pending.gps = Some(fix);
+            counts.gps_fixes += 1;
+        }
+
+        if ctrl_group.due(tick) {
+            cmd = controller.step(t, ctrl_group.period_s(), &pending, &guidance)?;
+            pending = SensorInputs::default();
+            counts.controller_steps += 1;
+            log.write("/fc/actuators", t, &cmd)?;
+            log.write("/fc/status", t, &controller.status())?;
+        }
+
+        if tick >= end_tick {
+            break;
+        }
+        if fdm_due {
+            let written = own.apply(&cmd)?;
+            log.write("/fdm/inputs", t, &FdmInputs { step: fdm_step, values: &written })?;
+            own.step()?;
+            for intr in &mut intruders {
+                intr.step(t_s, dt_s);
+            }
+            fdm_step += 1;
+            counts.fdm_steps += 1;
+            if fdm_step.is_multiple_of(60) {
+                progress.set_position(tick);
+            }
+        }
+        tick += 1;
+    }
+    progress.finish_and_clear();
+    #[allow(clippy::disallowed_methods)]
+    let wall_s = wall_start.elapsed().as_secs_f64();
+    let telemetry = log.finish()?;
+
+    let simulated_s = clock.time(end_tick).seconds();
+    let overall = |f: fn(&Separation) -> (f64, f64)| {
+        separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
+    };
+    let min3d = overall(|s| (s.min_3d.value_m, s.min_3d.t_s));
+    let minh = overall(|s| (s.min_horizontal.value_m, s.min_horizontal.t_s));
+    let minv = overall(|s| (s.min_vertical.value_m, s.min_vertical.t_s));
+    let nmac = separations.iter().any(|s| s.nmac);
+    let well_clear_lost = separations.iter().any(|s| s.well_clear_lost);
+
+    let mut failures = Vec::new();
+    if scenario.pass.no_nmac && nmac {
+        failures.push("NMAC: the aircraft came within the NMAC cylinder (pass.no_nmac)".to_owned());
+    }
+    if scenario.pass.no_well_clear_loss && well_clear_lost {
+        failures.push("well clear was lost (pass.no_well_clear_loss)".to_owned());
+    }
+    if let (Some(limit), Some((min, _))) = (scenario.pass.min_separation_m, min3d)
+        && min < limit
+    {
+        failures.push(format!("minimum separation {min:.1} m is below pass.min_separation_m = {limit} m"));
+    }
+
+    let summary = Summary {
+        scenario: scenario.name.clone(),
+        scenario_file: scenario_path.display().to_string(),
+        seed,
+        fdm: FdmInfo { name: "JSBSim", version: jsbsim::version().to_owned(), model: own.model().to_owned(), rate_hz: fdm_group.hz },
+        flight_controller: fc_spec.to_string(),
+        simulated_s,
+        wall_s,
+        real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { f64::INFINITY },
+        realtime: opts.realtime,
+        deadline_misses: opts.realtime.then_some(deadline_misses),
+        max_lateness_s: opts.realtime.then_some(max_lateness.as_secs_f64()),
+        min_separation_3d_m: min3d.map(|m| m.0),
+        min_separation_3d_t_s: min3d.map(|m| m.1),
+        min_separation_horizontal_m: minh.map(|m| m.0),
+        min_separation_horizontal_t_s: minh.map(|m| m.1),
+        min_separation_vertical_m: minv.map(|m| m.0),
+        min_separation_vertical_t_s: minv.map(|m| m.1),
+        nmac,
+        well_clear_lost,
+        first_detection_t_s: None,
+        first_detection_range_m: None,
+        avoidance_start_t_s: None,
+        estimator_range_error_m: None,
+        estimator_bearing_error_deg: None,
+        telemetry_sha256: telemetry.sha256.clone(),
+        telemetry,
+        intruders: separations,
+        pass: PassResult { passed: failures.is_empty(), failures },
+        counts,
+        interrupted: false,
+    };
+    let path = opts.out_dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|source| SimError::Io { path, source })?;
+    Ok(summary)
+}
+
+fn progress_bar(visible: bool, end_tick: u64, base_hz: u32) -> indicatif::ProgressBar {
+    if !visible {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(end_tick);
+    let style = indicatif::ProgressStyle::with_template(&format!(
+        "{{spinner}} [{{bar:40}}] {{msg}} {{percent}}% ({{elapsed}}, sim {{pos}}/{{len}} ticks at {base_hz} Hz)"
+    ))
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+/// A value as a JSON metadata string.
+fn json<T: Serialize + ?Sized>(value: &T) -> String {
+    serde_json::to_string(value).unwrap_or_default()
+}

@@ -1,0 +1,557 @@
+//! Scenario files (TOML): what one closed-loop run simulates.
+//!
+//! Every table denies unknown fields, and every error — syntax, unknown field,
+//! wrong type, bad value — names the file, the line and the field. The format
+//! is documented in `docs/scenario-format.md`.
+
+mod geometry;
+mod locate;
+
+pub use geometry::{IntruderStart, encounter_start};
+
+use autopilot::AutopilotConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A scenario that failed to load.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    /// `file:line:column: field: message`, the way compilers say it.
+    #[error("{}:{line}:{column}: {}{message}", path.display(), field.as_deref().map(|f| format!("field `{f}`: ")).unwrap_or_default())]
+    Invalid { path: PathBuf, line: usize, column: usize, field: Option<String>, message: String },
+}
+
+pub type Result<T> = std::result::Result<T, ScenarioError>;
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_fdm_rate() -> u32 {
+    120
+}
+fn default_model() -> String {
+    "saa_uav".into()
+}
+fn default_alt() -> f64 {
+    1000.0
+}
+fn default_airspeed() -> f64 {
+    30.0
+}
+fn default_true() -> bool {
+    true
+}
+fn default_lat() -> f64 {
+    47.4734 // Budapest, where the thesis's rig flew
+}
+fn default_lon() -> f64 {
+    19.0603
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub duration_s: f64,
+    #[serde(default)]
+    pub simulation: SimulationConfig,
+    /// The NED origin; defaults to the own aircraft's start.
+    #[serde(default)]
+    pub origin: Option<OriginConfig>,
+    pub own: OwnConfig,
+    #[serde(default, rename = "intruder")]
+    pub intruders: Vec<IntruderConfig>,
+    #[serde(default)]
+    pub sensors: SensorsConfig,
+    #[serde(default)]
+    pub flight_controller: FlightControllerConfig,
+    #[serde(default)]
+    pub criteria: SeparationCriteria,
+    #[serde(default)]
+    pub pass: PassCriteria,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    #[serde(default = "default_fdm_rate")]
+    pub fdm_rate_hz: u32,
+}
+
+impl Default for SimulationConfig {
+    fn default() -> Self {
+        Self { fdm_rate_hz: default_fdm_rate() }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OriginConfig {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    #[serde(default)]
+    pub alt_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OwnConfig {
+    /// A JSBSim aircraft: `saa_uav` (ours) or any stock model such as `c172x`.
+    #[serde(default = "default_model")]
+    pub model: String,
+    #[serde(default = "default_lat")]
+    pub lat_deg: f64,
+    #[serde(default = "default_lon")]
+    pub lon_deg: f64,
+    /// Height above the WGS-84 ellipsoid, m.
+    #[serde(default = "default_alt")]
+    pub alt_m: f64,
+    #[serde(default)]
+    pub heading_deg: f64,
+    /// True airspeed, m/s (no wind: also the ground speed).
+    #[serde(default = "default_airspeed")]
+    pub airspeed_mps: f64,
+    /// Trim straight and level with JSBSim's full trim before the run.
+    #[serde(default = "default_true")]
+    pub trim: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntruderConfig {
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Wingspan, m (default: Cessna 172, 11 m).
+    #[serde(default = "default_wingspan")]
+    pub wingspan_m: f64,
+    #[serde(default = "default_length")]
+    pub length_m: f64,
+    /// Start given as encounter geometry …
+    #[serde(default)]
+    pub encounter: Option<EncounterConfig>,
+    /// … or as an explicit initial state (exactly one of the two).
+    #[serde(default)]
+    pub initial: Option<InitialStateConfig>,
+    #[serde(default, rename = "maneuver")]
+    pub maneuvers: Vec<ManeuverConfig>,
+}
+
+fn default_wingspan() -> f64 {
+    11.0
+}
+fn default_length() -> f64 {
+    8.3
+}
+
+/// Encounter geometry, in the terms engineers use: where and when the
+/// closest point of approach (CPA) is, assuming both fly straight.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncounterConfig {
+    pub time_to_cpa_s: f64,
+    /// Horizontal miss distance at CPA, m; positive: the intruder passes on the
+    /// own aircraft's right (or ahead of it, when the relative motion is along the wings).
+    #[serde(default)]
+    pub horizontal_miss_m: f64,
+    /// Intruder altitude minus own altitude at CPA, m (positive: above).
+    #[serde(default)]
+    pub vertical_miss_m: f64,
+    /// Intruder horizontal speed, m/s.
+    pub speed_mps: f64,
+    /// Intruder climb rate, m/s (positive up).
+    #[serde(default)]
+    pub vertical_speed_mps: f64,
+    /// Intruder track, degrees true …
+    #[serde(default)]
+    pub track_deg: Option<f64>,
+    /// … or relative to the own heading (180 = head-on, 90 = crossing left to right) …
+    #[serde(default)]
+    pub relative_track_deg: Option<f64>,
+    /// … or the intruder's relative bearing at the start, clockwise from the
+    /// own nose; its track is then solved for (exactly one of the three).
+    #[serde(default)]
+    pub bearing_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialStateConfig {
+    /// Position in the scenario's NED frame, m …
+    #[serde(default)]
+    pub position_ned_m: Option<[f64; 3]>,
+    /// … or geodetic (all three together).
+    #[serde(default)]
+    pub lat_deg: Option<f64>,
+    #[serde(default)]
+    pub lon_deg: Option<f64>,
+    #[serde(default)]
+    pub alt_m: Option<f64>,
+    pub velocity_ned_mps: [f64; 3],
+}
+
+/// One segment of an intruder's acceleration schedule. Segments may overlap;
+/// their accelerations add.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManeuverConfig {
+    pub start_s: f64,
+    pub duration_s: f64,
+    /// Coordinated horizontal turn at constant speed, deg/s (positive: right).
+    #[serde(default)]
+    pub turn_rate_dps: Option<f64>,
+    /// Vertical acceleration, m/s² (positive: up).
+    #[serde(default)]
+    pub vertical_accel_mps2: Option<f64>,
+    /// Acceleration along the horizontal velocity, m/s².
+    #[serde(default)]
+    pub along_track_accel_mps2: Option<f64>,
+    /// A constant NED acceleration, m/s².
+    #[serde(default)]
+    pub accel_ned_mps2: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsConfig {
+    #[serde(default)]
+    pub imu: ImuConfig,
+    #[serde(default)]
+    pub mag: MagConfig,
+    #[serde(default)]
+    pub baro: BaroConfig,
+    #[serde(default)]
+    pub pitot: PitotConfig,
+    #[serde(default)]
+    pub gps: GpsConfig,
+}
+
+/// MEMS IMU of the thesis's class (7.1.2). Biases are drawn once per run
+/// from N(0, σ); noise is white per sample.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    pub rate_hz: u32,
+    pub gyro_noise_dps: f64,
+    pub gyro_bias_dps: f64,
+    pub accel_noise_mps2: f64,
+    pub accel_bias_mps2: f64,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        Self { rate_hz: 120, gyro_noise_dps: 0.05, gyro_bias_dps: 0.2, accel_noise_mps2: 0.03, accel_bias_mps2: 0.05 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MagConfig {
+    pub rate_hz: u32,
+    /// Earth field at the site, NED, µT (default: central Europe, ~48 µT, 64° dip).
+    pub field_ned_ut: [f64; 3],
+    pub noise_ut: f64,
+    pub bias_ut: f64,
+}
+
+impl Default for MagConfig {
+    fn default() -> Self {
+        Self { rate_hz: 40, field_ned_ut: [20.6, 1.6, 43.4], noise_ut: 0.2, bias_ut: 0.5 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaroConfig {
+    pub rate_hz: u32,
+    pub noise_pa: f64,
+    pub bias_pa: f64,
+}
+
+impl Default for BaroConfig {
+    fn default() -> Self {
+        Self { rate_hz: 40, noise_pa: 2.0, bias_pa: 10.0 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PitotConfig {
+    pub rate_hz: u32,
+    pub noise_pa: f64,
+    pub bias_pa: f64,
+}
+
+impl Default for PitotConfig {
+    fn default() -> Self {
+        Self { rate_hz: 40, noise_pa: 1.0, bias_pa: 0.5 }
+    }
+}
+
+/// u-blox LEA-6T class receiver (7.1.2): position error as a first-order
+/// Gauss-Markov process, white velocity noise, fixed latency.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GpsConfig {
+    pub rate_hz: u32,
+    pub latency_s: f64,
+    pub horizontal_sigma_m: f64,
+    pub vertical_sigma_m: f64,
+    pub correlation_time_s: f64,
+    pub velocity_sigma_mps: f64,
+    pub satellites: u8,
+    pub hdop: f64,
+}
+
+impl Default for GpsConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 5,
+            latency_s: 0.1,
+            horizontal_sigma_m: 1.5,
+            vertical_sigma_m: 3.0,
+            correlation_time_s: 60.0,
+            velocity_sigma_mps: 0.1,
+            satellites: 11,
+            hdop: 0.9,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlightControllerConfig {
+    /// `loopback` (the in-process autopilot); `--fc` overrides it.
+    #[serde(default = "default_fc")]
+    pub spec: String,
+    #[serde(default = "default_fc_rate")]
+    pub rate_hz: u32,
+    #[serde(default)]
+    pub autopilot: AutopilotConfig,
+}
+
+fn default_fc() -> String {
+    "loopback".into()
+}
+fn default_fc_rate() -> u32 {
+    120
+}
+
+impl Default for FlightControllerConfig {
+    fn default() -> Self {
+        Self { spec: default_fc(), rate_hz: default_fc_rate(), autopilot: AutopilotConfig::default() }
+    }
+}
+
+/// Separation thresholds: NMAC 500 ft / 100 ft; small-UAS well clear 2000 ft / 250 ft.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SeparationCriteria {
+    pub nmac_horizontal_m: f64,
+    pub nmac_vertical_m: f64,
+    pub well_clear_horizontal_m: f64,
+    pub well_clear_vertical_m: f64,
+}
+
+impl Default for SeparationCriteria {
+    fn default() -> Self {
+        Self {
+            nmac_horizontal_m: 500.0 * 0.3048,
+            nmac_vertical_m: 100.0 * 0.3048,
+            well_clear_horizontal_m: 2000.0 * 0.3048,
+            well_clear_vertical_m: 250.0 * 0.3048,
+        }
+    }
+}
+
+/// What a run must achieve to pass (all optional).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PassCriteria {
+    pub no_nmac: bool,
+    pub no_well_clear_loss: bool,
+    pub min_separation_m: Option<f64>,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { path: path.to_owned(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates scenario text; `path` is only used in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| locate::from_toml_error(text, path, &e))?;
+        scenario.validate().map_err(|(field, message)| locate::from_field(text, path, &field, message))?;
+        Ok(scenario)
+    }
+
+    /// Semantic checks serde cannot express; the error names the field by its TOML path.
+    fn validate(&self) -> std::result::Result<(), (String, String)> {
+        let bad = |field: &str, message: String| Err((field.to_owned(), message));
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { bad(field, format!("must be a positive number, got {v}")) }
+        };
+        let finite = |field: &str, v: f64| {
+            if v.is_finite() { Ok(()) } else { bad(field, format!("must be a finite number, got {v}")) }
+        };
+        if self.name.trim().is_empty() {
+            return bad("name", "must not be empty".into());
+        }
+        positive("duration_s", self.duration_s)?;
+        if self.duration_s > 24.0 * 3600.0 {
+            return bad("duration_s", format!("{} s is longer than a day", self.duration_s));
+        }
+        let rate = |field: &str, hz: u32| {
+            if (1..=10_000).contains(&hz) { Ok(()) } else { bad(field, format!("must be 1…10000 Hz, got {hz}")) }
+        };
+        rate("simulation.fdm_rate_hz", self.simulation.fdm_rate_hz)?;
+        if let Some(o) = &self.origin {
+            latlon("origin", o.lat_deg, o.lon_deg)?;
+            finite("origin.alt_m", o.alt_m)?;
+        }
+        latlon("own", self.own.lat_deg, self.own.lon_deg)?;
+        if !(-400.0..=20_000.0).contains(&self.own.alt_m) {
+            return bad("own.alt_m", format!("{} m is outside -400…20000 m", self.own.alt_m));
+        }
+        finite("own.heading_deg", self.own.heading_deg)?;
+        positive("own.airspeed_mps", self.own.airspeed_mps)?;
+        if self.own.airspeed_mps > 400.0 {
+            return bad("own.airspeed_mps", format!("{} m/s is faster than anything here flies", self.own.airspeed_mps));
+        }
+        if self.own.model.is_empty() || self.own.model.contains(['/', '\\']) {
+            return bad("own.model", "must be a JSBSim aircraft name such as saa_uav or c172x".into());
+        }
+        for (i, intr) in self.intruders.iter().enumerate() {
+            let f = |name: &str| format!("intruder[{i}].{name}");
+            positive(&f("wingspan_m"), intr.wingspan_m)?;
+            positive(&f("length_m"), intr.length_m)?;
+            match (&intr.encounter, &intr.initial) {
+                (Some(_), Some(_)) => return bad(&f("initial"), "give either [intruder.encounter] or [intruder.initial], not both".into()),
+                (None, None) => return bad(&format!("intruder[{i}]"), "needs an [intruder.encounter] or an [intruder.initial] table".into()),
+                _ => {}
+            }
+            if let Some(e) = &intr.encounter {
+                let f = |name: &str| format!("intruder[{i}].encounter.{name}");
+                positive(&f("time_to_cpa_s"), e.time_to_cpa_s)?;
+                positive(&f("speed_mps"), e.speed_mps)?;
+                finite(&f("horizontal_miss_m"), e.horizontal_miss_m)?;
+                finite(&f("vertical_miss_m"), e.vertical_miss_m)?;
+                finite(&f("vertical_speed_mps"), e.vertical_speed_mps)?;
+                let given = [e.track_deg, e.relative_track_deg, e.bearing_deg].iter().filter(|v| v.is_some()).count();
+                if given != 1 {
+                    return bad(&f("track_deg"), "give exactly one of track_deg, relative_track_deg, bearing_deg".into());
+                }
+                for (name, v) in [("track_deg", e.track_deg), ("relative_track_deg", e.relative_track_deg), ("bearing_deg", e.bearing_deg)] {
+                    if let Some(v) = v {
+                        finite(&f(name), v)?;
+                    }
+                }
+            }
+            if let Some(s) = &intr.initial {
+                let f = |name: &str| format!("intruder[{i}].initial.{name}");
+                let geo = [s.lat_deg, s.lon_deg, s.alt_m].iter().filter(|v| v.is_some()).count();
+                match (s.position_ned_m, geo) {
+                    (Some(p), 0) => {
+                        if p.iter().any(|v| !v.is_finite()) {
+                            return bad(&f("position_ned_m"), "must be three finite numbers".into());
+                        }
+                    }
+                    (None, 3) => latlon(&format!("intruder[{i}].initial"), s.lat_deg.unwrap_or(0.0), s.lon_deg.unwrap_or(0.0))?,
+                    _ => return bad(&f("position_ned_m"), "give position_ned_m, or lat_deg + lon_deg + alt_m".into()),
+                }
+                if s.velocity_ned_mps.iter().any(|v| !v.is_finite()) {
+                    return bad(&f("velocity_ned_mps"), "must be three finite numbers".into());
+                }
+            }
+            for (j, m) in intr.maneuvers.iter().enumerate() {
+                let f = |name: &str| format!("intruder[{i}].maneuver[{j}].{name}");
+                if !(m.start_s.is_finite() && m.start_s >= 0.0) {
+                    return bad(&f("start_s"), format!("must be ≥ 0, got {}", m.start_s));
+                }
+                positive(&f("duration_s"), m.duration_s)?;
+                let kinds = [m.turn_rate_dps.is_some(), m.vertical_accel_mps2.is_some(), m.along_track_accel_mps2.is_some(), m.accel_ned_mps2.is_some()];
+                if !kinds.iter().any(|k| *k) {
+                    return bad(&f("turn_rate_dps"), "a maneuver needs turn_rate_dps, vertical_accel_mps2, along_track_accel_mps2 or accel_ned_mps2".into());
+                }
+                for (name, v) in [("turn_rate_dps", m.turn_rate_dps), ("vertical_accel_mps2", m.vertical_accel_mps2), ("along_track_accel_mps2", m.along_track_accel_mps2)] {
+                    if let Some(v) = v {
+                        finite(&f(name), v)?;
+                        if v.abs() > 100.0 {
+                            return bad(&f(name), format!("{v} is beyond any aircraft"));
+                        }
+                    }
+                }
+                if let Some(a) = m.accel_ned_mps2
+                    && a.iter().any(|v| !v.is_finite())
+                {
+                    return bad(&f("accel_ned_mps2"), "must be three finite numbers".into());
+                }
+            }
+        }
+        let s = &self.sensors;
+        rate("sensors.imu.rate_hz", s.imu.rate_hz)?;
+        rate("sensors.mag.rate_hz", s.mag.rate_hz)?;
+        rate("sensors.baro.rate_hz", s.baro.rate_hz)?;
+        rate("sensors.pitot.rate_hz", s.pitot.rate_hz)?;
+        rate("sensors.gps.rate_hz", s.gps.rate_hz)?;
+        for (field, v) in [
+            ("sensors.imu.gyro_noise_dps", s.imu.gyro_noise_dps),
+            ("sensors.imu.gyro_bias_dps", s.imu.gyro_bias_dps),
+            ("sensors.imu.accel_noise_mps2", s.imu.accel_noise_mps2),
+            ("sensors.imu.accel_bias_mps2", s.imu.accel_bias_mps2),
+            ("sensors.mag.noise_ut", s.mag.noise_ut),
+            ("sensors.mag.bias_ut", s.mag.bias_ut),
+            ("sensors.baro.noise_pa", s.baro.noise_pa),
+            ("sensors.baro.bias_pa", s.baro.bias_pa),
+            ("sensors.pitot.noise_pa", s.pitot.noise_pa),
+            ("sensors.pitot.bias_pa", s.pitot.bias_pa),
+            ("sensors.gps.latency_s", s.gps.latency_s),
+            ("sensors.gps.horizontal_sigma_m", s.gps.horizontal_sigma_m),
+            ("sensors.gps.vertical_sigma_m", s.gps.vertical_sigma_m),
+            ("sensors.gps.velocity_sigma_mps", s.gps.velocity_sigma_mps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, format!("must be ≥ 0, got {v}"));
+            }
+        }
+        positive("sensors.gps.correlation_time_s", s.gps.correlation_time_s)?;
+        if s.gps.latency_s > 2.0 {
+            return bad("sensors.gps.latency_s", format!("{} s of latency is not a GPS receiver", s.gps.latency_s));
+        }
+        if s.mag.field_ned_ut.iter().any(|v| !v.is_finite()) || s.mag.field_ned_ut.iter().all(|v| *v == 0.0) {
+            return bad("sensors.mag.field_ned_ut", "must be a finite, non-zero vector".into());
+        }
+        rate("flight_controller.rate_hz", self.flight_controller.rate_hz)?;
+        let c = &self.criteria;
+        for (field, v) in [
+            ("criteria.nmac_horizontal_m", c.nmac_horizontal_m),
+            ("criteria.nmac_vertical_m", c.nmac_vertical_m),
+            ("criteria.well_clear_horizontal_m", c.well_clear_horizontal_m),
+            ("criteria.well_clear_vertical_m", c.well_clear_vertical_m),
+        ] {
+            positive(field, v)?;
+        }
+        if let Some(v) = self.pass.min_separation_m {
+            positive("pass.min_separation_m", v)?;
+        }
+        Ok(())
+    }
+}
+
+fn latlon(table: &str, lat: f64, lon: f64) -> std::result::Result<(), (String, String)> {
+    if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
+        return Err((format!("{table}.lat_deg"), format!("must be within ±90°, got {lat}")));
+    }
+    if !(lon.is_finite() && (-180.0..=360.0).contains(&lon)) {
+        return Err((format!("{table}.lon_deg"), format!("must be within -180…360°, got {lon}")));
+    }
+    Ok(())
+}

@@ -1,0 +1,120 @@
+//! `summary.json` and the human summary printed at the end of a run.
+
+use crate::metrics::Separation;
+use crate::telemetry::TelemetryInfo;
+use serde::Serialize;
+
+/// Error statistics of an estimate (filled by the estimator issue).
+#[derive(Debug, Clone, Serialize)]
+pub struct ErrorStats {
+    pub mean: f64,
+    pub rms: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FdmInfo {
+    pub name: &'static str,
+    pub version: String,
+    pub model: String,
+    pub rate_hz: u32,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PassResult {
+    pub passed: bool,
+    pub failures: Vec<String>,
+}
+
+/// Counts of what the run produced.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Counts {
+    pub fdm_steps: u64,
+    pub controller_steps: u64,
+    pub imu_samples: u64,
+    pub mag_samples: u64,
+    pub baro_samples: u64,
+    pub pitot_samples: u64,
+    pub gps_fixes: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub scenario_file: String,
+    pub seed: u64,
+    pub fdm: FdmInfo,
+    pub flight_controller: String,
+    pub simulated_s: f64,
+    pub wall_s: f64,
+    pub real_time_factor: f64,
+    pub realtime: bool,
+    /// Steps that started later than their wall-clock deadline (`--realtime` only).
+    pub deadline_misses: Option<u64>,
+    pub max_lateness_s: Option<f64>,
+    pub min_separation_3d_m: Option<f64>,
+    pub min_separation_3d_t_s: Option<f64>,
+    pub min_separation_horizontal_m: Option<f64>,
+    pub min_separation_horizontal_t_s: Option<f64>,
+    pub min_separation_vertical_m: Option<f64>,
+    pub min_separation_vertical_t_s: Option<f64>,
+    pub nmac: bool,
+    pub well_clear_lost: bool,
+    /// Filled once vision runs in the loop (detection issue); null until then.
+    pub first_detection_t_s: Option<f64>,
+    pub first_detection_range_m: Option<f64>,
+    /// Filled once avoidance runs in the loop (estimation/avoidance issue).
+    pub avoidance_start_t_s: Option<f64>,
+    pub estimator_range_error_m: Option<ErrorStats>,
+    pub estimator_bearing_error_deg: Option<ErrorStats>,
+    pub telemetry_sha256: String,
+    pub telemetry: TelemetryInfo,
+    pub intruders: Vec<Separation>,
+    pub pass: PassResult,
+    pub counts: Counts,
+    pub interrupted: bool,
+}
+
+fn opt_m(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".into(), |v| format!("{v:.1} m"))
+}
+
+fn opt_s(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".into(), |v| format!("t = {v:.2} s"))
+}
+
+impl Summary {
+    /// The terminal summary.
+    pub fn human(&self) -> String {
+        let mut s = String::new();
+        let verdict = if self.pass.passed { "PASS" } else { "FAIL" };
+        s += &format!("scenario     {} (seed {}){}\n", self.scenario, self.seed, if self.interrupted { "  [interrupted]" } else { "" });
+        s += &format!("aircraft     {} on JSBSim {} at {} Hz; flight controller: {}\n", self.fdm.model, self.fdm.version, self.fdm.rate_hz, self.flight_controller);
+        s += &format!(
+            "time         {:.1} s simulated in {:.2} s wall: {:.0}x real time{}\n",
+            self.simulated_s,
+            self.wall_s,
+            self.real_time_factor,
+            match (self.deadline_misses, self.max_lateness_s) {
+                (Some(m), Some(l)) => format!(" (paced; {m} late steps, worst {:.1} ms)", l * 1e3),
+                _ => String::new(),
+            }
+        );
+        s += &format!("min 3-D      {}  {}\n", opt_m(self.min_separation_3d_m), opt_s(self.min_separation_3d_t_s));
+        s += &format!("min horiz.   {}  {}\n", opt_m(self.min_separation_horizontal_m), opt_s(self.min_separation_horizontal_t_s));
+        s += &format!("min vert.    {}  {}\n", opt_m(self.min_separation_vertical_m), opt_s(self.min_separation_vertical_t_s));
+        s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
+        s += "detection    not in the loop yet (no rendering/vision)\n";
+        s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
+        s += &format!("sha256       {}\n", self.telemetry_sha256);
+        s += &format!("verdict      {verdict}");
+        for f in &self.pass.failures {
+            s += &format!("\n  - {f}");
+        }
+        s
+    }
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}

@@ -1,0 +1,117 @@
+//! The telemetry log: an MCAP file (the robotics log container; readable by
+//! Foxglove, the `mcap` CLI and the Python `mcap` package) with JSON messages,
+//! zstd-compressed chunks, and simulation time as the log time.
+//!
+//! A SHA-256 over every message (topic, log time, payload) and the run
+//! metadata is the run's reproducibility fingerprint: same scenario and seed,
+//! same hash. Nothing wall-clock enters the file. Topics and fields are
+//! documented in `docs/telemetry.md`.
+
+use crate::error::{Result, SimError};
+use saa_types::SimTime;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TelemetryInfo {
+    pub path: PathBuf,
+    pub messages: u64,
+    pub sha256: String,
+}
+
+pub struct Telemetry {
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: HashMap<&'static str, u16>,
+    sequence: HashMap<u16, u32>,
+    hasher: Sha256,
+    messages: u64,
+    path: PathBuf,
+    scratch: Vec<u8>,
+}
+
+impl std::fmt::Debug for Telemetry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Telemetry").field("path", &self.path).field("messages", &self.messages).finish()
+    }
+}
+
+fn mcap_err(e: mcap::McapError) -> SimError {
+    SimError::Telemetry(e.to_string())
+}
+
+impl Telemetry {
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = File::create(path).map_err(|source| SimError::Io { path: path.to_owned(), source })?;
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("saa-hil")
+            .library(concat!("saa-hil ", env!("CARGO_PKG_VERSION")));
+        let writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
+        Ok(Self {
+            writer,
+            channels: HashMap::new(),
+            sequence: HashMap::new(),
+            hasher: Sha256::new(),
+            messages: 0,
+            path: path.to_owned(),
+            scratch: Vec::with_capacity(1024),
+        })
+    }
+
+    /// A metadata record (run description); part of the hash.
+    pub fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        self.hasher.update(b"metadata\0");
+        self.hasher.update(name.as_bytes());
+        for (k, v) in &entries {
+            self.hasher.update([0]);
+            self.hasher.update(k.as_bytes());
+            self.hasher.update([0]);
+            self.hasher.update(v.as_bytes());
+        }
+        self.writer.write_metadata(&mcap::records::Metadata { name: name.to_owned(), metadata: entries }).map_err(mcap_err)
+    }
+
+    /// Writes one JSON message on `topic` stamped with simulation time `t`.
+    pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
+        let channel_id = match self.channels.get(topic) {
+            Some(id) => *id,
+            None => {
+                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+                self.channels.insert(topic, id);
+                id
+            }
+        };
+        self.scratch.clear();
+        serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
+        let log_time = t.nanos();
+        self.hasher.update(topic.as_bytes());
+        self.hasher.update([0]);
+        self.hasher.update(log_time.to_le_bytes());
+        self.hasher.update((self.scratch.len() as u64).to_le_bytes());
+        self.hasher.update(&self.scratch);
+        let seq = self.sequence.entry(channel_id).or_insert(0);
+        *seq += 1;
+        let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
+        self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// The hash of everything written so far (without closing the file).
+    pub fn sha256_so_far(&self) -> String {
+        hex(&self.hasher.clone().finalize())
+    }
+
+    pub fn finish(mut self) -> Result<TelemetryInfo> {
+        self.writer.finish().map_err(mcap_err)?;
+        Ok(TelemetryInfo { path: self.path, messages: self.messages, sha256: hex(&self.hasher.finalize()) })
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
