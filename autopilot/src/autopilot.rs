@@ -145,7 +145,12 @@ impl Autopilot {
     }
 
     /// One control step of `dt_s` seconds.
-    pub fn step(&mut self, dt_s: f64, inputs: &SensorInputs, guidance: &Guidance) -> ActuatorCommand {
+    pub fn step(
+        &mut self,
+        dt_s: f64,
+        inputs: &SensorInputs,
+        guidance: &Guidance,
+    ) -> ActuatorCommand {
         if let Some(m) = inputs.mag {
             self.last_mag = Some(Vector3::from(m.field_body_ut));
         }
@@ -169,11 +174,18 @@ impl Autopilot {
                     self.attitude.initialise(accel, m);
                 }
             } else {
-                self.attitude.update(dt_s, gyro, accel, inputs.mag.map(|m| Vector3::from(m.field_body_ut)), airspeed);
+                self.attitude.update(
+                    dt_s,
+                    gyro,
+                    accel,
+                    inputs.mag.map(|m| Vector3::from(m.field_body_ut)),
+                    airspeed,
+                );
             }
             // Vertical channel: IMU vertical acceleration, corrected by the baro altitude.
             if self.attitude.is_initialised() {
-                let a_ned = self.attitude.ned_from_body() * accel + Vector3::new(0.0, 0.0, saa_types::G0_MPS2);
+                let a_ned = self.attitude.ned_from_body() * accel
+                    + Vector3::new(0.0, 0.0, saa_types::G0_MPS2);
                 let climb_accel = -a_ned.z;
                 if let Some(baro) = self.baro_alt_m {
                     let err = baro - self.alt_est_m;
@@ -185,7 +197,8 @@ impl Autopilot {
         }
 
         // Engage once attitude, altitude and airspeed are known.
-        let (Some(imu), Some(_), Some(_)) = (self.last_imu, self.baro_alt_m, self.airspeed_mps) else {
+        let (Some(imu), Some(_), Some(_)) = (self.last_imu, self.baro_alt_m, self.airspeed_mps)
+        else {
             return self.trim;
         };
         if !self.attitude.is_initialised() {
@@ -226,10 +239,12 @@ impl Autopilot {
 
         // Lateral: course → bank → aileron; washed-out yaw rate → rudder.
         let max_bank = cfg.max_bank_deg.to_radians();
-        let bank_cmd = (cfg.course_to_bank * wrap_pi(course_cmd - course)).clamp(-max_bank, max_bank);
+        let bank_cmd =
+            (cfg.course_to_bank * wrap_pi(course_cmd - course)).clamp(-max_bank, max_bank);
         let bank_err = bank_cmd - roll;
         self.int_bank = (self.int_bank + bank_err * dt_s).clamp(-0.3, 0.3);
-        let aileron = self.trim.aileron + cfg.bank_kp * bank_err + cfg.bank_ki * self.int_bank - cfg.roll_rate_kd * p;
+        let aileron = self.trim.aileron + cfg.bank_kp * bank_err + cfg.bank_ki * self.int_bank
+            - cfg.roll_rate_kd * p;
         self.yaw_washout += (r - self.yaw_washout) * (dt_s / 1.0);
         let rudder = self.trim.rudder + cfg.yaw_damper_kr * (r - self.yaw_washout);
 
@@ -244,11 +259,14 @@ impl Autopilot {
         self.int_pitch = (self.int_pitch + pitch_err * dt_s).clamp(-0.5, 0.5);
         // Extra lift needed in a bank comes from the pitch loop's integrator; help it.
         let bank_comp = 0.08 * (1.0 / roll.cos().max(0.5) - 1.0);
-        let elevator = self.trim.elevator - (cfg.pitch_kp * pitch_err + cfg.pitch_ki * self.int_pitch - cfg.pitch_rate_kd * q) - bank_comp;
+        let elevator = self.trim.elevator
+            - (cfg.pitch_kp * pitch_err + cfg.pitch_ki * self.int_pitch - cfg.pitch_rate_kd * q)
+            - bank_comp;
 
         let speed_err = airspeed_cmd - airspeed;
         self.int_speed = (self.int_speed + speed_err * dt_s).clamp(-10.0, 10.0);
-        let throttle = self.trim.throttle + cfg.airspeed_kp * speed_err + cfg.airspeed_ki * self.int_speed;
+        let throttle =
+            self.trim.throttle + cfg.airspeed_kp * speed_err + cfg.airspeed_ki * self.int_speed;
 
         self.status = AutopilotStatus {
             engaged: true,
@@ -265,6 +283,12 @@ impl Autopilot {
             bank_cmd_rad: bank_cmd,
             pitch_cmd_rad: pitch_cmd,
         };
-        ActuatorCommand { aileron, elevator, rudder, throttle }.clamped()
+        ActuatorCommand {
+            aileron,
+            elevator,
+            rudder,
+            throttle,
+        }
+        .clamped()
     }
 }

@@ -275,7 +275,21 @@ int saa_jsb_run(saa_jsb_fdm* fdm, int* ok, char** err) {
 int saa_jsb_trim(saa_jsb_fdm* fdm, int mode, char** err) {
   return guard(err, [&] {
     t_last_errors.clear();
-    fdm->exec->DoTrim(mode);
+    t_collect_errors = true;
+    try {
+      fdm->exec->DoTrim(mode);
+    } catch (const std::exception& e) {
+      // Add what JSBSim logged on the way ("wdot doesn't appear to be trimmable").
+      t_collect_errors = false;
+      std::string why = e.what();
+      if (!t_last_errors.empty()) why += ": " + t_last_errors;
+      set_err(err, why);
+      return 1;
+    } catch (...) {
+      t_collect_errors = false;
+      throw;
+    }
+    t_collect_errors = false;
     return 0;
   });
 }

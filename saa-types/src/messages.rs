@@ -75,9 +75,26 @@ impl ActuatorCommand {
     /// Limits every channel to its range, NaNs to neutral: a controller's
     /// output never takes the FDM outside what a servo can do.
     pub fn clamped(self) -> Self {
-        let sym = |v: f64| if v.is_finite() { v.clamp(-1.0, 1.0) } else { 0.0 };
-        let unit = |v: f64| if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
-        Self { aileron: sym(self.aileron), elevator: sym(self.elevator), rudder: sym(self.rudder), throttle: unit(self.throttle) }
+        let sym = |v: f64| {
+            if v.is_finite() {
+                v.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        let unit = |v: f64| {
+            if v.is_finite() {
+                v.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        Self {
+            aileron: sym(self.aileron),
+            elevator: sym(self.elevator),
+            rudder: sym(self.rudder),
+            throttle: unit(self.throttle),
+        }
     }
 }
 

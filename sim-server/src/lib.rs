@@ -8,6 +8,7 @@ pub mod error;
 pub mod intruder;
 pub mod metrics;
 pub mod own_aircraft;
+pub mod replay;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "saa-sim", version, about = "Hardware-in-the-loop simulation for visual sense-and-avoid on small fixed-wing UAVs")]
+#[command(
+    name = "saa-sim",
+    version,
+    about = "Hardware-in-the-loop simulation for visual sense-and-avoid on small fixed-wing UAVs"
+)]
 struct Cli {
     /// Log filter (tracing's env-filter syntax), e.g. `debug` or `jsbsim=debug`; also RUST_LOG.
     #[arg(long, global = true)]
@@ -47,6 +51,11 @@ enum Command {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
+    /// Replay a run's telemetry open-loop through JSBSim and compare the trajectory.
+    Replay {
+        /// A telemetry.mcap written by `saa-sim run`.
+        telemetry: PathBuf,
+    },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
 }
@@ -56,7 +65,11 @@ fn init_logging(filter: Option<&str>) {
         .map(tracing_subscriber::EnvFilter::new)
         .or_else(|| tracing_subscriber::EnvFilter::try_from_default_env().ok())
         .unwrap_or_else(|| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(true).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(true)
+        .init();
 }
 
 fn main() -> ExitCode {
@@ -73,8 +86,17 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run { scenario, out, seed, fc, realtime, strict, json } => {
-            let text = std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
+        Command::Run {
+            scenario,
+            out,
+            seed,
+            fc,
+            realtime,
+            strict,
+            json,
+        } => {
+            let text = std::fs::read_to_string(&scenario)
+                .with_context(|| format!("cannot read {}", scenario.display()))?;
             let parsed = Scenario::parse(&text, &scenario)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
             let opts = RunOptions {
@@ -86,15 +108,24 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 jsbsim_root: None,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
-            let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_time()
+                .build()?;
             let summary = runtime.block_on(sim_server::run(&scenario, &text, &parsed, &opts))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
                 println!("{}", summary.human());
-                println!("summary      {}", opts.out_dir.join("summary.json").display());
+                println!(
+                    "summary      {}",
+                    opts.out_dir.join("summary.json").display()
+                );
             }
-            Ok(if strict && !summary.pass.passed { ExitCode::from(3) } else { ExitCode::SUCCESS })
+            Ok(if strict && !summary.pass.passed {
+                ExitCode::from(3)
+            } else {
+                ExitCode::SUCCESS
+            })
         }
         Command::Check { scenarios } => {
             let mut bad = 0;
@@ -107,7 +138,21 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     }
                 }
             }
-            Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if bad == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Command::Replay { telemetry } => {
+            let log = sim_server::telemetry::read_log(&telemetry)?;
+            let report = sim_server::replay::replay(&log, &jsbsim::data::default_root()?)?;
+            println!("{}", serde_json::to_string_pretty(&report)?);
+            Ok(if report.bit_exact {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(4)
+            })
         }
         Command::DataDir => {
             println!("{}", jsbsim::data::default_root()?.display());

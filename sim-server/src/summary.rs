@@ -88,8 +88,20 @@ impl Summary {
     pub fn human(&self) -> String {
         let mut s = String::new();
         let verdict = if self.pass.passed { "PASS" } else { "FAIL" };
-        s += &format!("scenario     {} (seed {}){}\n", self.scenario, self.seed, if self.interrupted { "  [interrupted]" } else { "" });
-        s += &format!("aircraft     {} on JSBSim {} at {} Hz; flight controller: {}\n", self.fdm.model, self.fdm.version, self.fdm.rate_hz, self.flight_controller);
+        s += &format!(
+            "scenario     {} (seed {}){}\n",
+            self.scenario,
+            self.seed,
+            if self.interrupted {
+                "  [interrupted]"
+            } else {
+                ""
+            }
+        );
+        s += &format!(
+            "aircraft     {} on JSBSim {} at {} Hz; flight controller: {}\n",
+            self.fdm.model, self.fdm.version, self.fdm.rate_hz, self.flight_controller
+        );
         s += &format!(
             "time         {:.1} s simulated in {:.2} s wall: {:.0}x real time{}\n",
             self.simulated_s,
@@ -100,12 +112,32 @@ impl Summary {
                 _ => String::new(),
             }
         );
-        s += &format!("min 3-D      {}  {}\n", opt_m(self.min_separation_3d_m), opt_s(self.min_separation_3d_t_s));
-        s += &format!("min horiz.   {}  {}\n", opt_m(self.min_separation_horizontal_m), opt_s(self.min_separation_horizontal_t_s));
-        s += &format!("min vert.    {}  {}\n", opt_m(self.min_separation_vertical_m), opt_s(self.min_separation_vertical_t_s));
-        s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
+        s += &format!(
+            "min 3-D      {}  {}\n",
+            opt_m(self.min_separation_3d_m),
+            opt_s(self.min_separation_3d_t_s)
+        );
+        s += &format!(
+            "min horiz.   {}  {}\n",
+            opt_m(self.min_separation_horizontal_m),
+            opt_s(self.min_separation_horizontal_t_s)
+        );
+        s += &format!(
+            "min vert.    {}  {}\n",
+            opt_m(self.min_separation_vertical_m),
+            opt_s(self.min_separation_vertical_t_s)
+        );
+        s += &format!(
+            "NMAC         {}    well clear lost: {}\n",
+            yes_no(self.nmac),
+            yes_no(self.well_clear_lost)
+        );
         s += "detection    not in the loop yet (no rendering/vision)\n";
-        s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
+        s += &format!(
+            "telemetry    {} ({} messages)\n",
+            self.telemetry.path.display(),
+            self.telemetry.messages
+        );
         s += &format!("sha256       {}\n", self.telemetry_sha256);
         s += &format!("verdict      {verdict}");
         for f in &self.pass.failures {

@@ -35,7 +35,10 @@ pub struct Telemetry {
 
 impl std::fmt::Debug for Telemetry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Telemetry").field("path", &self.path).field("messages", &self.messages).finish()
+        f.debug_struct("Telemetry")
+            .field("path", &self.path)
+            .field("messages", &self.messages)
+            .finish()
     }
 }
 
@@ -45,7 +48,10 @@ fn mcap_err(e: mcap::McapError) -> SimError {
 
 impl Telemetry {
     pub fn create(path: &Path) -> Result<Self> {
-        let file = File::create(path).map_err(|source| SimError::Io { path: path.to_owned(), source })?;
+        let file = File::create(path).map_err(|source| SimError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("saa-hil")
@@ -72,31 +78,53 @@ impl Telemetry {
             self.hasher.update([0]);
             self.hasher.update(v.as_bytes());
         }
-        self.writer.write_metadata(&mcap::records::Metadata { name: name.to_owned(), metadata: entries }).map_err(mcap_err)
+        self.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.to_owned(),
+                metadata: entries,
+            })
+            .map_err(mcap_err)
     }
 
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
-    pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
+    pub fn write<T: Serialize>(
+        &mut self,
+        topic: &'static str,
+        t: SimTime,
+        message: &T,
+    ) -> Result<()> {
         let channel_id = match self.channels.get(topic) {
             Some(id) => *id,
             None => {
-                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+                let id = self
+                    .writer
+                    .add_channel(0, topic, "json", &BTreeMap::new())
+                    .map_err(mcap_err)?;
                 self.channels.insert(topic, id);
                 id
             }
         };
         self.scratch.clear();
-        serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
+        serde_json::to_writer(&mut self.scratch, message)
+            .map_err(|e| SimError::Telemetry(e.to_string()))?;
         let log_time = t.nanos();
         self.hasher.update(topic.as_bytes());
         self.hasher.update([0]);
         self.hasher.update(log_time.to_le_bytes());
-        self.hasher.update((self.scratch.len() as u64).to_le_bytes());
+        self.hasher
+            .update((self.scratch.len() as u64).to_le_bytes());
         self.hasher.update(&self.scratch);
         let seq = self.sequence.entry(channel_id).or_insert(0);
         *seq += 1;
-        let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
-        self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: *seq,
+            log_time,
+            publish_time: log_time,
+        };
+        self.writer
+            .write_to_known_channel(&header, &self.scratch)
+            .map_err(mcap_err)?;
         self.messages += 1;
         Ok(())
     }
@@ -108,10 +136,71 @@ impl Telemetry {
 
     pub fn finish(mut self) -> Result<TelemetryInfo> {
         self.writer.finish().map_err(mcap_err)?;
-        Ok(TelemetryInfo { path: self.path, messages: self.messages, sha256: hex(&self.hasher.finalize()) })
+        Ok(TelemetryInfo {
+            path: self.path,
+            messages: self.messages,
+            sha256: hex(&self.hasher.finalize()),
+        })
     }
 }
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A telemetry log read back: the run metadata and every message in log order.
+#[derive(Debug, Clone)]
+pub struct LogContents {
+    pub metadata: BTreeMap<String, String>,
+    pub messages: Vec<LoggedMessage>,
+}
+
+#[derive(Debug, Clone)]
+pub struct LoggedMessage {
+    pub topic: String,
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+impl LogContents {
+    /// The messages of one topic, decoded.
+    pub fn topic<'a, T: serde::de::DeserializeOwned + 'a>(
+        &'a self,
+        topic: &'a str,
+    ) -> impl Iterator<Item = Result<(u64, T)>> + 'a {
+        self.messages
+            .iter()
+            .filter(move |m| m.topic == topic)
+            .map(|m| {
+                serde_json::from_slice(&m.data)
+                    .map(|v| (m.log_time_ns, v))
+                    .map_err(|e| SimError::Telemetry(format!("{}: {e}", m.topic)))
+            })
+    }
+}
+
+/// Reads a whole telemetry file written by [`Telemetry`].
+pub fn read_log(path: &Path) -> Result<LogContents> {
+    let bytes = std::fs::read(path).map_err(|source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut metadata = BTreeMap::new();
+    for record in mcap::read::LinearReader::new(&bytes).map_err(mcap_err)? {
+        if let mcap::records::Record::Metadata(m) = record.map_err(mcap_err)?
+            && m.name == "saa-hil.run"
+        {
+            metadata = m.metadata;
+        }
+    }
+    let mut messages = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).map_err(mcap_err)? {
+        let message = message.map_err(mcap_err)?;
+        messages.push(LoggedMessage {
+            topic: message.channel.topic.clone(),
+            log_time_ns: message.log_time,
+            data: message.data.into_owned(),
+        });
+    }
+    Ok(LogContents { metadata, messages })
 }

@@ -17,20 +17,35 @@ pub(super) fn from_toml_error(text: &str, path: &Path, err: &toml::de::Error) ->
     let span = err.span().unwrap_or(0..0);
     let (line, column) = line_col(text, span.start);
     let message = err.message().trim().to_owned();
-    let field = unknown_field_name(&message)
-        .map(|name| {
-            // Name the unknown field by its full path when we can find it.
-            path_at(text, span.start).unwrap_or(name)
-        })
-        .or_else(|| path_at(text, span.start))
-        .or_else(|| missing_field_name(&message));
-    ScenarioError::Invalid { path: path.to_owned(), line, column, field, message }
+    let field = if let Some(missing) = missing_field_name(&message) {
+        // The span covers the table that lacks the field: name the table too.
+        let table = path_at(text, span.start).filter(|_| span.start > 0);
+        Some(table.map_or(missing.clone(), |t| format!("{t}.{missing}")))
+    } else if let Some(name) = unknown_field_name(&message) {
+        // Name the unknown field by its full path when we can find it.
+        Some(path_at(text, span.start).unwrap_or(name))
+    } else {
+        path_at(text, span.start)
+    };
+    ScenarioError::Invalid {
+        path: path.to_owned(),
+        line,
+        column,
+        field,
+        message,
+    }
 }
 
-pub(super) fn from_field(text: &str, path: &Path, field: &str, message: String) -> ScenarioError {
+pub(crate) fn from_field(text: &str, path: &Path, field: &str, message: String) -> ScenarioError {
     let span = span_of(text, field).unwrap_or(0..0);
     let (line, column) = line_col(text, span.start);
-    ScenarioError::Invalid { path: path.to_owned(), line, column, field: Some(field.to_owned()), message }
+    ScenarioError::Invalid {
+        path: path.to_owned(),
+        line,
+        column,
+        field: Some(field.to_owned()),
+        message,
+    }
 }
 
 fn unknown_field_name(message: &str) -> Option<String> {
@@ -80,7 +95,9 @@ fn deeper(table: &toml_edit::Table, segs: &[&Seg]) -> Option<Range<usize>> {
     for (n, seg) in segs.iter().enumerate() {
         match seg {
             Seg::Key(key) => {
-                let Some((k, v)) = item.get_key_value(key) else { break };
+                let Some((k, v)) = item.get_key_value(key) else {
+                    break;
+                };
                 best = k.span().or_else(|| v.span()).or(best);
                 if let Some(aot) = v.as_array_of_tables()
                     && let Some(Seg::Index(i)) = segs.get(n + 1)
@@ -114,7 +131,11 @@ fn contains(span: Option<Range<usize>>, offset: usize) -> bool {
 fn walk(table: &dyn toml_edit::TableLike, offset: usize, path: &mut String) -> bool {
     for (key, item) in table.iter() {
         let k = table.key(key).and_then(|k| k.span());
-        let here = if path.is_empty() { key.to_owned() } else { format!("{path}.{key}") };
+        let here = if path.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{path}.{key}")
+        };
         match item {
             Item::ArrayOfTables(aot) => {
                 for (i, t) in aot.iter().enumerate() {
@@ -169,6 +190,9 @@ mod tests {
         assert_eq!(line_col(text, s.start).0, 8);
         let s = span_of(text, "own.airspeed_mps").unwrap();
         assert_eq!(line_col(text, s.start).0, 3);
-        assert_eq!(path_at(text, text.find("-1").unwrap()).as_deref(), Some("intruder[0].encounter.speed_mps"));
+        assert_eq!(
+            path_at(text, text.find("-1").unwrap()).as_deref(),
+            Some("intruder[0].encounter.speed_mps")
+        );
     }
 }

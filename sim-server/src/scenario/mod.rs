@@ -17,10 +17,19 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     #[error("{path}: cannot read: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// `file:line:column: field: message`, the way compilers say it.
     #[error("{}:{line}:{column}: {}{message}", path.display(), field.as_deref().map(|f| format!("field `{f}`: ")).unwrap_or_default())]
-    Invalid { path: PathBuf, line: usize, column: usize, field: Option<String>, message: String },
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        field: Option<String>,
+        message: String,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, ScenarioError>;
@@ -86,7 +95,9 @@ pub struct SimulationConfig {
 
 impl Default for SimulationConfig {
     fn default() -> Self {
-        Self { fdm_rate_hz: default_fdm_rate() }
+        Self {
+            fdm_rate_hz: default_fdm_rate(),
+        }
     }
 }
 
@@ -245,7 +256,13 @@ pub struct ImuConfig {
 
 impl Default for ImuConfig {
     fn default() -> Self {
-        Self { rate_hz: 120, gyro_noise_dps: 0.05, gyro_bias_dps: 0.2, accel_noise_mps2: 0.03, accel_bias_mps2: 0.05 }
+        Self {
+            rate_hz: 120,
+            gyro_noise_dps: 0.05,
+            gyro_bias_dps: 0.2,
+            accel_noise_mps2: 0.03,
+            accel_bias_mps2: 0.05,
+        }
     }
 }
 
@@ -261,7 +278,12 @@ pub struct MagConfig {
 
 impl Default for MagConfig {
     fn default() -> Self {
-        Self { rate_hz: 40, field_ned_ut: [20.6, 1.6, 43.4], noise_ut: 0.2, bias_ut: 0.5 }
+        Self {
+            rate_hz: 40,
+            field_ned_ut: [20.6, 1.6, 43.4],
+            noise_ut: 0.2,
+            bias_ut: 0.5,
+        }
     }
 }
 
@@ -275,7 +297,11 @@ pub struct BaroConfig {
 
 impl Default for BaroConfig {
     fn default() -> Self {
-        Self { rate_hz: 40, noise_pa: 2.0, bias_pa: 10.0 }
+        Self {
+            rate_hz: 40,
+            noise_pa: 2.0,
+            bias_pa: 10.0,
+        }
     }
 }
 
@@ -289,7 +315,11 @@ pub struct PitotConfig {
 
 impl Default for PitotConfig {
     fn default() -> Self {
-        Self { rate_hz: 40, noise_pa: 1.0, bias_pa: 0.5 }
+        Self {
+            rate_hz: 40,
+            noise_pa: 1.0,
+            bias_pa: 0.5,
+        }
     }
 }
 
@@ -344,7 +374,11 @@ fn default_fc_rate() -> u32 {
 
 impl Default for FlightControllerConfig {
     fn default() -> Self {
-        Self { spec: default_fc(), rate_hz: default_fc_rate(), autopilot: AutopilotConfig::default() }
+        Self {
+            spec: default_fc(),
+            rate_hz: default_fc_rate(),
+            autopilot: AutopilotConfig::default(),
+        }
     }
 }
 
@@ -381,36 +415,67 @@ pub struct PassCriteria {
 impl Scenario {
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
     /// Parses and validates scenario text; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| locate::from_toml_error(text, path, &e))?;
-        scenario.validate().map_err(|(field, message)| locate::from_field(text, path, &field, message))?;
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| locate::from_toml_error(text, path, &e))?;
+        scenario
+            .validate()
+            .map_err(|(field, message)| locate::from_field(text, path, &field, message))?;
         Ok(scenario)
+    }
+
+    /// An error about `field` (a TOML path such as `own.model`) found after
+    /// loading, e.g. by JSBSim, located in the scenario text.
+    pub fn error_at(
+        text: &str,
+        path: &Path,
+        field: &str,
+        message: impl Into<String>,
+    ) -> ScenarioError {
+        locate::from_field(text, path, field, message.into())
     }
 
     /// Semantic checks serde cannot express; the error names the field by its TOML path.
     fn validate(&self) -> std::result::Result<(), (String, String)> {
         let bad = |field: &str, message: String| Err((field.to_owned(), message));
         let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { bad(field, format!("must be a positive number, got {v}")) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                bad(field, format!("must be a positive number, got {v}"))
+            }
         };
         let finite = |field: &str, v: f64| {
-            if v.is_finite() { Ok(()) } else { bad(field, format!("must be a finite number, got {v}")) }
+            if v.is_finite() {
+                Ok(())
+            } else {
+                bad(field, format!("must be a finite number, got {v}"))
+            }
         };
         if self.name.trim().is_empty() {
             return bad("name", "must not be empty".into());
         }
         positive("duration_s", self.duration_s)?;
         if self.duration_s > 24.0 * 3600.0 {
-            return bad("duration_s", format!("{} s is longer than a day", self.duration_s));
+            return bad(
+                "duration_s",
+                format!("{} s is longer than a day", self.duration_s),
+            );
         }
         let rate = |field: &str, hz: u32| {
-            if (1..=10_000).contains(&hz) { Ok(()) } else { bad(field, format!("must be 1…10000 Hz, got {hz}")) }
+            if (1..=10_000).contains(&hz) {
+                Ok(())
+            } else {
+                bad(field, format!("must be 1…10000 Hz, got {hz}"))
+            }
         };
         rate("simulation.fdm_rate_hz", self.simulation.fdm_rate_hz)?;
         if let Some(o) = &self.origin {
@@ -419,23 +484,45 @@ impl Scenario {
         }
         latlon("own", self.own.lat_deg, self.own.lon_deg)?;
         if !(-400.0..=20_000.0).contains(&self.own.alt_m) {
-            return bad("own.alt_m", format!("{} m is outside -400…20000 m", self.own.alt_m));
+            return bad(
+                "own.alt_m",
+                format!("{} m is outside -400…20000 m", self.own.alt_m),
+            );
         }
         finite("own.heading_deg", self.own.heading_deg)?;
         positive("own.airspeed_mps", self.own.airspeed_mps)?;
         if self.own.airspeed_mps > 400.0 {
-            return bad("own.airspeed_mps", format!("{} m/s is faster than anything here flies", self.own.airspeed_mps));
+            return bad(
+                "own.airspeed_mps",
+                format!(
+                    "{} m/s is faster than anything here flies",
+                    self.own.airspeed_mps
+                ),
+            );
         }
         if self.own.model.is_empty() || self.own.model.contains(['/', '\\']) {
-            return bad("own.model", "must be a JSBSim aircraft name such as saa_uav or c172x".into());
+            return bad(
+                "own.model",
+                "must be a JSBSim aircraft name such as saa_uav or c172x".into(),
+            );
         }
         for (i, intr) in self.intruders.iter().enumerate() {
             let f = |name: &str| format!("intruder[{i}].{name}");
             positive(&f("wingspan_m"), intr.wingspan_m)?;
             positive(&f("length_m"), intr.length_m)?;
             match (&intr.encounter, &intr.initial) {
-                (Some(_), Some(_)) => return bad(&f("initial"), "give either [intruder.encounter] or [intruder.initial], not both".into()),
-                (None, None) => return bad(&format!("intruder[{i}]"), "needs an [intruder.encounter] or an [intruder.initial] table".into()),
+                (Some(_), Some(_)) => {
+                    return bad(
+                        &f("initial"),
+                        "give either [intruder.encounter] or [intruder.initial], not both".into(),
+                    );
+                }
+                (None, None) => {
+                    return bad(
+                        &format!("intruder[{i}]"),
+                        "needs an [intruder.encounter] or an [intruder.initial] table".into(),
+                    );
+                }
                 _ => {}
             }
             if let Some(e) = &intr.encounter {
@@ -445,11 +532,21 @@ impl Scenario {
                 finite(&f("horizontal_miss_m"), e.horizontal_miss_m)?;
                 finite(&f("vertical_miss_m"), e.vertical_miss_m)?;
                 finite(&f("vertical_speed_mps"), e.vertical_speed_mps)?;
-                let given = [e.track_deg, e.relative_track_deg, e.bearing_deg].iter().filter(|v| v.is_some()).count();
+                let given = [e.track_deg, e.relative_track_deg, e.bearing_deg]
+                    .iter()
+                    .filter(|v| v.is_some())
+                    .count();
                 if given != 1 {
-                    return bad(&f("track_deg"), "give exactly one of track_deg, relative_track_deg, bearing_deg".into());
+                    return bad(
+                        &f("track_deg"),
+                        "give exactly one of track_deg, relative_track_deg, bearing_deg".into(),
+                    );
                 }
-                for (name, v) in [("track_deg", e.track_deg), ("relative_track_deg", e.relative_track_deg), ("bearing_deg", e.bearing_deg)] {
+                for (name, v) in [
+                    ("track_deg", e.track_deg),
+                    ("relative_track_deg", e.relative_track_deg),
+                    ("bearing_deg", e.bearing_deg),
+                ] {
                     if let Some(v) = v {
                         finite(&f(name), v)?;
                     }
@@ -457,18 +554,36 @@ impl Scenario {
             }
             if let Some(s) = &intr.initial {
                 let f = |name: &str| format!("intruder[{i}].initial.{name}");
-                let geo = [s.lat_deg, s.lon_deg, s.alt_m].iter().filter(|v| v.is_some()).count();
+                let geo = [s.lat_deg, s.lon_deg, s.alt_m]
+                    .iter()
+                    .filter(|v| v.is_some())
+                    .count();
                 match (s.position_ned_m, geo) {
                     (Some(p), 0) => {
                         if p.iter().any(|v| !v.is_finite()) {
-                            return bad(&f("position_ned_m"), "must be three finite numbers".into());
+                            return bad(
+                                &f("position_ned_m"),
+                                "must be three finite numbers".into(),
+                            );
                         }
                     }
-                    (None, 3) => latlon(&format!("intruder[{i}].initial"), s.lat_deg.unwrap_or(0.0), s.lon_deg.unwrap_or(0.0))?,
-                    _ => return bad(&f("position_ned_m"), "give position_ned_m, or lat_deg + lon_deg + alt_m".into()),
+                    (None, 3) => latlon(
+                        &format!("intruder[{i}].initial"),
+                        s.lat_deg.unwrap_or(0.0),
+                        s.lon_deg.unwrap_or(0.0),
+                    )?,
+                    _ => {
+                        return bad(
+                            &f("position_ned_m"),
+                            "give position_ned_m, or lat_deg + lon_deg + alt_m".into(),
+                        );
+                    }
                 }
                 if s.velocity_ned_mps.iter().any(|v| !v.is_finite()) {
-                    return bad(&f("velocity_ned_mps"), "must be three finite numbers".into());
+                    return bad(
+                        &f("velocity_ned_mps"),
+                        "must be three finite numbers".into(),
+                    );
                 }
             }
             for (j, m) in intr.maneuvers.iter().enumerate() {
@@ -477,11 +592,20 @@ impl Scenario {
                     return bad(&f("start_s"), format!("must be ≥ 0, got {}", m.start_s));
                 }
                 positive(&f("duration_s"), m.duration_s)?;
-                let kinds = [m.turn_rate_dps.is_some(), m.vertical_accel_mps2.is_some(), m.along_track_accel_mps2.is_some(), m.accel_ned_mps2.is_some()];
+                let kinds = [
+                    m.turn_rate_dps.is_some(),
+                    m.vertical_accel_mps2.is_some(),
+                    m.along_track_accel_mps2.is_some(),
+                    m.accel_ned_mps2.is_some(),
+                ];
                 if !kinds.iter().any(|k| *k) {
                     return bad(&f("turn_rate_dps"), "a maneuver needs turn_rate_dps, vertical_accel_mps2, along_track_accel_mps2 or accel_ned_mps2".into());
                 }
-                for (name, v) in [("turn_rate_dps", m.turn_rate_dps), ("vertical_accel_mps2", m.vertical_accel_mps2), ("along_track_accel_mps2", m.along_track_accel_mps2)] {
+                for (name, v) in [
+                    ("turn_rate_dps", m.turn_rate_dps),
+                    ("vertical_accel_mps2", m.vertical_accel_mps2),
+                    ("along_track_accel_mps2", m.along_track_accel_mps2),
+                ] {
                     if let Some(v) = v {
                         finite(&f(name), v)?;
                         if v.abs() > 100.0 {
@@ -524,17 +648,28 @@ impl Scenario {
         }
         positive("sensors.gps.correlation_time_s", s.gps.correlation_time_s)?;
         if s.gps.latency_s > 2.0 {
-            return bad("sensors.gps.latency_s", format!("{} s of latency is not a GPS receiver", s.gps.latency_s));
+            return bad(
+                "sensors.gps.latency_s",
+                format!("{} s of latency is not a GPS receiver", s.gps.latency_s),
+            );
         }
-        if s.mag.field_ned_ut.iter().any(|v| !v.is_finite()) || s.mag.field_ned_ut.iter().all(|v| *v == 0.0) {
-            return bad("sensors.mag.field_ned_ut", "must be a finite, non-zero vector".into());
+        if s.mag.field_ned_ut.iter().any(|v| !v.is_finite())
+            || s.mag.field_ned_ut.iter().all(|v| *v == 0.0)
+        {
+            return bad(
+                "sensors.mag.field_ned_ut",
+                "must be a finite, non-zero vector".into(),
+            );
         }
         rate("flight_controller.rate_hz", self.flight_controller.rate_hz)?;
         let c = &self.criteria;
         for (field, v) in [
             ("criteria.nmac_horizontal_m", c.nmac_horizontal_m),
             ("criteria.nmac_vertical_m", c.nmac_vertical_m),
-            ("criteria.well_clear_horizontal_m", c.well_clear_horizontal_m),
+            (
+                "criteria.well_clear_horizontal_m",
+                c.well_clear_horizontal_m,
+            ),
             ("criteria.well_clear_vertical_m", c.well_clear_vertical_m),
         ] {
             positive(field, v)?;
@@ -548,10 +683,119 @@ impl Scenario {
 
 fn latlon(table: &str, lat: f64, lon: f64) -> std::result::Result<(), (String, String)> {
     if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
-        return Err((format!("{table}.lat_deg"), format!("must be within ±90°, got {lat}")));
+        return Err((
+            format!("{table}.lat_deg"),
+            format!("must be within ±90°, got {lat}"),
+        ));
     }
     if !(lon.is_finite() && (-180.0..=360.0).contains(&lon)) {
-        return Err((format!("{table}.lon_deg"), format!("must be within -180…360°, got {lon}")));
+        return Err((
+            format!("{table}.lon_deg"),
+            format!("must be within -180…360°, got {lon}"),
+        ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "t"
+duration_s = 10
+[own]
+airspeed_mps = 30
+[[intruder]]
+[intruder.encounter]
+time_to_cpa_s = 20
+speed_mps = 60
+relative_track_deg = 180
+"#;
+
+    fn err(text: &str) -> (usize, Option<String>, String) {
+        match Scenario::parse(text, Path::new("s.toml")).unwrap_err() {
+            ScenarioError::Invalid {
+                line,
+                field,
+                message,
+                ..
+            } => (line, field, message),
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn a_good_scenario_parses_with_defaults() {
+        let s = Scenario::parse(GOOD, Path::new("s.toml")).unwrap();
+        assert_eq!(s.own.model, "saa_uav");
+        assert_eq!(s.seed, 1);
+        assert_eq!(s.intruders[0].wingspan_m, 11.0);
+        assert_eq!(s.sensors.gps.rate_hz, 5);
+        assert!((s.criteria.nmac_horizontal_m - 152.4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn unknown_fields_name_file_line_and_field() {
+        let text = GOOD.replace("airspeed_mps = 30", "airspeed_mps = 30\nairsped = 3");
+        let (line, field, message) = err(&text);
+        assert_eq!(line, 6);
+        assert_eq!(field.as_deref(), Some("own.airsped"));
+        assert!(message.contains("unknown field"), "{message}");
+        let e = Scenario::parse(&text, Path::new("dir/s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("dir/s.toml:6:"), "{e}");
+    }
+
+    #[test]
+    fn wrong_types_name_the_field() {
+        let (line, field, message) = err(&GOOD.replace("speed_mps = 60", "speed_mps = \"fast\""));
+        assert_eq!(line, 9);
+        assert_eq!(field.as_deref(), Some("intruder[0].encounter.speed_mps"));
+        assert!(message.contains("invalid type"), "{message}");
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let (line, field, _) = err(&GOOD.replace("airspeed_mps = 30", "airspeed_mps = -30"));
+        assert_eq!((line, field.as_deref()), (5, Some("own.airspeed_mps")));
+        let (_, field, message) = err(&GOOD.replace(
+            "relative_track_deg = 180",
+            "relative_track_deg = 180\ntrack_deg = 3",
+        ));
+        assert_eq!(field.as_deref(), Some("intruder[0].encounter.track_deg"));
+        assert!(message.contains("exactly one"), "{message}");
+        let (_, field, _) = err(&GOOD.replace("duration_s = 10", "duration_s = 0"));
+        assert_eq!(field.as_deref(), Some("duration_s"));
+        let (_, field, _) = err(&format!("{GOOD}[sensors.gps]\nrate_hz = 0\n"));
+        assert_eq!(field.as_deref(), Some("sensors.gps.rate_hz"));
+    }
+
+    #[test]
+    fn missing_fields_and_syntax_errors_are_located() {
+        let (_, field, message) = err(&GOOD.replace("speed_mps = 60\n", ""));
+        assert_eq!(field.as_deref(), Some("intruder[0].encounter.speed_mps"));
+        assert!(message.contains("missing field"), "{message}");
+        let (line, _, _) = err("name = \"t\"\nduration_s = 10\n[own\n");
+        assert_eq!(line, 3);
+    }
+
+    #[test]
+    fn shipped_scenarios_all_load() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(
+            n >= 4,
+            "expected the shipped scenarios in {}",
+            dir.display()
+        );
+    }
 }

@@ -1,0 +1,291 @@
+//! `saa-sim` as users and CI scripts run it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn saa_sim() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn run(args: &[&str]) -> Output {
+    saa_sim()
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("saa-sim runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The head-on scenario shortened to `seconds`, written into `dir`.
+fn short_head_on(dir: &Path, seconds: f64, seed: u64) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
+    let text = text
+        .replace("duration_s = 60.0", &format!("duration_s = {seconds}"))
+        .replace("seed = 1", &format!("seed = {seed}"));
+    let path = dir.join(format!("short-{seed}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn head_on_runs_end_to_end_and_writes_the_contract_fields() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = run(&[
+        "run",
+        "scenarios/head-on.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("head-on") && stdout.contains("NMAC") && stdout.contains("real time"),
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("JSBSim Flight Dynamics Model")
+            && !stderr(&o).contains("JSBSim Flight Dynamics Model"),
+        "JSBSim banner leaked"
+    );
+
+    let s = summary(&out);
+    for field in [
+        "scenario",
+        "seed",
+        "simulated_s",
+        "wall_s",
+        "real_time_factor",
+        "min_separation_3d_m",
+        "min_separation_3d_t_s",
+        "min_separation_horizontal_m",
+        "min_separation_horizontal_t_s",
+        "min_separation_vertical_m",
+        "min_separation_vertical_t_s",
+        "nmac",
+        "well_clear_lost",
+        "first_detection_t_s",
+        "first_detection_range_m",
+        "avoidance_start_t_s",
+        "estimator_range_error_m",
+        "estimator_bearing_error_deg",
+        "telemetry_sha256",
+    ] {
+        assert!(s.get(field).is_some(), "summary.json lacks {field}");
+    }
+    assert_eq!(s["scenario"], "head-on");
+    assert_eq!(s["fdm"]["name"], "JSBSim");
+    assert_eq!(s["fdm"]["version"], "1.3.3");
+    assert_eq!(s["fdm"]["model"], "saa_uav");
+    assert_eq!(s["simulated_s"], 60.0);
+    assert_eq!(s["counts"]["fdm_steps"], 7200);
+    assert_eq!(s["counts"]["gps_fixes"], 300);
+    // No avoidance in the loop yet: the collision geometry ends in an NMAC near t = 40 s.
+    assert_eq!(s["nmac"], true);
+    assert!(s["min_separation_3d_m"].as_f64().unwrap() < 30.0);
+    assert!((s["min_separation_3d_t_s"].as_f64().unwrap() - 40.0).abs() < 0.5);
+    assert_eq!(s["pass"]["passed"], false);
+    assert!(s["first_detection_t_s"].is_null());
+    assert_eq!(s["telemetry_sha256"].as_str().unwrap().len(), 64);
+    assert!(out.join("telemetry.mcap").is_file());
+}
+
+#[test]
+fn same_seed_same_hash_other_seed_other_noise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_head_on(tmp.path(), 8.0, 11);
+    let hash = |out: &str, extra: &[&str]| {
+        let out = tmp.path().join(out);
+        let mut args = vec![
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        (
+            summary(&out)["telemetry_sha256"]
+                .as_str()
+                .unwrap()
+                .to_owned(),
+            out,
+        )
+    };
+    let (a, out_a) = hash("a", &[]);
+    let (b, _) = hash("b", &[]);
+    let (c, out_c) = hash("c", &["--seed", "12"]);
+    assert_eq!(a, b, "same scenario + seed must give identical telemetry");
+    assert_ne!(a, c, "another seed must change the telemetry");
+
+    // …and what changes is the sensor noise: the first IMU samples differ.
+    let first_imu = |out: &Path| {
+        let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+        let (_, s): (u64, serde_json::Value) = log.topic("/sensors/imu").next().unwrap().unwrap();
+        s
+    };
+    assert_ne!(
+        first_imu(&out_a)["gyro_body_radps"],
+        first_imu(&out_c)["gyro_body_radps"]
+    );
+    assert_eq!(summary(&out_c)["seed"], 12);
+}
+
+#[test]
+fn the_log_replays_bit_for_bit_through_the_ffi() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_head_on(tmp.path(), 15.0, 3);
+    let out = tmp.path().join("o");
+    assert!(
+        run(&[
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    let o = run(&["replay", out.join("telemetry.mcap").to_str().unwrap()]);
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["bit_exact"], true);
+    assert_eq!(report["steps"], 1800);
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn malformed_scenarios_fail_with_file_line_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = "name = \"x\"\nduration_s = 5\n[own]\nairspeed_mps = 30\n";
+    let cases = [
+        (
+            "unknown.toml",
+            format!("{base}wingspan = 3\n"),
+            ":5:",
+            "own.wingspan",
+        ),
+        (
+            "type.toml",
+            base.replace("30", "\"thirty\""),
+            ":4:",
+            "own.airspeed_mps",
+        ),
+        (
+            "value.toml",
+            base.replace("duration_s = 5", "duration_s = -5"),
+            ":2:",
+            "duration_s",
+        ),
+        ("syntax.toml", format!("{base}[[intruder]\n"), ":5:", ""),
+        (
+            "intruder.toml",
+            format!(
+                "{base}[[intruder]]\n[intruder.encounter]\ntime_to_cpa_s = 10\nspeed_mps = 50\n"
+            ),
+            ":6:",
+            "intruder[0].encounter.track_deg",
+        ),
+    ];
+    for (name, text, line, field) in cases {
+        let path = write(tmp.path(), name, &text);
+        let o = run(&[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            tmp.path().join("o").to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains(&format!("{name}{line}")),
+            "{name}: no file:line in {err}"
+        );
+        assert!(
+            err.contains(field),
+            "{name}: field {field} not named in {err}"
+        );
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}
+
+#[test]
+fn bad_aircraft_and_bad_controller_are_clean_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = write(
+        tmp.path(),
+        "plane.toml",
+        "name = \"x\"\nduration_s = 5\n[own]\nmodel = \"no_such_plane\"\n",
+    );
+    let o = run(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        tmp.path().join("o").to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("plane.toml:4:") && err.contains("own.model") && err.contains("no_such_plane"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    let scenario = short_head_on(tmp.path(), 1.0, 1);
+    let o = run(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--fc",
+        "serial:/dev/ttyUSB9@921600",
+        "--out",
+        tmp.path().join("p").to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("not implemented yet"), "{err}");
+}
+
+#[test]
+fn strict_mode_turns_failed_criteria_into_an_exit_status() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "run",
+        "scenarios/head-on.toml",
+        "--strict",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+}
+
+#[test]
+fn check_accepts_every_shipped_scenario() {
+    let mut args = vec!["check".to_owned()];
+    for entry in std::fs::read_dir(repo().join("scenarios")).unwrap() {
+        args.push(entry.unwrap().path().to_string_lossy().into_owned());
+    }
+    let o = saa_sim().args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
