@@ -52,8 +52,12 @@ impl Telemetry {
             path: path.to_owned(),
             source,
         })?;
+        // zstd level 1 on the calling thread: compression was half the loop's
+        // time at the default level, and suites run one job per core anyway.
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
             .profile("saa-hil")
             .library(concat!("saa-hil ", env!("CARGO_PKG_VERSION")));
         let writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
