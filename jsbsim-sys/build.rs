@@ -53,10 +53,7 @@ fn run() -> Result<(), String> {
         Some(dir) => {
             let dir = PathBuf::from(dir);
             if !dir.join("libJSBSim.a").is_file() {
-                return Err(format!(
-                    "JSBSIM_LIB_DIR={} holds no libJSBSim.a",
-                    dir.display()
-                ));
+                return Err(format!("JSBSIM_LIB_DIR={} holds no libJSBSim.a", dir.display()));
             }
             dir
         }
@@ -89,24 +86,17 @@ fn cache_dir(out_dir: &Path) -> Result<PathBuf, String> {
 }
 
 fn sha256_of(path: &Path) -> Result<String, String> {
-    let mut file =
-        fs::File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+    let mut file = fs::File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
     let mut hasher = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
     loop {
-        let n = file
-            .read(&mut buf)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let n = file.read(&mut buf).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         if n == 0 {
             break;
         }
         hasher.update(&buf[..n]);
     }
-    Ok(hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(hasher.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
 fn verify(path: &Path) -> Result<(), String> {
@@ -114,10 +104,7 @@ fn verify(path: &Path) -> Result<(), String> {
     if got == SDIST_SHA256 {
         Ok(())
     } else {
-        Err(format!(
-            "{} has sha256 {got}, expected {SDIST_SHA256} (jsbsim=={VERSION} source archive)",
-            path.display()
-        ))
+        Err(format!("{} has sha256 {got}, expected {SDIST_SHA256} (jsbsim=={VERSION} source archive)", path.display()))
     }
 }
 
@@ -134,11 +121,7 @@ fn obtain_archive(cache: &Path) -> Result<PathBuf, String> {
     let dl = cache.join(format!("download-{}", std::process::id()));
     fs::create_dir_all(&dl).map_err(|e| e.to_string())?;
     let reqs = dl.join("requirements.txt");
-    fs::write(
-        &reqs,
-        format!("jsbsim=={VERSION} --hash=sha256:{SDIST_SHA256}\n"),
-    )
-    .map_err(|e| e.to_string())?;
+    fs::write(&reqs, format!("jsbsim=={VERSION} --hash=sha256:{SDIST_SHA256}\n")).map_err(|e| e.to_string())?;
     let python = env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let status = Command::new(&python)
         .args(["-m", "pip", "download", "--no-deps", "--no-binary", "jsbsim", "--require-hashes", "-r"])
@@ -176,10 +159,7 @@ fn unpack(archive: &Path, cache: &Path) -> Result<PathBuf, String> {
         Ok(()) => {}
         Err(_) if dest.join("src/FGFDMExec.h").is_file() => {} // another build won the race
         Err(e) => {
-            return Err(format!(
-                "cannot move the unpacked source into {}: {e}",
-                dest.display()
-            ));
+            return Err(format!("cannot move the unpacked source into {}: {e}", dest.display()));
         }
     }
     let _ = fs::remove_dir_all(&tmp);
@@ -213,10 +193,7 @@ fn sources(src: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>), String> {
                 stack.push(path);
                 continue;
             }
-            let name = path
-                .file_name()
-                .and_then(|n| n.to_str())
-                .unwrap_or_default();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
             if SKIP.contains(&name) {
                 continue;
             }
@@ -272,25 +249,19 @@ fn build_library(src: &Path, cache: &Path) -> Result<PathBuf, String> {
     for object in &c_objects {
         build.object(object);
     }
-    build
-        .try_compile("JSBSim")
-        .map_err(|e| format!("compiling JSBSim's C++ sources failed: {e}"))?;
+    build.try_compile("JSBSim").map_err(|e| format!("compiling JSBSim's C++ sources failed: {e}"))?;
 
     let final_tmp = cache.join(format!("lib-{}", std::process::id()));
     let _ = fs::remove_dir_all(&final_tmp);
     fs::create_dir_all(&final_tmp).map_err(|e| e.to_string())?;
-    fs::rename(tmp.join("libJSBSim.a"), final_tmp.join("libJSBSim.a"))
-        .map_err(|e| e.to_string())?;
+    fs::rename(tmp.join("libJSBSim.a"), final_tmp.join("libJSBSim.a")).map_err(|e| e.to_string())?;
     match fs::rename(&final_tmp, &lib_dir) {
         Ok(()) => {}
         Err(_) if lib_dir.join("libJSBSim.a").is_file() => {
             let _ = fs::remove_dir_all(&final_tmp);
         }
         Err(e) => {
-            return Err(format!(
-                "cannot move libJSBSim.a into {}: {e}",
-                lib_dir.display()
-            ));
+            return Err(format!("cannot move libJSBSim.a into {}: {e}", lib_dir.display()));
         }
     }
     let _ = fs::remove_dir_all(&tmp);

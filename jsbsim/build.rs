@@ -8,8 +8,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 fn main() {
-    let jsbsim_root =
-        PathBuf::from(env::var("DEP_JSBSIM_DATA_DIR").expect("jsbsim-sys exports its data dir"));
+    let jsbsim_root = PathBuf::from(env::var("DEP_JSBSIM_DATA_DIR").expect("jsbsim-sys exports its data dir"));
     let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());
     let ours = manifest.join("../aircraft");
     println!("cargo:rerun-if-changed={}", ours.display());
@@ -50,22 +49,12 @@ fn main() {
             header.set_mode(0o644);
             header.set_mtime(0);
             header.set_cksum();
-            builder
-                .append_data(&mut header, name, bytes.as_slice())
-                .unwrap();
+            builder.append_data(&mut header, name, bytes.as_slice()).unwrap();
         }
         builder.into_inner().unwrap().finish().unwrap();
     }
-    let digest: String = hasher
-        .finalize()
-        .iter()
-        .take(8)
-        .map(|b| format!("{b:02x}"))
-        .collect();
-    println!(
-        "cargo:rustc-env=SAA_JSBSIM_DATA_KEY={}-{digest}",
-        env::var("DEP_JSBSIM_VERSION").unwrap()
-    );
+    let digest: String = hasher.finalize().iter().take(8).map(|b| format!("{b:02x}")).collect();
+    println!("cargo:rustc-env=SAA_JSBSIM_DATA_KEY={}-{digest}", env::var("DEP_JSBSIM_VERSION").unwrap());
 }
 
 fn collect(dir: &Path, prefix: &str, files: &mut Vec<(String, PathBuf)>) {

@@ -17,9 +17,7 @@ impl AttitudeFilter {
     /// `mag_field_ned` is the local earth field the board is configured with
     /// (any scale; only its direction is used).
     pub fn new(mag_field_ned: Vector3<f64>) -> Self {
-        let mag_ref_ned = mag_field_ned
-            .try_normalize(1e-12)
-            .unwrap_or_else(Vector3::x);
+        let mag_ref_ned = mag_field_ned.try_normalize(1e-12).unwrap_or_else(Vector3::x);
         Self {
             ned_from_body: UnitQuaternion::identity(),
             gyro_bias_radps: Vector3::zeros(),
@@ -74,11 +72,7 @@ impl AttitudeFilter {
         airspeed_mps: f64,
     ) {
         let omega = gyro_body_radps - self.gyro_bias_radps;
-        let body_from_ned: Matrix3<f64> = self
-            .ned_from_body
-            .inverse()
-            .to_rotation_matrix()
-            .into_inner();
+        let body_from_ned: Matrix3<f64> = self.ned_from_body.inverse().to_rotation_matrix().into_inner();
         let mut error = Vector3::zeros();
 
         // Specific force minus the centripetal acceleration ω × v (v ≈ airspeed along x)
@@ -98,10 +92,7 @@ impl AttitudeFilter {
             let m_ned = self.ned_from_body * m;
             let measured_h = Vector3::new(m_ned.x, m_ned.y, 0.0);
             let reference_h = Vector3::new(self.mag_ref_ned.x, self.mag_ref_ned.y, 0.0);
-            if let (Some(mh), Some(rh)) = (
-                measured_h.try_normalize(1e-9),
-                reference_h.try_normalize(1e-9),
-            ) {
+            if let (Some(mh), Some(rh)) = (measured_h.try_normalize(1e-9), reference_h.try_normalize(1e-9)) {
                 let yaw_error_ned = Vector3::new(0.0, 0.0, mh.cross(&rh).z);
                 error += self.kp_mag * (body_from_ned * yaw_error_ned);
             }
@@ -145,10 +136,6 @@ mod tests {
             f.update(1.0 / 120.0, bias, accel, Some(mag), 0.0);
         }
         assert!(f.ned_from_body().angle_to(&truth) < 0.2_f64.to_radians());
-        assert!(
-            (f.gyro_bias_radps() - bias).norm() < 1e-3,
-            "{:?}",
-            f.gyro_bias_radps()
-        );
+        assert!((f.gyro_bias_radps() - bias).norm() < 1e-3, "{:?}", f.gyro_bias_radps());
     }
 }

@@ -145,12 +145,7 @@ impl Autopilot {
     }
 
     /// One control step of `dt_s` seconds.
-    pub fn step(
-        &mut self,
-        dt_s: f64,
-        inputs: &SensorInputs,
-        guidance: &Guidance,
-    ) -> ActuatorCommand {
+    pub fn step(&mut self, dt_s: f64, inputs: &SensorInputs, guidance: &Guidance) -> ActuatorCommand {
         if let Some(m) = inputs.mag {
             self.last_mag = Some(Vector3::from(m.field_body_ut));
         }
@@ -174,18 +169,11 @@ impl Autopilot {
                     self.attitude.initialise(accel, m);
                 }
             } else {
-                self.attitude.update(
-                    dt_s,
-                    gyro,
-                    accel,
-                    inputs.mag.map(|m| Vector3::from(m.field_body_ut)),
-                    airspeed,
-                );
+                self.attitude.update(dt_s, gyro, accel, inputs.mag.map(|m| Vector3::from(m.field_body_ut)), airspeed);
             }
             // Vertical channel: IMU vertical acceleration, corrected by the baro altitude.
             if self.attitude.is_initialised() {
-                let a_ned = self.attitude.ned_from_body() * accel
-                    + Vector3::new(0.0, 0.0, saa_types::G0_MPS2);
+                let a_ned = self.attitude.ned_from_body() * accel + Vector3::new(0.0, 0.0, saa_types::G0_MPS2);
                 let climb_accel = -a_ned.z;
                 if let Some(baro) = self.baro_alt_m {
                     let err = baro - self.alt_est_m;
@@ -197,8 +185,7 @@ impl Autopilot {
         }
 
         // Engage once attitude, altitude and airspeed are known.
-        let (Some(imu), Some(_), Some(_)) = (self.last_imu, self.baro_alt_m, self.airspeed_mps)
-        else {
+        let (Some(imu), Some(_), Some(_)) = (self.last_imu, self.baro_alt_m, self.airspeed_mps) else {
             return self.trim;
         };
         if !self.attitude.is_initialised() {
@@ -239,12 +226,10 @@ impl Autopilot {
 
         // Lateral: course → bank → aileron; washed-out yaw rate → rudder.
         let max_bank = cfg.max_bank_deg.to_radians();
-        let bank_cmd =
-            (cfg.course_to_bank * wrap_pi(course_cmd - course)).clamp(-max_bank, max_bank);
+        let bank_cmd = (cfg.course_to_bank * wrap_pi(course_cmd - course)).clamp(-max_bank, max_bank);
         let bank_err = bank_cmd - roll;
         self.int_bank = (self.int_bank + bank_err * dt_s).clamp(-0.3, 0.3);
-        let aileron = self.trim.aileron + cfg.bank_kp * bank_err + cfg.bank_ki * self.int_bank
-            - cfg.roll_rate_kd * p;
+        let aileron = self.trim.aileron + cfg.bank_kp * bank_err + cfg.bank_ki * self.int_bank - cfg.roll_rate_kd * p;
         self.yaw_washout += (r - self.yaw_washout) * (dt_s / 1.0);
         let rudder = self.trim.rudder + cfg.yaw_damper_kr * (r - self.yaw_washout);
 
@@ -265,8 +250,7 @@ impl Autopilot {
 
         let speed_err = airspeed_cmd - airspeed;
         self.int_speed = (self.int_speed + speed_err * dt_s).clamp(-10.0, 10.0);
-        let throttle =
-            self.trim.throttle + cfg.airspeed_kp * speed_err + cfg.airspeed_ki * self.int_speed;
+        let throttle = self.trim.throttle + cfg.airspeed_kp * speed_err + cfg.airspeed_ki * self.int_speed;
 
         self.status = AutopilotStatus {
             engaged: true,
@@ -283,12 +267,6 @@ impl Autopilot {
             bank_cmd_rad: bank_cmd,
             pitch_cmd_rad: pitch_cmd,
         };
-        ActuatorCommand {
-            aileron,
-            elevator,
-            rudder,
-            throttle,
-        }
-        .clamped()
+        ActuatorCommand { aileron, elevator, rudder, throttle }.clamped()
     }
 }

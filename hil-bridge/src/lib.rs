@@ -31,20 +31,12 @@ pub enum ControllerSpec {
 
 impl ControllerSpec {
     pub fn parse(spec: &str) -> Result<Self> {
-        let err = |reason: &str| Error::Spec {
-            spec: spec.to_owned(),
-            reason: reason.to_owned(),
-        };
+        let err = |reason: &str| Error::Spec { spec: spec.to_owned(), reason: reason.to_owned() };
         match spec.trim() {
             "loopback" => Ok(Self::Loopback),
-            s if ["serial:", "can:", "slcan:", "udp:"]
-                .iter()
-                .any(|p| s.starts_with(p)) =>
-            {
-                Err(err(
-                    "links to an external flight controller (serial, CAN, SLCAN, UDP) are not implemented yet; use 'loopback'",
-                ))
-            }
+            s if ["serial:", "can:", "slcan:", "udp:"].iter().any(|p| s.starts_with(p)) => Err(err(
+                "links to an external flight controller (serial, CAN, SLCAN, UDP) are not implemented yet; use 'loopback'",
+            )),
             _ => Err(err(
                 "expected 'loopback' (or, once the HIL bridge lands, serial:PATH[@BAUD], can:IFACE, slcan:PATH, udp:ADDR)",
             )),
@@ -83,13 +75,8 @@ mod tests {
 
     #[test]
     fn only_loopback_is_accepted_today() {
-        assert_eq!(
-            ControllerSpec::parse("loopback").unwrap(),
-            ControllerSpec::Loopback
-        );
-        let err = ControllerSpec::parse("serial:/dev/ttyACM0@921600")
-            .unwrap_err()
-            .to_string();
+        assert_eq!(ControllerSpec::parse("loopback").unwrap(), ControllerSpec::Loopback);
+        let err = ControllerSpec::parse("serial:/dev/ttyACM0@921600").unwrap_err().to_string();
         assert!(err.contains("not implemented yet"), "{err}");
         assert!(ControllerSpec::parse("bogus").is_err());
     }

@@ -10,20 +10,12 @@ pub struct Loopback {
 
 impl Loopback {
     pub fn new(cfg: AutopilotConfig, initial: ActuatorCommand) -> Self {
-        Self {
-            autopilot: Autopilot::new(cfg, initial),
-        }
+        Self { autopilot: Autopilot::new(cfg, initial) }
     }
 }
 
 impl FlightController for Loopback {
-    fn step(
-        &mut self,
-        _t: SimTime,
-        dt_s: f64,
-        inputs: &SensorInputs,
-        guidance: &Guidance,
-    ) -> Result<ActuatorCommand> {
+    fn step(&mut self, _t: SimTime, dt_s: f64, inputs: &SensorInputs, guidance: &Guidance) -> Result<ActuatorCommand> {
         Ok(self.autopilot.step(dt_s, inputs, guidance))
     }
 

@@ -26,17 +26,9 @@ unsafe extern "C" {
     pub fn saa_jsb_set_log_callback(cb: Option<saa_jsb_log_fn>);
     pub fn saa_jsb_free_string(s: *mut c_char);
     pub fn saa_jsb_version() -> *const c_char;
-    pub fn saa_jsb_new(
-        root_dir: *const c_char,
-        out: *mut *mut saa_jsb_fdm,
-        err: *mut *mut c_char,
-    ) -> c_int;
+    pub fn saa_jsb_new(root_dir: *const c_char, out: *mut *mut saa_jsb_fdm, err: *mut *mut c_char) -> c_int;
     pub fn saa_jsb_delete(fdm: *mut saa_jsb_fdm);
-    pub fn saa_jsb_load_model(
-        fdm: *mut saa_jsb_fdm,
-        model: *const c_char,
-        err: *mut *mut c_char,
-    ) -> c_int;
+    pub fn saa_jsb_load_model(fdm: *mut saa_jsb_fdm, model: *const c_char, err: *mut *mut c_char) -> c_int;
     pub fn saa_jsb_has_property(
         fdm: *mut saa_jsb_fdm,
         name: *const c_char,
@@ -49,18 +41,8 @@ unsafe extern "C" {
         out: *mut usize,
         err: *mut *mut c_char,
     ) -> c_int;
-    pub fn saa_jsb_get(
-        fdm: *mut saa_jsb_fdm,
-        handle: usize,
-        out: *mut f64,
-        err: *mut *mut c_char,
-    ) -> c_int;
-    pub fn saa_jsb_set(
-        fdm: *mut saa_jsb_fdm,
-        handle: usize,
-        value: f64,
-        err: *mut *mut c_char,
-    ) -> c_int;
+    pub fn saa_jsb_get(fdm: *mut saa_jsb_fdm, handle: usize, out: *mut f64, err: *mut *mut c_char) -> c_int;
+    pub fn saa_jsb_set(fdm: *mut saa_jsb_fdm, handle: usize, value: f64, err: *mut *mut c_char) -> c_int;
     pub fn saa_jsb_get_many(
         fdm: *mut saa_jsb_fdm,
         handles: *const usize,

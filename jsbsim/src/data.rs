@@ -24,17 +24,11 @@ pub fn default_root() -> Result<PathBuf> {
     if let Some(dir) = std::env::var_os("SAA_JSBSIM_ROOT") {
         let dir = PathBuf::from(dir);
         if !dir.join("aircraft").is_dir() {
-            return Err(Error::Data {
-                path: dir,
-                reason: "SAA_JSBSIM_ROOT has no aircraft/ folder".into(),
-            });
+            return Err(Error::Data { path: dir, reason: "SAA_JSBSIM_ROOT has no aircraft/ folder".into() });
         }
         return Ok(dir);
     }
-    let dest = cache_base()
-        .join("saa-hil")
-        .join("jsbsim-data")
-        .join(DATA_KEY);
+    let dest = cache_base().join("saa-hil").join("jsbsim-data").join(DATA_KEY);
     unpack_into(&dest)?;
     Ok(dest)
 }
@@ -55,19 +49,10 @@ pub fn unpack_into(dest: &Path) -> Result<()> {
     if dest.join(MARKER).is_file() {
         return Ok(());
     }
-    let err = |reason: String| Error::Data {
-        path: dest.to_owned(),
-        reason,
-    };
-    let parent = dest
-        .parent()
-        .ok_or_else(|| err("no parent folder".into()))?;
+    let err = |reason: String| Error::Data { path: dest.to_owned(), reason };
+    let parent = dest.parent().ok_or_else(|| err("no parent folder".into()))?;
     fs::create_dir_all(parent).map_err(|e| err(format!("cannot create: {e}")))?;
-    let tmp = parent.join(format!(
-        ".unpack-{}-{:?}",
-        std::process::id(),
-        std::thread::current().id()
-    ));
+    let tmp = parent.join(format!(".unpack-{}-{:?}", std::process::id(), std::thread::current().id()));
     let _ = fs::remove_dir_all(&tmp);
     tar::Archive::new(flate2::read::GzDecoder::new(ARCHIVE))
         .unpack(&tmp)

@@ -7,11 +7,7 @@ pub enum Error {
     #[error("JSBSim: {0}")]
     Jsbsim(String),
     #[error("cannot load aircraft model '{model}' from {root}: {reason}")]
-    ModelLoad {
-        model: String,
-        root: PathBuf,
-        reason: String,
-    },
+    ModelLoad { model: String, root: PathBuf, reason: String },
     #[error("unknown JSBSim property '{0}'")]
     UnknownProperty(String),
     #[error("a property handle was used with an FDM that did not create it")]

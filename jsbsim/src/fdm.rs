@@ -51,9 +51,7 @@ fn check(status: c_int, err: *mut c_char) -> std::result::Result<(), String> {
     }
     // SAFETY: on failure the shim sets `err` to a NUL-terminated string it
     // allocated with malloc; we copy it and hand it back to the shim's free.
-    let msg = unsafe { CStr::from_ptr(err) }
-        .to_string_lossy()
-        .into_owned();
+    let msg = unsafe { CStr::from_ptr(err) }.to_string_lossy().into_owned();
     // SAFETY: `err` came from the shim's allocator and is freed exactly once.
     unsafe { sys::saa_jsb_free_string(err) };
     Err(msg)
@@ -68,10 +66,7 @@ impl Fdm {
     pub fn new(root: &Path) -> Result<Self> {
         log::install();
         if !root.join("aircraft").is_dir() {
-            return Err(Error::Data {
-                path: root.to_owned(),
-                reason: "no aircraft/ directory".into(),
-            });
+            return Err(Error::Data { path: root.to_owned(), reason: "no aircraft/ directory".into() });
         }
         let c_root = cstring(&root.to_string_lossy())?;
         let mut raw = std::ptr::null_mut();
@@ -79,8 +74,7 @@ impl Fdm {
         // SAFETY: c_root is a valid C string; `raw` and `err` are valid out-pointers.
         let status = unsafe { sys::saa_jsb_new(c_root.as_ptr(), &mut raw, &mut err) };
         check(status, err).map_err(Error::Jsbsim)?;
-        let raw = NonNull::new(raw)
-            .ok_or_else(|| Error::Jsbsim("FGFDMExec allocation returned null".into()))?;
+        let raw = NonNull::new(raw).ok_or_else(|| Error::Jsbsim("FGFDMExec allocation returned null".into()))?;
         Ok(Self {
             raw,
             id: NEXT_FDM_ID.fetch_add(1, Ordering::Relaxed),
@@ -100,35 +94,20 @@ impl Fdm {
 
     /// Loads the aircraft. One FDM holds one model: a second call is an error.
     pub fn load_model(&mut self, model: &str) -> Result<()> {
-        let fail = |reason: String| Error::ModelLoad {
-            model: model.to_owned(),
-            root: self.root.clone(),
-            reason,
-        };
+        let fail = |reason: String| Error::ModelLoad { model: model.to_owned(), root: self.root.clone(), reason };
         if let Some(existing) = &self.model {
-            return Err(fail(format!(
-                "this FDM already holds '{existing}'; make a new one"
-            )));
+            return Err(fail(format!("this FDM already holds '{existing}'; make a new one")));
         }
         if model.is_empty() || model.contains(['/', '\\']) || model.starts_with('.') {
-            return Err(fail(
-                "a model name is a directory name under aircraft/".into(),
-            ));
+            return Err(fail("a model name is a directory name under aircraft/".into()));
         }
-        if !self
-            .root
-            .join("aircraft")
-            .join(model)
-            .join(format!("{model}.xml"))
-            .is_file()
-        {
+        if !self.root.join("aircraft").join(model).join(format!("{model}.xml")).is_file() {
             return Err(fail(format!("there is no aircraft/{model}/{model}.xml")));
         }
         let c_model = cstring(model)?;
         let mut err = std::ptr::null_mut();
         // SAFETY: self.raw is a live FDM; c_model is a valid C string.
-        let status =
-            unsafe { sys::saa_jsb_load_model(self.raw.as_ptr(), c_model.as_ptr(), &mut err) };
+        let status = unsafe { sys::saa_jsb_load_model(self.raw.as_ptr(), c_model.as_ptr(), &mut err) };
         check(status, err).map_err(fail)?;
         self.model = Some(model.to_owned());
         Ok(())
@@ -150,9 +129,7 @@ impl Fdm {
         let mut out: c_int = 0;
         let mut err = std::ptr::null_mut();
         // SAFETY: live FDM, valid C string, valid out-pointers.
-        let status = unsafe {
-            sys::saa_jsb_has_property(self.raw.as_ptr(), c_name.as_ptr(), &mut out, &mut err)
-        };
+        let status = unsafe { sys::saa_jsb_has_property(self.raw.as_ptr(), c_name.as_ptr(), &mut out, &mut err) };
         check(status, err).map_err(Error::Jsbsim)?;
         Ok(out != 0)
     }
@@ -169,24 +146,15 @@ impl Fdm {
         let mut index = 0usize;
         let mut err = std::ptr::null_mut();
         // SAFETY: live FDM, valid C string, valid out-pointers.
-        let status = unsafe {
-            sys::saa_jsb_property_handle(self.raw.as_ptr(), c_name.as_ptr(), &mut index, &mut err)
-        };
+        let status = unsafe { sys::saa_jsb_property_handle(self.raw.as_ptr(), c_name.as_ptr(), &mut index, &mut err) };
         check(status, err).map_err(|_| Error::UnknownProperty(name.to_owned()))?;
-        let p = Property {
-            fdm_id: self.id,
-            index,
-        };
+        let p = Property { fdm_id: self.id, index };
         self.by_name.insert(name.to_owned(), p);
         Ok(p)
     }
 
     fn own(&self, p: Property) -> Result<usize> {
-        if p.fdm_id == self.id {
-            Ok(p.index)
-        } else {
-            Err(Error::ForeignHandle)
-        }
+        if p.fdm_id == self.id { Ok(p.index) } else { Err(Error::ForeignHandle) }
     }
 
     /// Reads a resolved property.
@@ -202,11 +170,7 @@ impl Fdm {
 
     /// Reads several resolved properties in one FFI crossing.
     pub fn get_many(&self, props: &[Property], out: &mut [f64]) -> Result<()> {
-        assert_eq!(
-            props.len(),
-            out.len(),
-            "get_many: one output slot per property"
-        );
+        assert_eq!(props.len(), out.len(), "get_many: one output slot per property");
         let mut indices = [0usize; 64];
         for chunk_start in (0..props.len()).step_by(indices.len()) {
             let chunk = &props[chunk_start..(chunk_start + indices.len()).min(props.len())];
@@ -287,11 +251,7 @@ impl Fdm {
         // SAFETY: live FDM, valid out-pointers.
         let status = unsafe { sys::saa_jsb_run_ic(self.raw.as_ptr(), &mut ok, &mut err) };
         check(status, err).map_err(Error::Jsbsim)?;
-        if ok == 0 {
-            Err(Error::InitialConditions)
-        } else {
-            Ok(())
-        }
+        if ok == 0 { Err(Error::InitialConditions) } else { Ok(()) }
     }
 
     /// Advances one integration step. `Ok(false)` means JSBSim asked to stop
@@ -310,10 +270,7 @@ impl Fdm {
         let mut err = std::ptr::null_mut();
         // SAFETY: live FDM, valid out-pointer.
         let status = unsafe { sys::saa_jsb_trim(self.raw.as_ptr(), mode as c_int, &mut err) };
-        check(status, err).map_err(|reason| Error::TrimFailed {
-            mode: mode as i32,
-            reason,
-        })
+        check(status, err).map_err(|reason| Error::TrimFailed { mode: mode as i32, reason })
     }
 }
 

@@ -33,22 +33,13 @@ fn trims_straight_and_level_across_the_cruise_range() {
     for airspeed in [22.0, 28.0, 35.0] {
         let mut fdm = trimmed_uav(airspeed);
         let throttle = fdm.get_by_name("fcs/throttle-cmd-norm").unwrap();
-        assert!(
-            throttle > 0.05 && throttle < 0.98,
-            "throttle {throttle} at {airspeed} m/s"
-        );
+        assert!(throttle > 0.05 && throttle < 0.98, "throttle {throttle} at {airspeed} m/s");
         run_for(&mut fdm, 20.0);
         let h_m = fdm.get_by_name("position/h-sl-ft").unwrap() * FT;
         let v_mps = fdm.get_by_name("velocities/vt-fps").unwrap() * FT;
         let phi_deg = fdm.get_by_name("attitude/phi-deg").unwrap();
-        assert!(
-            (h_m - 1000.0).abs() < 2.0,
-            "altitude drifted to {h_m} m at {airspeed} m/s"
-        );
-        assert!(
-            (v_mps - airspeed).abs() < 0.2,
-            "airspeed drifted to {v_mps} m/s"
-        );
+        assert!((h_m - 1000.0).abs() < 2.0, "altitude drifted to {h_m} m at {airspeed} m/s");
+        assert!((v_mps - airspeed).abs() < 0.2, "airspeed drifted to {v_mps} m/s");
         assert!(phi_deg.abs() < 0.5, "bank drifted to {phi_deg} deg");
     }
 }
@@ -64,15 +55,9 @@ fn elevator_step_pitches_with_the_right_sign() {
         let q = fdm.get_by_name("velocities/q-rad_sec").unwrap();
         let dtheta = fdm.get_by_name("attitude/theta-deg").unwrap() - theta0;
         if nose_up {
-            assert!(
-                dtheta > 1.0 && q > 0.0,
-                "elevator {step}: dtheta {dtheta} deg, q {q}"
-            );
+            assert!(dtheta > 1.0 && q > 0.0, "elevator {step}: dtheta {dtheta} deg, q {q}");
         } else {
-            assert!(
-                dtheta < -1.0 && q < 0.0,
-                "elevator {step}: dtheta {dtheta} deg, q {q}"
-            );
+            assert!(dtheta < -1.0 && q < 0.0, "elevator {step}: dtheta {dtheta} deg, q {q}");
         }
     }
 }
@@ -98,14 +83,8 @@ fn a_bank_produces_a_turn() {
     }
     let phi_deg = fdm.get_by_name("attitude/phi-deg").unwrap();
     let r = fdm.get_by_name("velocities/r-rad_sec").unwrap();
-    assert!(
-        turned,
-        "right bank did not turn the heading right by 45 deg in 20 s"
-    );
-    assert!(
-        phi_deg > 20.0 && r > 0.0,
-        "bank {phi_deg} deg, yaw rate {r}"
-    );
+    assert!(turned, "right bank did not turn the heading right by 45 deg in 20 s");
+    assert!(phi_deg > 20.0 && r > 0.0, "bank {phi_deg} deg, yaw rate {r}");
 }
 
 #[test]
@@ -115,10 +94,7 @@ fn unknown_properties_are_errors_not_zeros() {
         Err(Error::UnknownProperty(name)) => assert_eq!(name, "velocities/no-such-thing"),
         other => panic!("expected UnknownProperty, got {other:?}"),
     }
-    assert!(matches!(
-        fdm.set_by_name("fcs/elevator-cmd-normm", 0.1),
-        Err(Error::UnknownProperty(_))
-    ));
+    assert!(matches!(fdm.set_by_name("fcs/elevator-cmd-normm", 0.1), Err(Error::UnknownProperty(_))));
     assert!(fdm.has_property("fcs/elevator-cmd-norm").unwrap());
 }
 

@@ -18,22 +18,14 @@ pub struct Geodetic {
 
 impl Geodetic {
     pub fn from_degrees(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Self {
-        Self {
-            lat_rad: lat_deg.to_radians(),
-            lon_rad: lon_deg.to_radians(),
-            alt_m,
-        }
+        Self { lat_rad: lat_deg.to_radians(), lon_rad: lon_deg.to_radians(), alt_m }
     }
 
     pub fn to_ecef(self) -> Vector3<f64> {
         let (sl, cl) = self.lat_rad.sin_cos();
         let (so, co) = self.lon_rad.sin_cos();
         let n = A_M / (1.0 - E2 * sl * sl).sqrt();
-        Vector3::new(
-            (n + self.alt_m) * cl * co,
-            (n + self.alt_m) * cl * so,
-            (n * (1.0 - E2) + self.alt_m) * sl,
-        )
+        Vector3::new((n + self.alt_m) * cl * co, (n + self.alt_m) * cl * so, (n * (1.0 - E2) + self.alt_m) * sl)
     }
 
     /// Inverse of [`Geodetic::to_ecef`] (fixed-point iteration on latitude, sub-millimetre).
@@ -45,35 +37,17 @@ impl Geodetic {
         for _ in 0..8 {
             let sl = lat_rad.sin();
             let n = A_M / (1.0 - E2 * sl * sl).sqrt();
-            alt_m = if lat_rad.cos().abs() > 1e-9 {
-                p / lat_rad.cos() - n
-            } else {
-                ecef.z.abs() - n * (1.0 - E2)
-            };
+            alt_m = if lat_rad.cos().abs() > 1e-9 { p / lat_rad.cos() - n } else { ecef.z.abs() - n * (1.0 - E2) };
             lat_rad = ecef.z.atan2(p * (1.0 - E2 * n / (n + alt_m)));
         }
-        Self {
-            lat_rad,
-            lon_rad,
-            alt_m,
-        }
+        Self { lat_rad, lon_rad, alt_m }
     }
 
     /// Rotation taking ECEF vectors into this point's NED axes.
     pub fn ned_from_ecef(self) -> Matrix3<f64> {
         let (sl, cl) = self.lat_rad.sin_cos();
         let (so, co) = self.lon_rad.sin_cos();
-        Matrix3::new(
-            -sl * co,
-            -sl * so,
-            cl,
-            -so,
-            co,
-            0.0,
-            -cl * co,
-            -cl * so,
-            -sl,
-        )
+        Matrix3::new(-sl * co, -sl * so, cl, -so, co, 0.0, -cl * co, -cl * so, -sl)
     }
 }
 
@@ -87,11 +61,7 @@ pub struct LocalFrame {
 
 impl LocalFrame {
     pub fn new(origin: Geodetic) -> Self {
-        Self {
-            origin,
-            origin_ecef: origin.to_ecef(),
-            ned_from_ecef: origin.ned_from_ecef(),
-        }
+        Self { origin, origin_ecef: origin.to_ecef(), ned_from_ecef: origin.ned_from_ecef() }
     }
 
     pub fn to_ned(&self, p: Geodetic) -> Vector3<f64> {
@@ -115,21 +85,12 @@ mod tests {
 
     #[test]
     fn ecef_round_trip_is_sub_millimetre() {
-        for (lat, lon, alt) in [
-            (47.5, 19.0, 1000.0),
-            (-33.9, 151.2, 10.0),
-            (89.9, -120.0, 5000.0),
-            (0.0, 0.0, 0.0),
-        ] {
+        for (lat, lon, alt) in [(47.5, 19.0, 1000.0), (-33.9, 151.2, 10.0), (89.9, -120.0, 5000.0), (0.0, 0.0, 0.0)] {
             let g = Geodetic::from_degrees(lat, lon, alt);
             let back = Geodetic::from_ecef(g.to_ecef());
             assert!((back.lat_rad - g.lat_rad).abs() < 1e-11);
             assert!((back.lon_rad - g.lon_rad).abs() < 1e-11);
-            assert!(
-                (back.alt_m - g.alt_m).abs() < 1e-3,
-                "{alt} -> {}",
-                back.alt_m
-            );
+            assert!((back.alt_m - g.alt_m).abs() < 1e-3, "{alt} -> {}", back.alt_m);
         }
     }
 

@@ -12,9 +12,7 @@ pub mod messages;
 pub mod time;
 
 pub use geodesy::{Geodetic, LocalFrame};
-pub use messages::{
-    ActuatorCommand, BaroSample, GpsFix, GpsFixType, Guidance, ImuSample, MagSample, PitotSample,
-};
+pub use messages::{ActuatorCommand, BaroSample, GpsFix, GpsFixType, Guidance, ImuSample, MagSample, PitotSample};
 pub use time::SimTime;
 
 /// Standard gravity, m/s².

@@ -76,18 +76,10 @@ impl ActuatorCommand {
     /// output never takes the FDM outside what a servo can do.
     pub fn clamped(self) -> Self {
         let sym = |v: f64| {
-            if v.is_finite() {
-                v.clamp(-1.0, 1.0)
-            } else {
-                0.0
-            }
+            if v.is_finite() { v.clamp(-1.0, 1.0) } else { 0.0 }
         };
         let unit = |v: f64| {
-            if v.is_finite() {
-                v.clamp(0.0, 1.0)
-            } else {
-                0.0
-            }
+            if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 }
         };
         Self {
             aileron: sym(self.aileron),

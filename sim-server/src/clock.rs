@@ -52,22 +52,13 @@ impl Clock {
             if base > MAX_BASE_HZ {
                 return Err(format!(
                     "the rates {:?} need a base rate above {MAX_BASE_HZ} Hz; pick rates with a smaller common multiple",
-                    rates
-                        .iter()
-                        .map(|(n, h)| format!("{n} {h} Hz"))
-                        .collect::<Vec<_>>()
+                    rates.iter().map(|(n, h)| format!("{n} {h} Hz")).collect::<Vec<_>>()
                 ));
             }
         }
         let base_hz = base as u32;
-        let groups = rates
-            .iter()
-            .map(|(name, hz)| RateGroup {
-                name,
-                hz: *hz,
-                period_ticks: base / u64::from(*hz),
-            })
-            .collect();
+        let groups =
+            rates.iter().map(|(name, hz)| RateGroup { name, hz: *hz, period_ticks: base / u64::from(*hz) }).collect();
         Ok(Self { base_hz, groups })
     }
 
@@ -76,11 +67,7 @@ impl Clock {
     }
 
     pub fn group(&self, name: &str) -> RateGroup {
-        *self
-            .groups
-            .iter()
-            .find(|g| g.name == name)
-            .unwrap_or_else(|| panic!("no rate group named {name}"))
+        *self.groups.iter().find(|g| g.name == name).unwrap_or_else(|| panic!("no rate group named {name}"))
     }
 
     pub fn time(&self, tick: u64) -> SimTime {

@@ -14,10 +14,7 @@ pub enum SimError {
     #[error("telemetry: {0}")]
     Telemetry(String),
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
 }
 
 pub type Result<T> = std::result::Result<T, SimError>;

@@ -38,15 +38,7 @@ impl Intruder {
         vel: Vector3<f64>,
         maneuvers: Vec<ManeuverConfig>,
     ) -> Self {
-        Self {
-            name,
-            wingspan_m,
-            length_m,
-            pos_ned_m: pos,
-            vel_ned_mps: vel,
-            maneuvers,
-            turn_rate_radps: 0.0,
-        }
+        Self { name, wingspan_m, length_m, pos_ned_m: pos, vel_ned_mps: vel, maneuvers, turn_rate_radps: 0.0 }
     }
 
     pub fn pos_ned_m(&self) -> Vector3<f64> {
@@ -65,9 +57,7 @@ impl Intruder {
         let mut accel = Vector3::zeros();
         let mut turn = 0.0;
         let horizontal = Vector3::new(self.vel_ned_mps.x, self.vel_ned_mps.y, 0.0);
-        let along = horizontal
-            .try_normalize(1e-9)
-            .unwrap_or_else(Vector3::zeros);
+        let along = horizontal.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
         for m in &self.maneuvers {
             if mid < m.start_s || mid >= m.start_s + m.duration_s {
                 continue;
@@ -95,15 +85,9 @@ impl Intruder {
         } else {
             let (s, c) = angle.sin_cos();
             let (a, b) = (s / turn, (1.0 - c) / turn);
-            (
-                a * vx - b * vy,
-                b * vx + a * vy,
-                c * vx - s * vy,
-                s * vx + c * vy,
-            )
+            (a * vx - b * vy, b * vx + a * vy, c * vx - s * vy, s * vx + c * vy)
         };
-        self.pos_ned_m +=
-            Vector3::new(dx, dy, self.vel_ned_mps.z * dt_s) + 0.5 * accel * dt_s * dt_s;
+        self.pos_ned_m += Vector3::new(dx, dy, self.vel_ned_mps.z * dt_s) + 0.5 * accel * dt_s * dt_s;
         self.vel_ned_mps = Vector3::new(vx1, vy1, self.vel_ned_mps.z) + accel * dt_s;
     }
 
@@ -158,25 +142,14 @@ mod tests {
     fn a_turn_keeps_speed_and_closes_a_circle() {
         let mut m = maneuver(0.0, 1000.0);
         m.turn_rate_dps = Some(3.0); // 120 s per circle
-        let mut i = Intruder::new(
-            "a".into(),
-            11.0,
-            8.0,
-            Vector3::zeros(),
-            Vector3::new(50.0, 0.0, 0.0),
-            vec![m],
-        );
+        let mut i = Intruder::new("a".into(), 11.0, 8.0, Vector3::zeros(), Vector3::new(50.0, 0.0, 0.0), vec![m]);
         for k in 0..(120 * 30) {
             i.step(k as f64 / 120.0, 1.0 / 120.0);
         }
         // A quarter circle to the right: heading east, displaced by the turn radius.
         let r = 50.0 / 3f64.to_radians();
         assert!((i.vel_ned_mps() - Vector3::new(0.0, 50.0, 0.0)).norm() < 1e-6);
-        assert!(
-            (i.pos_ned_m() - Vector3::new(r, r, 0.0)).norm() < 1e-6,
-            "{:?}",
-            i.pos_ned_m()
-        );
+        assert!((i.pos_ned_m() - Vector3::new(r, r, 0.0)).norm() < 1e-6, "{:?}", i.pos_ned_m());
         assert!(i.truth().euler_rad[0] > 0.2, "banked right");
     }
 
@@ -184,14 +157,7 @@ mod tests {
     fn climb_and_acceleration_segments_integrate_exactly() {
         let mut up = maneuver(1.0, 2.0);
         up.vertical_accel_mps2 = Some(1.0);
-        let mut i = Intruder::new(
-            "a".into(),
-            11.0,
-            8.0,
-            Vector3::zeros(),
-            Vector3::new(10.0, 0.0, 0.0),
-            vec![up],
-        );
+        let mut i = Intruder::new("a".into(), 11.0, 8.0, Vector3::zeros(), Vector3::new(10.0, 0.0, 0.0), vec![up]);
         for k in 0..(120 * 4) {
             i.step(k as f64 / 120.0, 1.0 / 120.0);
         }

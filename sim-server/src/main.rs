@@ -65,11 +65,7 @@ fn init_logging(filter: Option<&str>) {
         .map(tracing_subscriber::EnvFilter::new)
         .or_else(|| tracing_subscriber::EnvFilter::try_from_default_env().ok())
         .unwrap_or_else(|| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(true)
-        .init();
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(true).init();
 }
 
 fn main() -> ExitCode {
@@ -86,17 +82,9 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run {
-            scenario,
-            out,
-            seed,
-            fc,
-            realtime,
-            strict,
-            json,
-        } => {
-            let text = std::fs::read_to_string(&scenario)
-                .with_context(|| format!("cannot read {}", scenario.display()))?;
+        Command::Run { scenario, out, seed, fc, realtime, strict, json } => {
+            let text =
+                std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
             let parsed = Scenario::parse(&text, &scenario)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
             let opts = RunOptions {
@@ -108,24 +96,15 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 jsbsim_root: None,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
-            let runtime = tokio::runtime::Builder::new_current_thread()
-                .enable_time()
-                .build()?;
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
             let summary = runtime.block_on(sim_server::run(&scenario, &text, &parsed, &opts))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
                 println!("{}", summary.human());
-                println!(
-                    "summary      {}",
-                    opts.out_dir.join("summary.json").display()
-                );
+                println!("summary      {}", opts.out_dir.join("summary.json").display());
             }
-            Ok(if strict && !summary.pass.passed {
-                ExitCode::from(3)
-            } else {
-                ExitCode::SUCCESS
-            })
+            Ok(if strict && !summary.pass.passed { ExitCode::from(3) } else { ExitCode::SUCCESS })
         }
         Command::Check { scenarios } => {
             let mut bad = 0;
@@ -138,21 +117,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     }
                 }
             }
-            Ok(if bad == 0 {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            })
+            Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Replay { telemetry } => {
             let log = sim_server::telemetry::read_log(&telemetry)?;
             let report = sim_server::replay::replay(&log, &jsbsim::data::default_root()?)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
-            Ok(if report.bit_exact {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(4)
-            })
+            Ok(if report.bit_exact { ExitCode::SUCCESS } else { ExitCode::from(4) })
         }
         Command::DataDir => {
             println!("{}", jsbsim::data::default_root()?.display());

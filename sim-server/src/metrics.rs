@@ -14,10 +14,7 @@ pub struct Minimum {
 
 impl Minimum {
     fn new() -> Self {
-        Self {
-            value_m: f64::INFINITY,
-            t_s: f64::NAN,
-        }
+        Self { value_m: f64::INFINITY, t_s: f64::NAN }
     }
 
     fn offer(&mut self, value_m: f64, t_s: f64) {
@@ -86,18 +83,11 @@ impl Separation {
             self.nmac = true;
             self.nmac_first_t_s = Some(t_s);
         }
-        if horizontal_m < c.well_clear_horizontal_m
-            && vertical_m < c.well_clear_vertical_m
-            && !self.well_clear_lost
-        {
+        if horizontal_m < c.well_clear_horizontal_m && vertical_m < c.well_clear_vertical_m && !self.well_clear_lost {
             self.well_clear_lost = true;
             self.well_clear_first_loss_t_s = Some(t_s);
         }
-        SeparationSample {
-            range_3d_m,
-            horizontal_m,
-            vertical_m,
-        }
+        SeparationSample { range_3d_m, horizontal_m, vertical_m }
     }
 }
 

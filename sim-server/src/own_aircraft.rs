@@ -5,10 +5,7 @@ use crate::error::{Result, SimError};
 use crate::scenario::OwnConfig;
 use jsbsim::{Fdm, Property, TrimMode};
 use nalgebra::Vector3;
-use saa_types::{
-    ActuatorCommand, FT_TO_M, Geodetic, KT_TO_MPS, LocalFrame, M_TO_FT, PSF_TO_PA,
-    SLUG_FT3_TO_KG_M3,
-};
+use saa_types::{ActuatorCommand, FT_TO_M, Geodetic, KT_TO_MPS, LocalFrame, M_TO_FT, PSF_TO_PA, SLUG_FT3_TO_KG_M3};
 use serde::Serialize;
 use std::path::Path;
 
@@ -122,18 +119,12 @@ impl OwnAircraft {
         ];
         for (property, value) in ic {
             fdm.set_by_name(property, value)?;
-            init_ops.push(InitOp::Set {
-                property: property.into(),
-                value,
-            });
+            init_ops.push(InitOp::Set { property: property.into(), value });
         }
         fdm.run_ic()?;
         init_ops.push(InitOp::RunIc);
         fdm.set_by_name("propulsion/set-running", -1.0)?;
-        init_ops.push(InitOp::Set {
-            property: "propulsion/set-running".into(),
-            value: -1.0,
-        });
+        init_ops.push(InitOp::Set { property: "propulsion/set-running".into(), value: -1.0 });
         if cfg.trim {
             fdm.trim(TrimMode::Full).map_err(|e| {
                 SimError::Setup(format!(
@@ -141,22 +132,12 @@ impl OwnAircraft {
                     cfg.model, cfg.airspeed_mps, cfg.alt_m
                 ))
             })?;
-            init_ops.push(InitOp::Trim {
-                mode: TrimMode::Full as i32,
-            });
+            init_ops.push(InitOp::Trim { mode: TrimMode::Full as i32 });
         }
 
-        let truth_props = TRUTH_PROPERTIES
-            .iter()
-            .map(|p| fdm.property(p))
-            .collect::<jsbsim::Result<Vec<_>>>()?;
-        let mut input_names: Vec<String> = [
-            "fcs/aileron-cmd-norm",
-            "fcs/elevator-cmd-norm",
-            "fcs/rudder-cmd-norm",
-        ]
-        .map(String::from)
-        .to_vec();
+        let truth_props = TRUTH_PROPERTIES.iter().map(|p| fdm.property(p)).collect::<jsbsim::Result<Vec<_>>>()?;
+        let mut input_names: Vec<String> =
+            ["fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm"].map(String::from).to_vec();
         // One throttle per engine: a stock twin gets both.
         for i in 0..16 {
             let name = format!("fcs/throttle-cmd-norm[{i}]");
@@ -172,21 +153,9 @@ impl OwnAircraft {
                 cfg.model
             )));
         }
-        let input_props = input_names
-            .iter()
-            .map(|p| fdm.property(p))
-            .collect::<jsbsim::Result<Vec<_>>>()?;
+        let input_props = input_names.iter().map(|p| fdm.property(p)).collect::<jsbsim::Result<Vec<_>>>()?;
         let truth_buf = vec![0.0; truth_props.len()];
-        Ok(Self {
-            fdm,
-            frame,
-            truth_props,
-            truth_buf,
-            input_props,
-            input_names,
-            init_ops,
-            dt_s,
-        })
+        Ok(Self { fdm, frame, truth_props, truth_buf, input_props, input_names, init_ops, dt_s })
     }
 
     pub fn model(&self) -> &str {
@@ -220,11 +189,7 @@ impl OwnAircraft {
     pub fn truth(&mut self) -> Result<OwnTruth> {
         self.fdm.get_many(&self.truth_props, &mut self.truth_buf)?;
         let v = &self.truth_buf;
-        let geo = Geodetic {
-            lat_rad: v[1],
-            lon_rad: v[2],
-            alt_m: v[3] * FT_TO_M,
-        };
+        let geo = Geodetic { lat_rad: v[1], lon_rad: v[2], alt_m: v[3] * FT_TO_M };
         let pos = self.frame.to_ned(geo);
         // Velocity in the aircraft's local NED, rotated into the origin's NED axes.
         let vel_local = Vector3::new(v[4], v[5], v[6]) * FT_TO_M;
@@ -278,9 +243,7 @@ impl OwnAircraft {
         if self.fdm.run()? {
             Ok(())
         } else {
-            Err(SimError::Setup(
-                "JSBSim stopped the simulation (simulation/terminate)".into(),
-            ))
+            Err(SimError::Setup("JSBSim stopped the simulation (simulation/terminate)".into()))
         }
     }
 }

@@ -45,10 +45,8 @@ pub fn replay(log: &LogContents, root: &Path) -> Result<ReplayReport> {
     let bad = |what: &str, e: serde_json::Error| SimError::Telemetry(format!("{what}: {e}"));
     let model = meta(log, "model")?;
     let dt_s: f64 = serde_json::from_str(meta(log, "fdm_dt_s")?).map_err(|e| bad("fdm_dt_s", e))?;
-    let init: Vec<InitOp> =
-        serde_json::from_str(meta(log, "init_ops")?).map_err(|e| bad("init_ops", e))?;
-    let inputs: Vec<String> =
-        serde_json::from_str(meta(log, "fdm_inputs")?).map_err(|e| bad("fdm_inputs", e))?;
+    let init: Vec<InitOp> = serde_json::from_str(meta(log, "init_ops")?).map_err(|e| bad("init_ops", e))?;
+    let inputs: Vec<String> = serde_json::from_str(meta(log, "fdm_inputs")?).map_err(|e| bad("fdm_inputs", e))?;
 
     let mut fdm = Fdm::with_model(root, model)?;
     fdm.set_dt(dt_s)?;
@@ -63,10 +61,7 @@ pub fn replay(log: &LogContents, root: &Path) -> Result<ReplayReport> {
             })?,
         }
     }
-    let input_props = inputs
-        .iter()
-        .map(|n| fdm.property(n))
-        .collect::<jsbsim::Result<Vec<_>>>()?;
+    let input_props = inputs.iter().map(|n| fdm.property(n)).collect::<jsbsim::Result<Vec<_>>>()?;
     // The same properties and unit conversions as the run's truth record.
     let read = [
         "position/lat-geod-rad",
@@ -79,12 +74,8 @@ pub fn replay(log: &LogContents, root: &Path) -> Result<ReplayReport> {
     .map(|n| fdm.property(n));
     let read = read.into_iter().collect::<jsbsim::Result<Vec<_>>>()?;
 
-    let truths = log
-        .topic::<Truth>("/own/truth")
-        .collect::<Result<Vec<_>>>()?;
-    let steps = log
-        .topic::<FdmInputs>("/fdm/inputs")
-        .collect::<Result<Vec<_>>>()?;
+    let truths = log.topic::<Truth>("/own/truth").collect::<Result<Vec<_>>>()?;
+    let steps = log.topic::<FdmInputs>("/fdm/inputs").collect::<Result<Vec<_>>>()?;
     if truths.len() != steps.len() + 1 {
         return Err(SimError::Telemetry(format!(
             "{} truth records for {} steps: the log is incomplete",
@@ -92,46 +83,30 @@ pub fn replay(log: &LogContents, root: &Path) -> Result<ReplayReport> {
             steps.len()
         )));
     }
-    let mut report = ReplayReport {
-        steps: 0,
-        bit_exact: true,
-        max_position_error_m: 0.0,
-        max_attitude_error_rad: 0.0,
-    };
+    let mut report = ReplayReport { steps: 0, bit_exact: true, max_position_error_m: 0.0, max_attitude_error_rad: 0.0 };
     let mut values = vec![0.0; read.len()];
     for (k, (_, truth)) in truths.iter().enumerate() {
         fdm.get_many(&read, &mut values)?;
-        let [lat_rad, lon_rad, alt_ft, phi, theta, psi] = [
-            values[0], values[1], values[2], values[3], values[4], values[5],
-        ];
-        let (lat, lon, alt) = (
-            lat_rad.to_degrees(),
-            lon_rad.to_degrees(),
-            alt_ft * saa_types::FT_TO_M,
-        );
-        let exact = lat == truth.lat_deg
-            && lon == truth.lon_deg
-            && alt == truth.alt_m
-            && [phi, theta, psi] == truth.euler_rad;
+        let [lat_rad, lon_rad, alt_ft, phi, theta, psi] =
+            [values[0], values[1], values[2], values[3], values[4], values[5]];
+        let (lat, lon, alt) = (lat_rad.to_degrees(), lon_rad.to_degrees(), alt_ft * saa_types::FT_TO_M);
+        let exact =
+            lat == truth.lat_deg && lon == truth.lon_deg && alt == truth.alt_m && [phi, theta, psi] == truth.euler_rad;
         report.bit_exact &= exact;
         let dn = (lat - truth.lat_deg).to_radians() * 6_371_000.0;
-        let de =
-            (lon - truth.lon_deg).to_radians() * 6_371_000.0 * truth.lat_deg.to_radians().cos();
+        let de = (lon - truth.lon_deg).to_radians() * 6_371_000.0 * truth.lat_deg.to_radians().cos();
         let dpos = (dn * dn + de * de + (alt - truth.alt_m).powi(2)).sqrt();
         report.max_position_error_m = report.max_position_error_m.max(dpos);
         let datt = (0..3)
             .map(|i| {
                 let d = [phi, theta, psi][i] - truth.euler_rad[i];
-                (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                    - std::f64::consts::PI
+                (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
             })
             .fold(0.0f64, |m, d| m.max(d.abs()));
         report.max_attitude_error_rad = report.max_attitude_error_rad.max(datt);
         if let Some((_, step)) = steps.get(k) {
             if step.step != k as u64 || step.values.len() != input_props.len() {
-                return Err(SimError::Telemetry(format!(
-                    "FDM input record {k} is malformed"
-                )));
+                return Err(SimError::Telemetry(format!("FDM input record {k} is malformed")));
             }
             for (p, v) in input_props.iter().zip(&step.values) {
                 fdm.set(*p, *v)?;

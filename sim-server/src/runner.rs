@@ -70,52 +70,31 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
             let name = cfg.name.clone().unwrap_or_else(|| format!("intruder-{i}"));
             let (pos, vel) = match (&cfg.encounter, &cfg.initial) {
                 (Some(e), _) => {
-                    let st =
-                        encounter_start(own_pos, own_vel, s.own.heading_deg, e).map_err(|m| {
-                            SimError::Setup(format!("intruder[{i}].encounter.bearing_deg: {m}"))
-                        })?;
+                    let st = encounter_start(own_pos, own_vel, s.own.heading_deg, e)
+                        .map_err(|m| SimError::Setup(format!("intruder[{i}].encounter.bearing_deg: {m}")))?;
                     (st.position_ned_m, st.velocity_ned_mps)
                 }
                 (None, Some(init)) => {
                     let pos = match (init.position_ned_m, init.lat_deg, init.lon_deg, init.alt_m) {
                         (Some(p), ..) => Vector3::from(p),
-                        (None, Some(lat), Some(lon), Some(alt)) => {
-                            frame.to_ned(Geodetic::from_degrees(lat, lon, alt))
-                        }
+                        (None, Some(lat), Some(lon), Some(alt)) => frame.to_ned(Geodetic::from_degrees(lat, lon, alt)),
                         _ => {
-                            return Err(SimError::Setup(format!(
-                                "intruder[{i}].initial has no position"
-                            )));
+                            return Err(SimError::Setup(format!("intruder[{i}].initial has no position")));
                         }
                     };
                     (pos, Vector3::from(init.velocity_ned_mps))
                 }
                 (None, None) => return Err(SimError::Setup(format!("intruder[{i}] has no start"))),
             };
-            Ok(Intruder::new(
-                name,
-                cfg.wingspan_m,
-                cfg.length_m,
-                pos,
-                vel,
-                cfg.maneuvers.clone(),
-            ))
+            Ok(Intruder::new(name, cfg.wingspan_m, cfg.length_m, pos, vel, cfg.maneuvers.clone()))
         })
         .collect()
 }
 
 /// Runs one scenario to the end and writes `summary.json` and `telemetry.mcap` into `opts.out_dir`.
-pub async fn run(
-    scenario_path: &Path,
-    scenario_text: &str,
-    scenario: &Scenario,
-    opts: &RunOptions,
-) -> Result<Summary> {
+pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario, opts: &RunOptions) -> Result<Summary> {
     let seed = opts.seed.unwrap_or(scenario.seed);
-    let fc_spec_text = opts
-        .fc
-        .clone()
-        .unwrap_or_else(|| scenario.flight_controller.spec.clone());
+    let fc_spec_text = opts.fc.clone().unwrap_or_else(|| scenario.flight_controller.spec.clone());
     let fc_spec = ControllerSpec::parse(&fc_spec_text)?;
 
     let sensors = &scenario.sensors;
@@ -130,23 +109,14 @@ pub async fn run(
     ])
     .map_err(SimError::Setup)?;
     let fdm_group = clock.group("fdm");
-    let groups = [
-        clock.group("imu"),
-        clock.group("mag"),
-        clock.group("baro"),
-        clock.group("pitot"),
-        clock.group("gps"),
-    ];
+    let groups =
+        [clock.group("imu"), clock.group("mag"), clock.group("baro"), clock.group("pitot"), clock.group("gps")];
     let ctrl_group = clock.group("controller");
     let dt_s = fdm_group.period_s();
 
     let origin = match &scenario.origin {
         Some(o) => Geodetic::from_degrees(o.lat_deg, o.lon_deg, o.alt_m),
-        None => Geodetic::from_degrees(
-            scenario.own.lat_deg,
-            scenario.own.lon_deg,
-            scenario.own.alt_m,
-        ),
+        None => Geodetic::from_degrees(scenario.own.lat_deg, scenario.own.lon_deg, scenario.own.alt_m),
     };
     let frame = LocalFrame::new(origin);
 
@@ -155,17 +125,10 @@ pub async fn run(
         None => jsbsim::data::default_root()?,
     };
     let located = |field: &str, message: String| {
-        SimError::Scenario(Scenario::error_at(
-            scenario_text,
-            scenario_path,
-            field,
-            message,
-        ))
+        SimError::Scenario(Scenario::error_at(scenario_text, scenario_path, field, message))
     };
     let mut own = OwnAircraft::new(&root, &scenario.own, frame, dt_s).map_err(|e| match e {
-        SimError::Jsbsim(e @ jsbsim::Error::ModelLoad { .. }) => {
-            located("own.model", e.to_string())
-        }
+        SimError::Jsbsim(e @ jsbsim::Error::ModelLoad { .. }) => located("own.model", e.to_string()),
         SimError::Setup(m) if m.contains("cannot trim") => located("own.airspeed_mps", m),
         other => other,
     })?;
@@ -177,15 +140,9 @@ pub async fn run(
         }
         other => other,
     })?;
-    let mut separations: Vec<Separation> = intruders
-        .iter()
-        .map(|i| Separation::new(i.name.clone()))
-        .collect();
+    let mut separations: Vec<Separation> = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
 
-    std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io {
-        path: opts.out_dir.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
     let mut log = Telemetry::create(&opts.out_dir.join("telemetry.mcap"))?;
     let mut meta = BTreeMap::new();
     meta.insert("format_version".into(), "1".into());
@@ -195,10 +152,7 @@ pub async fn run(
     meta.insert("jsbsim_version".into(), jsbsim::version().to_owned());
     meta.insert("jsbsim_data".into(), jsbsim::data::DATA_KEY.to_owned());
     meta.insert("model".into(), own.model().to_owned());
-    meta.insert(
-        "fdm_dt_s".into(),
-        serde_json::to_string(&dt_s).unwrap_or_default(),
-    );
+    meta.insert("fdm_dt_s".into(), serde_json::to_string(&dt_s).unwrap_or_default());
     meta.insert("fdm_rate_hz".into(), fdm_group.hz.to_string());
     meta.insert("base_rate_hz".into(), clock.base_hz().to_string());
     meta.insert("init_ops".into(), json(own.init_ops()));
@@ -209,10 +163,7 @@ pub async fn run(
 
     let initial_cmd = own.initial_command()?;
     let mut controller: Box<dyn FlightController> = match fc_spec {
-        ControllerSpec::Loopback => Box::new(Loopback::new(
-            scenario.flight_controller.autopilot.clone(),
-            initial_cmd,
-        )),
+        ControllerSpec::Loopback => Box::new(Loopback::new(scenario.flight_controller.autopilot.clone(), initial_cmd)),
     };
     let mut imu = Imu::new(sensors.imu.clone(), seed);
     let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
@@ -229,14 +180,7 @@ pub async fn run(
     let mut cmd = initial_cmd;
     let mut counts = Counts::default();
     let mut fdm_step: u64 = 0;
-    let mut seps = vec![
-        SeparationSample {
-            range_3d_m: 0.0,
-            horizontal_m: 0.0,
-            vertical_m: 0.0
-        };
-        intruders.len()
-    ];
+    let mut seps = vec![SeparationSample { range_3d_m: 0.0, horizontal_m: 0.0, vertical_m: 0.0 }; intruders.len()];
     let mut intruder_truths = Vec::with_capacity(intruders.len());
 
     #[allow(clippy::disallowed_methods)]
@@ -275,13 +219,7 @@ pub async fn run(
             }
             log.write("/own/truth", t, &truth)?;
             if !intruders.is_empty() {
-                log.write(
-                    "/intruders/truth",
-                    t,
-                    &Intruders {
-                        intruders: &intruder_truths,
-                    },
-                )?;
+                log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
             }
         }
@@ -332,14 +270,7 @@ pub async fn run(
         }
         if fdm_due {
             let written = own.apply(&cmd)?;
-            log.write(
-                "/fdm/inputs",
-                t,
-                &FdmInputs {
-                    step: fdm_step,
-                    values: &written,
-                },
-            )?;
+            log.write("/fdm/inputs", t, &FdmInputs { step: fdm_step, values: &written })?;
             own.step()?;
             for intr in &mut intruders {
                 intr.step(t_s, dt_s);
@@ -359,11 +290,7 @@ pub async fn run(
 
     let simulated_s = clock.time(end_tick).seconds();
     let overall = |f: fn(&Separation) -> (f64, f64)| {
-        separations
-            .iter()
-            .map(f)
-            .filter(|(v, _)| v.is_finite())
-            .min_by(|a, b| a.0.total_cmp(&b.0))
+        separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
     };
     let min3d = overall(|s| (s.min_3d.value_m, s.min_3d.t_s));
     let minh = overall(|s| (s.min_horizontal.value_m, s.min_horizontal.t_s));
@@ -381,9 +308,7 @@ pub async fn run(
     if let (Some(limit), Some((min, _))) = (scenario.pass.min_separation_m, min3d)
         && min < limit
     {
-        failures.push(format!(
-            "minimum separation {min:.1} m is below pass.min_separation_m = {limit} m"
-        ));
+        failures.push(format!("minimum separation {min:.1} m is below pass.min_separation_m = {limit} m"));
     }
 
     let summary = Summary {
@@ -399,11 +324,7 @@ pub async fn run(
         flight_controller: fc_spec.to_string(),
         simulated_s,
         wall_s,
-        real_time_factor: if wall_s > 0.0 {
-            simulated_s / wall_s
-        } else {
-            f64::INFINITY
-        },
+        real_time_factor: if wall_s > 0.0 { simulated_s / wall_s } else { f64::INFINITY },
         realtime: opts.realtime,
         deadline_misses: opts.realtime.then_some(deadline_misses),
         max_lateness_s: opts.realtime.then_some(max_lateness.as_secs_f64()),
@@ -423,16 +344,12 @@ pub async fn run(
         telemetry_sha256: telemetry.sha256.clone(),
         telemetry,
         intruders: separations,
-        pass: PassResult {
-            passed: failures.is_empty(),
-            failures,
-        },
+        pass: PassResult { passed: failures.is_empty(), failures },
         counts,
         interrupted: false,
     };
     let path = opts.out_dir.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;
     std::fs::write(&path, text + "\n").map_err(|source| SimError::Io { path, source })?;
     Ok(summary)
 }

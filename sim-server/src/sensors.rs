@@ -54,12 +54,7 @@ impl Imu {
         let mut noise = Noise::new(seed, 1);
         let gyro_bias_radps = noise.gauss3(cfg.gyro_bias_dps.to_radians());
         let accel_bias_mps2 = noise.gauss3(cfg.accel_bias_mps2);
-        Self {
-            cfg,
-            noise,
-            gyro_bias_radps,
-            accel_bias_mps2,
-        }
+        Self { cfg, noise, gyro_bias_radps, accel_bias_mps2 }
     }
 
     pub fn sample(&mut self, t_s: f64, truth: &OwnTruth) -> ImuSample {
@@ -69,11 +64,7 @@ impl Imu {
         let accel = Vector3::from(truth.specific_force_body_mps2)
             + self.accel_bias_mps2
             + self.noise.gauss3(self.cfg.accel_noise_mps2);
-        ImuSample {
-            t_s,
-            gyro_body_radps: gyro.into(),
-            accel_body_mps2: accel.into(),
-        }
+        ImuSample { t_s, gyro_body_radps: gyro.into(), accel_body_mps2: accel.into() }
     }
 }
 
@@ -88,21 +79,14 @@ impl Magnetometer {
     pub fn new(cfg: MagConfig, seed: u64) -> Self {
         let mut noise = Noise::new(seed, 2);
         let bias_ut = noise.gauss3(cfg.bias_ut);
-        Self {
-            cfg,
-            noise,
-            bias_ut,
-        }
+        Self { cfg, noise, bias_ut }
     }
 
     pub fn sample(&mut self, t_s: f64, truth: &OwnTruth) -> MagSample {
         let field = body_from_ned(truth.euler_rad) * Vector3::from(self.cfg.field_ned_ut)
             + self.bias_ut
             + self.noise.gauss3(self.cfg.noise_ut);
-        MagSample {
-            t_s,
-            field_body_ut: field.into(),
-        }
+        MagSample { t_s, field_body_ut: field.into() }
     }
 }
 
@@ -117,11 +101,7 @@ impl Barometer {
     pub fn new(cfg: BaroConfig, seed: u64) -> Self {
         let mut noise = Noise::new(seed, 3);
         let bias_pa = noise.gauss(cfg.bias_pa);
-        Self {
-            cfg,
-            noise,
-            bias_pa,
-        }
+        Self { cfg, noise, bias_pa }
     }
 
     pub fn sample(&mut self, t_s: f64, truth: &OwnTruth) -> BaroSample {
@@ -144,19 +124,12 @@ impl Pitot {
     pub fn new(cfg: PitotConfig, seed: u64) -> Self {
         let mut noise = Noise::new(seed, 4);
         let bias_pa = noise.gauss(cfg.bias_pa);
-        Self {
-            cfg,
-            noise,
-            bias_pa,
-        }
+        Self { cfg, noise, bias_pa }
     }
 
     pub fn sample(&mut self, t_s: f64, truth: &OwnTruth) -> PitotSample {
         let impact = impact_pressure_pa(truth.mach, truth.static_pa);
-        PitotSample {
-            t_s,
-            differential_pa: impact + self.bias_pa + self.noise.gauss(self.cfg.noise_pa),
-        }
+        PitotSample { t_s, differential_pa: impact + self.bias_pa + self.noise.gauss(self.cfg.noise_pa) }
     }
 }
 
@@ -179,14 +152,7 @@ impl Gps {
             noise.gauss(cfg.horizontal_sigma_m),
             noise.gauss(cfg.vertical_sigma_m),
         );
-        Self {
-            cfg,
-            noise,
-            frame,
-            error_ned_m,
-            last_t_s: None,
-            pending: VecDeque::new(),
-        }
+        Self { cfg, noise, frame, error_ned_m, last_t_s: None, pending: VecDeque::new() }
     }
 
     /// Takes a measurement at `t_s`; it is delivered `latency_s` later.
@@ -202,9 +168,7 @@ impl Gps {
             self.error_ned_m = phi * self.error_ned_m + k * drive;
         }
         self.last_t_s = Some(t_s);
-        let reported = self
-            .frame
-            .to_geodetic(Vector3::from(truth.pos_ned_m) + self.error_ned_m);
+        let reported = self.frame.to_geodetic(Vector3::from(truth.pos_ned_m) + self.error_ned_m);
         let vel = Vector3::from(truth.vel_ned_mps) + self.noise.gauss3(self.cfg.velocity_sigma_mps);
         self.pending.push_back(GpsFix {
             t_valid_s: t_s,
@@ -223,11 +187,7 @@ impl Gps {
     pub fn deliver(&mut self, t_s: f64) -> Option<GpsFix> {
         let mut newest = None;
         // A hair of tolerance: delivery times are sums of floats.
-        while self
-            .pending
-            .front()
-            .is_some_and(|f| f.t_delivered_s <= t_s + 1e-9)
-        {
+        while self.pending.front().is_some_and(|f| f.t_delivered_s <= t_s + 1e-9) {
             newest = self.pending.pop_front();
         }
         newest
@@ -268,24 +228,12 @@ mod tests {
     #[test]
     fn noise_is_seeded_and_per_sensor() {
         let t = level_truth();
-        let a: Vec<_> = (0..5)
-            .map(|_| ())
-            .scan(Imu::new(ImuConfig::default(), 7), |imu, _| {
-                Some(imu.sample(0.0, &t))
-            })
-            .collect();
-        let b: Vec<_> = (0..5)
-            .map(|_| ())
-            .scan(Imu::new(ImuConfig::default(), 7), |imu, _| {
-                Some(imu.sample(0.0, &t))
-            })
-            .collect();
-        let c: Vec<_> = (0..5)
-            .map(|_| ())
-            .scan(Imu::new(ImuConfig::default(), 8), |imu, _| {
-                Some(imu.sample(0.0, &t))
-            })
-            .collect();
+        let a: Vec<_> =
+            (0..5).map(|_| ()).scan(Imu::new(ImuConfig::default(), 7), |imu, _| Some(imu.sample(0.0, &t))).collect();
+        let b: Vec<_> =
+            (0..5).map(|_| ()).scan(Imu::new(ImuConfig::default(), 7), |imu, _| Some(imu.sample(0.0, &t))).collect();
+        let c: Vec<_> =
+            (0..5).map(|_| ()).scan(Imu::new(ImuConfig::default(), 8), |imu, _| Some(imu.sample(0.0, &t))).collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
     }
@@ -293,35 +241,21 @@ mod tests {
     #[test]
     fn imu_statistics_match_the_configuration() {
         let t = level_truth();
-        let cfg = ImuConfig {
-            gyro_bias_dps: 0.0,
-            accel_bias_mps2: 0.0,
-            ..ImuConfig::default()
-        };
+        let cfg = ImuConfig { gyro_bias_dps: 0.0, accel_bias_mps2: 0.0, ..ImuConfig::default() };
         let mut imu = Imu::new(cfg.clone(), 3);
         let n = 20_000;
-        let samples: Vec<f64> = (0..n)
-            .map(|_| imu.sample(0.0, &t).gyro_body_radps[0])
-            .collect();
+        let samples: Vec<f64> = (0..n).map(|_| imu.sample(0.0, &t).gyro_body_radps[0]).collect();
         let mean = samples.iter().sum::<f64>() / n as f64;
         let sd = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
         assert!(mean.abs() < 3.0 * cfg.gyro_noise_dps.to_radians() / (n as f64).sqrt() + 1e-12);
-        assert!(
-            (sd / cfg.gyro_noise_dps.to_radians() - 1.0).abs() < 0.03,
-            "sd {sd}"
-        );
+        assert!((sd / cfg.gyro_noise_dps.to_radians() - 1.0).abs() < 0.03, "sd {sd}");
     }
 
     #[test]
     fn magnetometer_rotates_the_field_into_body_axes() {
         let mut t = level_truth();
         t.euler_rad = [0.0, 0.0, 90f64.to_radians()]; // heading east
-        let cfg = MagConfig {
-            noise_ut: 0.0,
-            bias_ut: 0.0,
-            field_ned_ut: [20.0, 0.0, 40.0],
-            ..MagConfig::default()
-        };
+        let cfg = MagConfig { noise_ut: 0.0, bias_ut: 0.0, field_ned_ut: [20.0, 0.0, 40.0], ..MagConfig::default() };
         let m = Magnetometer::new(cfg, 1).sample(0.0, &t);
         // North lies to the left (−y body) when heading east.
         assert!(
@@ -340,11 +274,7 @@ mod tests {
         assert!(gps.deliver(0.05).is_none());
         let fix = gps.deliver(0.1).expect("delivered at latency");
         assert_eq!(fix.t_valid_s, 0.0);
-        let pos = frame.to_ned(saa_types::Geodetic::from_degrees(
-            fix.lat_deg,
-            fix.lon_deg,
-            fix.alt_m,
-        ));
+        let pos = frame.to_ned(saa_types::Geodetic::from_degrees(fix.lat_deg, fix.lon_deg, fix.alt_m));
         assert!((pos - Vector3::new(0.0, 0.0, -1000.0)).norm() < 20.0);
     }
 }

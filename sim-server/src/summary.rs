@@ -92,11 +92,7 @@ impl Summary {
             "scenario     {} (seed {}){}\n",
             self.scenario,
             self.seed,
-            if self.interrupted {
-                "  [interrupted]"
-            } else {
-                ""
-            }
+            if self.interrupted { "  [interrupted]" } else { "" }
         );
         s += &format!(
             "aircraft     {} on JSBSim {} at {} Hz; flight controller: {}\n",
@@ -112,11 +108,7 @@ impl Summary {
                 _ => String::new(),
             }
         );
-        s += &format!(
-            "min 3-D      {}  {}\n",
-            opt_m(self.min_separation_3d_m),
-            opt_s(self.min_separation_3d_t_s)
-        );
+        s += &format!("min 3-D      {}  {}\n", opt_m(self.min_separation_3d_m), opt_s(self.min_separation_3d_t_s));
         s += &format!(
             "min horiz.   {}  {}\n",
             opt_m(self.min_separation_horizontal_m),
@@ -127,17 +119,9 @@ impl Summary {
             opt_m(self.min_separation_vertical_m),
             opt_s(self.min_separation_vertical_t_s)
         );
-        s += &format!(
-            "NMAC         {}    well clear lost: {}\n",
-            yes_no(self.nmac),
-            yes_no(self.well_clear_lost)
-        );
+        s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
         s += "detection    not in the loop yet (no rendering/vision)\n";
-        s += &format!(
-            "telemetry    {} ({} messages)\n",
-            self.telemetry.path.display(),
-            self.telemetry.messages
-        );
+        s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
         s += &format!("sha256       {}\n", self.telemetry_sha256);
         s += &format!("verdict      {verdict}");
         for f in &self.pass.failures {

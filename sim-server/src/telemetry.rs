@@ -35,10 +35,7 @@ pub struct Telemetry {
 
 impl std::fmt::Debug for Telemetry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Telemetry")
-            .field("path", &self.path)
-            .field("messages", &self.messages)
-            .finish()
+        f.debug_struct("Telemetry").field("path", &self.path).field("messages", &self.messages).finish()
     }
 }
 
@@ -48,10 +45,7 @@ fn mcap_err(e: mcap::McapError) -> SimError {
 
 impl Telemetry {
     pub fn create(path: &Path) -> Result<Self> {
-        let file = File::create(path).map_err(|source| SimError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        let file = File::create(path).map_err(|source| SimError::Io { path: path.to_owned(), source })?;
         // zstd level 1 on the calling thread: compression was half the loop's
         // time at the default level, and suites run one job per core anyway.
         let options = mcap::WriteOptions::new()
@@ -83,52 +77,32 @@ impl Telemetry {
             self.hasher.update(v.as_bytes());
         }
         self.writer
-            .write_metadata(&mcap::records::Metadata {
-                name: name.to_owned(),
-                metadata: entries,
-            })
+            .write_metadata(&mcap::records::Metadata { name: name.to_owned(), metadata: entries })
             .map_err(mcap_err)
     }
 
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
-    pub fn write<T: Serialize>(
-        &mut self,
-        topic: &'static str,
-        t: SimTime,
-        message: &T,
-    ) -> Result<()> {
+    pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
         let channel_id = match self.channels.get(topic) {
             Some(id) => *id,
             None => {
-                let id = self
-                    .writer
-                    .add_channel(0, topic, "json", &BTreeMap::new())
-                    .map_err(mcap_err)?;
+                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
                 self.channels.insert(topic, id);
                 id
             }
         };
         self.scratch.clear();
-        serde_json::to_writer(&mut self.scratch, message)
-            .map_err(|e| SimError::Telemetry(e.to_string()))?;
+        serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
         let log_time = t.nanos();
         self.hasher.update(topic.as_bytes());
         self.hasher.update([0]);
         self.hasher.update(log_time.to_le_bytes());
-        self.hasher
-            .update((self.scratch.len() as u64).to_le_bytes());
+        self.hasher.update((self.scratch.len() as u64).to_le_bytes());
         self.hasher.update(&self.scratch);
         let seq = self.sequence.entry(channel_id).or_insert(0);
         *seq += 1;
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: *seq,
-            log_time,
-            publish_time: log_time,
-        };
-        self.writer
-            .write_to_known_channel(&header, &self.scratch)
-            .map_err(mcap_err)?;
+        let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
+        self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
         self.messages += 1;
         Ok(())
     }
@@ -140,11 +114,7 @@ impl Telemetry {
 
     pub fn finish(mut self) -> Result<TelemetryInfo> {
         self.writer.finish().map_err(mcap_err)?;
-        Ok(TelemetryInfo {
-            path: self.path,
-            messages: self.messages,
-            sha256: hex(&self.hasher.finalize()),
-        })
+        Ok(TelemetryInfo { path: self.path, messages: self.messages, sha256: hex(&self.hasher.finalize()) })
     }
 }
 
@@ -172,23 +142,17 @@ impl LogContents {
         &'a self,
         topic: &'a str,
     ) -> impl Iterator<Item = Result<(u64, T)>> + 'a {
-        self.messages
-            .iter()
-            .filter(move |m| m.topic == topic)
-            .map(|m| {
-                serde_json::from_slice(&m.data)
-                    .map(|v| (m.log_time_ns, v))
-                    .map_err(|e| SimError::Telemetry(format!("{}: {e}", m.topic)))
-            })
+        self.messages.iter().filter(move |m| m.topic == topic).map(|m| {
+            serde_json::from_slice(&m.data)
+                .map(|v| (m.log_time_ns, v))
+                .map_err(|e| SimError::Telemetry(format!("{}: {e}", m.topic)))
+        })
     }
 }
 
 /// Reads a whole telemetry file written by [`Telemetry`].
 pub fn read_log(path: &Path) -> Result<LogContents> {
-    let bytes = std::fs::read(path).map_err(|source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| SimError::Io { path: path.to_owned(), source })?;
     let mut metadata = BTreeMap::new();
     for record in mcap::read::LinearReader::new(&bytes).map_err(mcap_err)? {
         if let mcap::records::Record::Metadata(m) = record.map_err(mcap_err)?

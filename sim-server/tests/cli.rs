@@ -12,11 +12,7 @@ fn repo() -> PathBuf {
 }
 
 fn run(args: &[&str]) -> Output {
-    saa_sim()
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("saa-sim runs")
+    saa_sim().args(args).current_dir(repo()).output().expect("saa-sim runs")
 }
 
 fn stderr(o: &Output) -> String {
@@ -42,21 +38,12 @@ fn summary(dir: &Path) -> serde_json::Value {
 fn head_on_runs_end_to_end_and_writes_the_contract_fields() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
-    let o = run(&[
-        "run",
-        "scenarios/head-on.toml",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run(&["run", "scenarios/head-on.toml", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("head-on") && stdout.contains("NMAC") && stdout.contains("real time"), "{stdout}");
     assert!(
-        stdout.contains("head-on") && stdout.contains("NMAC") && stdout.contains("real time"),
-        "{stdout}"
-    );
-    assert!(
-        !stdout.contains("JSBSim Flight Dynamics Model")
-            && !stderr(&o).contains("JSBSim Flight Dynamics Model"),
+        !stdout.contains("JSBSim Flight Dynamics Model") && !stderr(&o).contains("JSBSim Flight Dynamics Model"),
         "JSBSim banner leaked"
     );
 
@@ -107,22 +94,11 @@ fn same_seed_same_hash_other_seed_other_noise() {
     let scenario = short_head_on(tmp.path(), 8.0, 11);
     let hash = |out: &str, extra: &[&str]| {
         let out = tmp.path().join(out);
-        let mut args = vec![
-            "run",
-            scenario.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()];
         args.extend_from_slice(extra);
         let o = run(&args);
         assert!(o.status.success(), "{}", stderr(&o));
-        (
-            summary(&out)["telemetry_sha256"]
-                .as_str()
-                .unwrap()
-                .to_owned(),
-            out,
-        )
+        (summary(&out)["telemetry_sha256"].as_str().unwrap().to_owned(), out)
     };
     let (a, out_a) = hash("a", &[]);
     let (b, _) = hash("b", &[]);
@@ -136,10 +112,7 @@ fn same_seed_same_hash_other_seed_other_noise() {
         let (_, s): (u64, serde_json::Value) = log.topic("/sensors/imu").next().unwrap().unwrap();
         s
     };
-    assert_ne!(
-        first_imu(&out_a)["gyro_body_radps"],
-        first_imu(&out_c)["gyro_body_radps"]
-    );
+    assert_ne!(first_imu(&out_a)["gyro_body_radps"], first_imu(&out_c)["gyro_body_radps"]);
     assert_eq!(summary(&out_c)["seed"], 12);
 }
 
@@ -148,23 +121,9 @@ fn the_log_replays_bit_for_bit_through_the_ffi() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_head_on(tmp.path(), 15.0, 3);
     let out = tmp.path().join("o");
-    assert!(
-        run(&[
-            "run",
-            scenario.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap()
-        ])
-        .status
-        .success()
-    );
+    assert!(run(&["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
     let o = run(&["replay", out.join("telemetry.mcap").to_str().unwrap()]);
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        stderr(&o)
-    );
+    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["bit_exact"], true);
     assert_eq!(report["steps"], 1800);
@@ -181,52 +140,24 @@ fn malformed_scenarios_fail_with_file_line_and_field() {
     let tmp = tempfile::tempdir().unwrap();
     let base = "name = \"x\"\nduration_s = 5\n[own]\nairspeed_mps = 30\n";
     let cases = [
-        (
-            "unknown.toml",
-            format!("{base}wingspan = 3\n"),
-            ":5:",
-            "own.wingspan",
-        ),
-        (
-            "type.toml",
-            base.replace("30", "\"thirty\""),
-            ":4:",
-            "own.airspeed_mps",
-        ),
-        (
-            "value.toml",
-            base.replace("duration_s = 5", "duration_s = -5"),
-            ":2:",
-            "duration_s",
-        ),
+        ("unknown.toml", format!("{base}wingspan = 3\n"), ":5:", "own.wingspan"),
+        ("type.toml", base.replace("30", "\"thirty\""), ":4:", "own.airspeed_mps"),
+        ("value.toml", base.replace("duration_s = 5", "duration_s = -5"), ":2:", "duration_s"),
         ("syntax.toml", format!("{base}[[intruder]\n"), ":5:", ""),
         (
             "intruder.toml",
-            format!(
-                "{base}[[intruder]]\n[intruder.encounter]\ntime_to_cpa_s = 10\nspeed_mps = 50\n"
-            ),
+            format!("{base}[[intruder]]\n[intruder.encounter]\ntime_to_cpa_s = 10\nspeed_mps = 50\n"),
             ":6:",
             "intruder[0].encounter.track_deg",
         ),
     ];
     for (name, text, line, field) in cases {
         let path = write(tmp.path(), name, &text);
-        let o = run(&[
-            "run",
-            path.to_str().unwrap(),
-            "--out",
-            tmp.path().join("o").to_str().unwrap(),
-        ]);
+        let o = run(&["run", path.to_str().unwrap(), "--out", tmp.path().join("o").to_str().unwrap()]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{name}: {err}");
-        assert!(
-            err.contains(&format!("{name}{line}")),
-            "{name}: no file:line in {err}"
-        );
-        assert!(
-            err.contains(field),
-            "{name}: field {field} not named in {err}"
-        );
+        assert!(err.contains(&format!("{name}{line}")), "{name}: no file:line in {err}");
+        assert!(err.contains(field), "{name}: field {field} not named in {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
@@ -234,23 +165,11 @@ fn malformed_scenarios_fail_with_file_line_and_field() {
 #[test]
 fn bad_aircraft_and_bad_controller_are_clean_errors() {
     let tmp = tempfile::tempdir().unwrap();
-    let path = write(
-        tmp.path(),
-        "plane.toml",
-        "name = \"x\"\nduration_s = 5\n[own]\nmodel = \"no_such_plane\"\n",
-    );
-    let o = run(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        tmp.path().join("o").to_str().unwrap(),
-    ]);
+    let path = write(tmp.path(), "plane.toml", "name = \"x\"\nduration_s = 5\n[own]\nmodel = \"no_such_plane\"\n");
+    let o = run(&["run", path.to_str().unwrap(), "--out", tmp.path().join("o").to_str().unwrap()]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("plane.toml:4:") && err.contains("own.model") && err.contains("no_such_plane"),
-        "{err}"
-    );
+    assert!(err.contains("plane.toml:4:") && err.contains("own.model") && err.contains("no_such_plane"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 
     let scenario = short_head_on(tmp.path(), 1.0, 1);
@@ -270,13 +189,7 @@ fn bad_aircraft_and_bad_controller_are_clean_errors() {
 #[test]
 fn strict_mode_turns_failed_criteria_into_an_exit_status() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = run(&[
-        "run",
-        "scenarios/head-on.toml",
-        "--strict",
-        "--out",
-        tmp.path().to_str().unwrap(),
-    ]);
+    let o = run(&["run", "scenarios/head-on.toml", "--strict", "--out", tmp.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
 }
 

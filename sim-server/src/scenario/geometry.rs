@@ -49,10 +49,7 @@ fn start_for_track(
     let miss_h = n * e.horizontal_miss_m;
     let r_cpa = Vector3::new(miss_h.x, miss_h.y, -e.vertical_miss_m);
     let r0 = r_cpa - v_rel * e.time_to_cpa_s;
-    IntruderStart {
-        position_ned_m: own_pos_ned_m + r0,
-        velocity_ned_mps: v_int,
-    }
+    IntruderStart { position_ned_m: own_pos_ned_m + r0, velocity_ned_mps: v_int }
 }
 
 /// Solves the encounter geometry. Errors are messages about the encounter table.
@@ -63,22 +60,10 @@ pub fn encounter_start(
     e: &EncounterConfig,
 ) -> Result<IntruderStart, String> {
     if let Some(track) = e.track_deg {
-        return Ok(start_for_track(
-            own_pos_ned_m,
-            own_vel_ned_mps,
-            own_heading_deg,
-            e,
-            track,
-        ));
+        return Ok(start_for_track(own_pos_ned_m, own_vel_ned_mps, own_heading_deg, e, track));
     }
     if let Some(rel) = e.relative_track_deg {
-        return Ok(start_for_track(
-            own_pos_ned_m,
-            own_vel_ned_mps,
-            own_heading_deg,
-            e,
-            own_heading_deg + rel,
-        ));
+        return Ok(start_for_track(own_pos_ned_m, own_vel_ned_mps, own_heading_deg, e, own_heading_deg + rel));
     }
     let Some(bearing) = e.bearing_deg else {
         return Err("give exactly one of track_deg, relative_track_deg, bearing_deg".into());
@@ -117,10 +102,7 @@ pub fn encounter_start(
                 }
             }
             let (err, st) = bearing_error(0.5 * (lo + hi));
-            if err.abs() < 1e-6
-                && closing(&st) > 0.0
-                && best.as_ref().is_none_or(|b| closing(&st) > closing(b))
-            {
+            if err.abs() < 1e-6 && closing(&st) > 0.0 && best.as_ref().is_none_or(|b| closing(&st) > closing(b)) {
                 best = Some(st);
             }
         }
@@ -193,10 +175,7 @@ mod tests {
         let st = encounter_start(Vector3::zeros(), own_v, 0.0, &e).unwrap();
         let r = st.position_ned_m;
         assert!((r.y.atan2(r.x).to_degrees() - 45.0).abs() < 1e-6);
-        assert!(
-            miss_at_cpa(&st, own_v, 40.0).norm() < 1e-6,
-            "collision course"
-        );
+        assert!(miss_at_cpa(&st, own_v, 40.0).norm() < 1e-6, "collision course");
         // An overtaken slow intruder behind us cannot reach us.
         e.bearing_deg = Some(180.0);
         e.speed_mps = 10.0;

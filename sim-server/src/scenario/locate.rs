@@ -27,25 +27,13 @@ pub(super) fn from_toml_error(text: &str, path: &Path, err: &toml::de::Error) ->
     } else {
         path_at(text, span.start)
     };
-    ScenarioError::Invalid {
-        path: path.to_owned(),
-        line,
-        column,
-        field,
-        message,
-    }
+    ScenarioError::Invalid { path: path.to_owned(), line, column, field, message }
 }
 
 pub(crate) fn from_field(text: &str, path: &Path, field: &str, message: String) -> ScenarioError {
     let span = span_of(text, field).unwrap_or(0..0);
     let (line, column) = line_col(text, span.start);
-    ScenarioError::Invalid {
-        path: path.to_owned(),
-        line,
-        column,
-        field: Some(field.to_owned()),
-        message,
-    }
+    ScenarioError::Invalid { path: path.to_owned(), line, column, field: Some(field.to_owned()), message }
 }
 
 fn unknown_field_name(message: &str) -> Option<String> {
@@ -131,11 +119,7 @@ fn contains(span: Option<Range<usize>>, offset: usize) -> bool {
 fn walk(table: &dyn toml_edit::TableLike, offset: usize, path: &mut String) -> bool {
     for (key, item) in table.iter() {
         let k = table.key(key).and_then(|k| k.span());
-        let here = if path.is_empty() {
-            key.to_owned()
-        } else {
-            format!("{path}.{key}")
-        };
+        let here = if path.is_empty() { key.to_owned() } else { format!("{path}.{key}") };
         match item {
             Item::ArrayOfTables(aot) => {
                 for (i, t) in aot.iter().enumerate() {
@@ -190,9 +174,6 @@ mod tests {
         assert_eq!(line_col(text, s.start).0, 8);
         let s = span_of(text, "own.airspeed_mps").unwrap();
         assert_eq!(line_col(text, s.start).0, 3);
-        assert_eq!(
-            path_at(text, text.find("-1").unwrap()).as_deref(),
-            Some("intruder[0].encounter.speed_mps")
-        );
+        assert_eq!(path_at(text, text.find("-1").unwrap()).as_deref(), Some("intruder[0].encounter.speed_mps"));
     }
 }

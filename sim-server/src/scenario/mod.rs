@@ -17,19 +17,10 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     #[error("{path}: cannot read: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Read { path: PathBuf, source: std::io::Error },
     /// `file:line:column: field: message`, the way compilers say it.
     #[error("{}:{line}:{column}: {}{message}", path.display(), field.as_deref().map(|f| format!("field `{f}`: ")).unwrap_or_default())]
-    Invalid {
-        path: PathBuf,
-        line: usize,
-        column: usize,
-        field: Option<String>,
-        message: String,
-    },
+    Invalid { path: PathBuf, line: usize, column: usize, field: Option<String>, message: String },
 }
 
 pub type Result<T> = std::result::Result<T, ScenarioError>;
@@ -95,9 +86,7 @@ pub struct SimulationConfig {
 
 impl Default for SimulationConfig {
     fn default() -> Self {
-        Self {
-            fdm_rate_hz: default_fdm_rate(),
-        }
+        Self { fdm_rate_hz: default_fdm_rate() }
     }
 }
 
@@ -256,13 +245,7 @@ pub struct ImuConfig {
 
 impl Default for ImuConfig {
     fn default() -> Self {
-        Self {
-            rate_hz: 120,
-            gyro_noise_dps: 0.05,
-            gyro_bias_dps: 0.2,
-            accel_noise_mps2: 0.03,
-            accel_bias_mps2: 0.05,
-        }
+        Self { rate_hz: 120, gyro_noise_dps: 0.05, gyro_bias_dps: 0.2, accel_noise_mps2: 0.03, accel_bias_mps2: 0.05 }
     }
 }
 
@@ -278,12 +261,7 @@ pub struct MagConfig {
 
 impl Default for MagConfig {
     fn default() -> Self {
-        Self {
-            rate_hz: 40,
-            field_ned_ut: [20.6, 1.6, 43.4],
-            noise_ut: 0.2,
-            bias_ut: 0.5,
-        }
+        Self { rate_hz: 40, field_ned_ut: [20.6, 1.6, 43.4], noise_ut: 0.2, bias_ut: 0.5 }
     }
 }
 
@@ -297,11 +275,7 @@ pub struct BaroConfig {
 
 impl Default for BaroConfig {
     fn default() -> Self {
-        Self {
-            rate_hz: 40,
-            noise_pa: 2.0,
-            bias_pa: 10.0,
-        }
+        Self { rate_hz: 40, noise_pa: 2.0, bias_pa: 10.0 }
     }
 }
 
@@ -315,11 +289,7 @@ pub struct PitotConfig {
 
 impl Default for PitotConfig {
     fn default() -> Self {
-        Self {
-            rate_hz: 40,
-            noise_pa: 1.0,
-            bias_pa: 0.5,
-        }
+        Self { rate_hz: 40, noise_pa: 1.0, bias_pa: 0.5 }
     }
 }
 
@@ -374,11 +344,7 @@ fn default_fc_rate() -> u32 {
 
 impl Default for FlightControllerConfig {
     fn default() -> Self {
-        Self {
-            spec: default_fc(),
-            rate_hz: default_fc_rate(),
-            autopilot: AutopilotConfig::default(),
-        }
+        Self { spec: default_fc(), rate_hz: default_fc_rate(), autopilot: AutopilotConfig::default() }
     }
 }
 
@@ -415,31 +381,21 @@ pub struct PassCriteria {
 impl Scenario {
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-            path: path.to_owned(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { path: path.to_owned(), source })?;
         Self::parse(&text, path)
     }
 
     /// Parses and validates scenario text; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        let scenario: Scenario =
-            toml::from_str(text).map_err(|e| locate::from_toml_error(text, path, &e))?;
-        scenario
-            .validate()
-            .map_err(|(field, message)| locate::from_field(text, path, &field, message))?;
+        let scenario: Scenario = toml::from_str(text).map_err(|e| locate::from_toml_error(text, path, &e))?;
+        scenario.validate().map_err(|(field, message)| locate::from_field(text, path, &field, message))?;
         Ok(scenario)
     }
 
     /// An error about `field` (a TOML path such as `own.model`) found after
     /// loading, e.g. by JSBSim, located in the scenario text.
-    pub fn error_at(
-        text: &str,
-        path: &Path,
-        field: &str,
-        message: impl Into<String>,
-    ) -> ScenarioError {
+    pub fn error_at(text: &str, path: &Path, field: &str, message: impl Into<String>) -> ScenarioError {
         locate::from_field(text, path, field, message.into())
     }
 
@@ -447,35 +403,20 @@ impl Scenario {
     fn validate(&self) -> std::result::Result<(), (String, String)> {
         let bad = |field: &str, message: String| Err((field.to_owned(), message));
         let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                bad(field, format!("must be a positive number, got {v}"))
-            }
+            if v.is_finite() && v > 0.0 { Ok(()) } else { bad(field, format!("must be a positive number, got {v}")) }
         };
         let finite = |field: &str, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                bad(field, format!("must be a finite number, got {v}"))
-            }
+            if v.is_finite() { Ok(()) } else { bad(field, format!("must be a finite number, got {v}")) }
         };
         if self.name.trim().is_empty() {
             return bad("name", "must not be empty".into());
         }
         positive("duration_s", self.duration_s)?;
         if self.duration_s > 24.0 * 3600.0 {
-            return bad(
-                "duration_s",
-                format!("{} s is longer than a day", self.duration_s),
-            );
+            return bad("duration_s", format!("{} s is longer than a day", self.duration_s));
         }
         let rate = |field: &str, hz: u32| {
-            if (1..=10_000).contains(&hz) {
-                Ok(())
-            } else {
-                bad(field, format!("must be 1…10000 Hz, got {hz}"))
-            }
+            if (1..=10_000).contains(&hz) { Ok(()) } else { bad(field, format!("must be 1…10000 Hz, got {hz}")) }
         };
         rate("simulation.fdm_rate_hz", self.simulation.fdm_rate_hz)?;
         if let Some(o) = &self.origin {
@@ -484,27 +425,18 @@ impl Scenario {
         }
         latlon("own", self.own.lat_deg, self.own.lon_deg)?;
         if !(-400.0..=20_000.0).contains(&self.own.alt_m) {
-            return bad(
-                "own.alt_m",
-                format!("{} m is outside -400…20000 m", self.own.alt_m),
-            );
+            return bad("own.alt_m", format!("{} m is outside -400…20000 m", self.own.alt_m));
         }
         finite("own.heading_deg", self.own.heading_deg)?;
         positive("own.airspeed_mps", self.own.airspeed_mps)?;
         if self.own.airspeed_mps > 400.0 {
             return bad(
                 "own.airspeed_mps",
-                format!(
-                    "{} m/s is faster than anything here flies",
-                    self.own.airspeed_mps
-                ),
+                format!("{} m/s is faster than anything here flies", self.own.airspeed_mps),
             );
         }
         if self.own.model.is_empty() || self.own.model.contains(['/', '\\']) {
-            return bad(
-                "own.model",
-                "must be a JSBSim aircraft name such as saa_uav or c172x".into(),
-            );
+            return bad("own.model", "must be a JSBSim aircraft name such as saa_uav or c172x".into());
         }
         for (i, intr) in self.intruders.iter().enumerate() {
             let f = |name: &str| format!("intruder[{i}].{name}");
@@ -532,10 +464,7 @@ impl Scenario {
                 finite(&f("horizontal_miss_m"), e.horizontal_miss_m)?;
                 finite(&f("vertical_miss_m"), e.vertical_miss_m)?;
                 finite(&f("vertical_speed_mps"), e.vertical_speed_mps)?;
-                let given = [e.track_deg, e.relative_track_deg, e.bearing_deg]
-                    .iter()
-                    .filter(|v| v.is_some())
-                    .count();
+                let given = [e.track_deg, e.relative_track_deg, e.bearing_deg].iter().filter(|v| v.is_some()).count();
                 if given != 1 {
                     return bad(
                         &f("track_deg"),
@@ -554,36 +483,22 @@ impl Scenario {
             }
             if let Some(s) = &intr.initial {
                 let f = |name: &str| format!("intruder[{i}].initial.{name}");
-                let geo = [s.lat_deg, s.lon_deg, s.alt_m]
-                    .iter()
-                    .filter(|v| v.is_some())
-                    .count();
+                let geo = [s.lat_deg, s.lon_deg, s.alt_m].iter().filter(|v| v.is_some()).count();
                 match (s.position_ned_m, geo) {
                     (Some(p), 0) => {
                         if p.iter().any(|v| !v.is_finite()) {
-                            return bad(
-                                &f("position_ned_m"),
-                                "must be three finite numbers".into(),
-                            );
+                            return bad(&f("position_ned_m"), "must be three finite numbers".into());
                         }
                     }
-                    (None, 3) => latlon(
-                        &format!("intruder[{i}].initial"),
-                        s.lat_deg.unwrap_or(0.0),
-                        s.lon_deg.unwrap_or(0.0),
-                    )?,
+                    (None, 3) => {
+                        latlon(&format!("intruder[{i}].initial"), s.lat_deg.unwrap_or(0.0), s.lon_deg.unwrap_or(0.0))?
+                    }
                     _ => {
-                        return bad(
-                            &f("position_ned_m"),
-                            "give position_ned_m, or lat_deg + lon_deg + alt_m".into(),
-                        );
+                        return bad(&f("position_ned_m"), "give position_ned_m, or lat_deg + lon_deg + alt_m".into());
                     }
                 }
                 if s.velocity_ned_mps.iter().any(|v| !v.is_finite()) {
-                    return bad(
-                        &f("velocity_ned_mps"),
-                        "must be three finite numbers".into(),
-                    );
+                    return bad(&f("velocity_ned_mps"), "must be three finite numbers".into());
                 }
             }
             for (j, m) in intr.maneuvers.iter().enumerate() {
@@ -599,7 +514,11 @@ impl Scenario {
                     m.accel_ned_mps2.is_some(),
                 ];
                 if !kinds.iter().any(|k| *k) {
-                    return bad(&f("turn_rate_dps"), "a maneuver needs turn_rate_dps, vertical_accel_mps2, along_track_accel_mps2 or accel_ned_mps2".into());
+                    return bad(
+                        &f("turn_rate_dps"),
+                        "a maneuver needs turn_rate_dps, vertical_accel_mps2, along_track_accel_mps2 or accel_ned_mps2"
+                            .into(),
+                    );
                 }
                 for (name, v) in [
                     ("turn_rate_dps", m.turn_rate_dps),
@@ -648,28 +567,17 @@ impl Scenario {
         }
         positive("sensors.gps.correlation_time_s", s.gps.correlation_time_s)?;
         if s.gps.latency_s > 2.0 {
-            return bad(
-                "sensors.gps.latency_s",
-                format!("{} s of latency is not a GPS receiver", s.gps.latency_s),
-            );
+            return bad("sensors.gps.latency_s", format!("{} s of latency is not a GPS receiver", s.gps.latency_s));
         }
-        if s.mag.field_ned_ut.iter().any(|v| !v.is_finite())
-            || s.mag.field_ned_ut.iter().all(|v| *v == 0.0)
-        {
-            return bad(
-                "sensors.mag.field_ned_ut",
-                "must be a finite, non-zero vector".into(),
-            );
+        if s.mag.field_ned_ut.iter().any(|v| !v.is_finite()) || s.mag.field_ned_ut.iter().all(|v| *v == 0.0) {
+            return bad("sensors.mag.field_ned_ut", "must be a finite, non-zero vector".into());
         }
         rate("flight_controller.rate_hz", self.flight_controller.rate_hz)?;
         let c = &self.criteria;
         for (field, v) in [
             ("criteria.nmac_horizontal_m", c.nmac_horizontal_m),
             ("criteria.nmac_vertical_m", c.nmac_vertical_m),
-            (
-                "criteria.well_clear_horizontal_m",
-                c.well_clear_horizontal_m,
-            ),
+            ("criteria.well_clear_horizontal_m", c.well_clear_horizontal_m),
             ("criteria.well_clear_vertical_m", c.well_clear_vertical_m),
         ] {
             positive(field, v)?;
@@ -683,16 +591,10 @@ impl Scenario {
 
 fn latlon(table: &str, lat: f64, lon: f64) -> std::result::Result<(), (String, String)> {
     if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
-        return Err((
-            format!("{table}.lat_deg"),
-            format!("must be within ±90°, got {lat}"),
-        ));
+        return Err((format!("{table}.lat_deg"), format!("must be within ±90°, got {lat}")));
     }
     if !(lon.is_finite() && (-180.0..=360.0).contains(&lon)) {
-        return Err((
-            format!("{table}.lon_deg"),
-            format!("must be within -180…360°, got {lon}"),
-        ));
+        return Err((format!("{table}.lon_deg"), format!("must be within -180…360°, got {lon}")));
     }
     Ok(())
 }
@@ -715,12 +617,7 @@ relative_track_deg = 180
 
     fn err(text: &str) -> (usize, Option<String>, String) {
         match Scenario::parse(text, Path::new("s.toml")).unwrap_err() {
-            ScenarioError::Invalid {
-                line,
-                field,
-                message,
-                ..
-            } => (line, field, message),
+            ScenarioError::Invalid { line, field, message, .. } => (line, field, message),
             other => panic!("{other}"),
         }
     }
@@ -742,9 +639,7 @@ relative_track_deg = 180
         assert_eq!(line, 6);
         assert_eq!(field.as_deref(), Some("own.airsped"));
         assert!(message.contains("unknown field"), "{message}");
-        let e = Scenario::parse(&text, Path::new("dir/s.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Scenario::parse(&text, Path::new("dir/s.toml")).unwrap_err().to_string();
         assert!(e.starts_with("dir/s.toml:6:"), "{e}");
     }
 
@@ -760,10 +655,8 @@ relative_track_deg = 180
     fn bad_values_name_the_field() {
         let (line, field, _) = err(&GOOD.replace("airspeed_mps = 30", "airspeed_mps = -30"));
         assert_eq!((line, field.as_deref()), (5, Some("own.airspeed_mps")));
-        let (_, field, message) = err(&GOOD.replace(
-            "relative_track_deg = 180",
-            "relative_track_deg = 180\ntrack_deg = 3",
-        ));
+        let (_, field, message) =
+            err(&GOOD.replace("relative_track_deg = 180", "relative_track_deg = 180\ntrack_deg = 3"));
         assert_eq!(field.as_deref(), Some("intruder[0].encounter.track_deg"));
         assert!(message.contains("exactly one"), "{message}");
         let (_, field, _) = err(&GOOD.replace("duration_s = 10", "duration_s = 0"));
@@ -792,10 +685,6 @@ relative_track_deg = 180
                 n += 1;
             }
         }
-        assert!(
-            n >= 4,
-            "expected the shipped scenarios in {}",
-            dir.display()
-        );
+        assert!(n >= 4, "expected the shipped scenarios in {}", dir.display());
     }
 }
