@@ -2,10 +2,13 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use signal_hook::consts::{SIGINT, SIGTERM};
 use sim_server::{RunOptions, Scenario};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -87,6 +90,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
             let parsed = Scenario::parse(&text, &scenario)?;
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
+            // Ctrl-C stops the run cleanly (telemetry closed, summary written); a
+            // second Ctrl-C kills the process.
+            let stop = Arc::new(AtomicBool::new(false));
+            for signal in [SIGINT, SIGTERM] {
+                signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))?;
+                signal_hook::flag::register(signal, Arc::clone(&stop))?;
+            }
             let opts = RunOptions {
                 out_dir,
                 seed,
@@ -94,6 +104,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 realtime,
                 progress: std::io::stderr().is_terminal() && !json,
                 jsbsim_root: None,
+                stop: Some(stop),
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
@@ -104,7 +115,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 println!("{}", summary.human());
                 println!("summary      {}", opts.out_dir.join("summary.json").display());
             }
-            Ok(if strict && !summary.pass.passed { ExitCode::from(3) } else { ExitCode::SUCCESS })
+            Ok(if summary.interrupted {
+                ExitCode::from(130)
+            } else if strict && !summary.pass.passed {
+                ExitCode::from(3)
+            } else {
+                ExitCode::SUCCESS
+            })
         }
         Command::Check { scenarios } => {
             let mut bad = 0;

@@ -41,6 +41,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// JSBSim data root; default: the embedded data.
     pub jsbsim_root: Option<PathBuf>,
+    /// Set (e.g. by a Ctrl-C handler) to stop the run early: telemetry and
+    /// summary are still written, with `interrupted: true`.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 #[derive(Serialize)]
@@ -189,6 +192,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let mut deadline_misses = 0u64;
     let mut max_lateness = Duration::ZERO;
 
+    let mut interrupted = false;
     let mut tick: u64 = 0;
     loop {
         let t = clock.time(tick);
@@ -268,6 +272,10 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         if tick >= end_tick {
             break;
         }
+        if fdm_due && opts.stop.as_ref().is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+            interrupted = true;
+            break;
+        }
         if fdm_due {
             let written = own.apply(&cmd)?;
             log.write("/fdm/inputs", t, &FdmInputs { step: fdm_step, values: &written })?;
@@ -279,6 +287,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             counts.fdm_steps += 1;
             if fdm_step.is_multiple_of(60) {
                 progress.set_position(tick);
+                progress.set_message(format!("{:.1} / {:.1} s simulated", t_s, scenario.duration_s));
             }
         }
         tick += 1;
@@ -288,7 +297,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
 
-    let simulated_s = clock.time(end_tick).seconds();
+    let simulated_s = clock.time(tick.min(end_tick)).seconds();
     let overall = |f: fn(&Separation) -> (f64, f64)| {
         separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
     };
@@ -304,6 +313,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     }
     if scenario.pass.no_well_clear_loss && well_clear_lost {
         failures.push("well clear was lost (pass.no_well_clear_loss)".to_owned());
+    }
+    if interrupted {
+        failures.push(format!("interrupted at t = {simulated_s:.2} s of {} s", scenario.duration_s));
     }
     if let (Some(limit), Some((min, _))) = (scenario.pass.min_separation_m, min3d)
         && min < limit
@@ -346,7 +358,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         intruders: separations,
         pass: PassResult { passed: failures.is_empty(), failures },
         counts,
-        interrupted: false,
+        interrupted,
     };
     let path = opts.out_dir.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;
@@ -360,7 +372,7 @@ fn progress_bar(visible: bool, end_tick: u64, base_hz: u32) -> indicatif::Progre
     }
     let bar = indicatif::ProgressBar::new(end_tick);
     let style = indicatif::ProgressStyle::with_template(&format!(
-        "{{spinner}} [{{bar:40}}] {{msg}} {{percent}}% ({{elapsed}}, sim {{pos}}/{{len}} ticks at {base_hz} Hz)"
+        "{{spinner}} [{{bar:40}}] {{percent:>3}}%  {{msg}}  ({{elapsed}} wall, clock {base_hz} Hz)"
     ))
     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);

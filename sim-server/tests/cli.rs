@@ -202,3 +202,42 @@ fn check_accepts_every_shipped_scenario() {
     let o = saa_sim().args(&args).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn realtime_runs_are_paced_to_the_wall_clock() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_head_on(tmp.path(), 1.5, 1);
+    let out = tmp.path().join("rt");
+    let o = run(&["run", scenario.to_str().unwrap(), "--realtime", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    let wall = s["wall_s"].as_f64().unwrap();
+    assert!(wall >= 1.45 && wall < 3.0, "1.5 s paced run took {wall} s");
+    assert!(s["real_time_factor"].as_f64().unwrap() <= 1.05);
+    assert!(s["deadline_misses"].is_u64(), "{}", s["deadline_misses"]);
+}
+
+#[test]
+fn an_interrupted_run_still_writes_its_telemetry_and_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("int");
+    let mut child = saa_sim()
+        .args(["run", "scenarios/head-on.toml", "--realtime", "--out", out.to_str().unwrap()])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SIGINT, as Ctrl-C sends it.
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["interrupted"], true);
+    let t = s["simulated_s"].as_f64().unwrap();
+    assert!(t > 0.5 && t < 10.0, "stopped at {t} s");
+    let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+    assert!(log.topic::<serde_json::Value>("/own/truth").count() > 60, "telemetry closed properly");
+}
