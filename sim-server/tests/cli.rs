@@ -212,7 +212,7 @@ fn realtime_runs_are_paced_to_the_wall_clock() {
     assert!(o.status.success(), "{}", stderr(&o));
     let s = summary(&out);
     let wall = s["wall_s"].as_f64().unwrap();
-    assert!(wall >= 1.45 && wall < 3.0, "1.5 s paced run took {wall} s");
+    assert!((1.45..3.0).contains(&wall), "1.5 s paced run took {wall} s");
     assert!(s["real_time_factor"].as_f64().unwrap() <= 1.05);
     assert!(s["deadline_misses"].is_u64(), "{}", s["deadline_misses"]);
 }
@@ -221,7 +221,7 @@ fn realtime_runs_are_paced_to_the_wall_clock() {
 fn an_interrupted_run_still_writes_its_telemetry_and_summary() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("int");
-    let mut child = saa_sim()
+    let child = saa_sim()
         .args(["run", "scenarios/head-on.toml", "--realtime", "--out", out.to_str().unwrap()])
         .current_dir(repo())
         .stdout(std::process::Stdio::null())
