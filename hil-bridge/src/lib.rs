@@ -7,7 +7,9 @@
 //! lockstep bridge to a real board are the HIL-bridge issue's work and are not
 //! here yet; `saa-sim` refuses any `--fc` other than `loopback` until they are.
 
+pub mod framing;
 mod loopback;
+pub mod protocol;
 
 pub use loopback::Loopback;
 
