@@ -7,9 +7,12 @@
 //! lockstep bridge to a real board are the HIL-bridge issue's work and are not
 //! here yet; `saa-sim` refuses any `--fc` other than `loopback` until they are.
 
+pub mod faults;
 pub mod framing;
+pub mod link;
 mod loopback;
 pub mod protocol;
+pub mod slcan;
 
 pub use loopback::Loopback;
 
