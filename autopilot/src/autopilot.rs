@@ -65,6 +65,8 @@ impl Default for AutopilotConfig {
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct AutopilotStatus {
     pub engaged: bool,
+    /// Flying guidance commands rather than its own targets.
+    pub avoiding: bool,
     pub roll_rad: f64,
     pub pitch_rad: f64,
     pub yaw_rad: f64,
@@ -254,6 +256,7 @@ impl Autopilot {
 
         self.status = AutopilotStatus {
             engaged: true,
+            avoiding: guidance.course_rad.is_some() || guidance.altitude_m.is_some() || guidance.airspeed_mps.is_some(),
             roll_rad: roll,
             pitch_rad: pitch,
             yaw_rad: yaw,

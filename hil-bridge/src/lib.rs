@@ -1,22 +1,24 @@
 //! The flight controller in the loop.
 //!
-//! Today this crate holds the interface the simulator drives every controller
-//! through ([`FlightController`]) and the `loopback` controller: the
-//! [`autopilot`] crate's software running in process, fed only with the sensor
-//! models' samples. Packet codecs, the serial/CAN/UDP transports and the
-//! lockstep bridge to a real board are the HIL-bridge issue's work and are not
-//! here yet; `saa-sim` refuses any `--fc` other than `loopback` until they are.
+//! - [`protocol`]: the packet types and their fixed little-endian layout
+//!   (`docs/hil-protocol.md`), version checked at connect.
+//! - [`framing`]: COBS + CRC-32 for byte streams, CRC-32 datagrams, the CAN
+//!   identifier plan and multi-frame transfers; [`slcan`] for USB-CAN adapters.
+//! - [`link`]: packets over a medium (in-process, UDP, serial/pty, SLCAN) with
+//!   counters and [`faults`] injection.
+//! - [`session`]: the simulator's side — handshake, lockstep with
+//!   retransmission, free-running intake, time-outs and failsafe.
+//! - [`emulator`]: the flight controller's side — the [`autopilot`] behind
+//!   the packets, in process or as the `saa-fc-emu` binary.
 
+pub mod convert;
+pub mod emulator;
 pub mod faults;
 pub mod framing;
 pub mod link;
-mod loopback;
 pub mod protocol;
+pub mod session;
 pub mod slcan;
-
-pub use loopback::Loopback;
-
-use saa_types::{ActuatorCommand, Guidance, SimTime};
 
 /// Errors of a flight-controller link.
 #[derive(Debug, thiserror::Error)]
@@ -30,22 +32,61 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// Which controller a run talks to (the `--fc` option).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ControllerSpec {
-    /// The autopilot in process.
+    /// The emulator in process, over an in-process link.
     Loopback,
+    /// COBS frames on a serial device (or pty), e.g. `serial:/dev/ttyACM0@921600`.
+    Serial { path: String, baud: u32 },
+    /// Datagrams to `udp:HOST:PORT`.
+    Udp { addr: std::net::SocketAddr },
+    /// CAN frames through an SLCAN (Lawicel) USB-CAN adapter, `slcan:/dev/ttyACM0[@BAUD]`.
+    Slcan { path: String, baud: u32 },
+    /// SocketCAN interface, `can:can0` (classic) or `canfd:can0`.
+    Can { iface: String, fd: bool },
 }
 
 impl ControllerSpec {
     pub fn parse(spec: &str) -> Result<Self> {
-        let err = |reason: &str| Error::Spec { spec: spec.to_owned(), reason: reason.to_owned() };
-        match spec.trim() {
-            "loopback" => Ok(Self::Loopback),
-            s if ["serial:", "can:", "slcan:", "udp:"].iter().any(|p| s.starts_with(p)) => Err(err(
-                "links to an external flight controller (serial, CAN, SLCAN, UDP) are not implemented yet; use 'loopback'",
-            )),
-            _ => Err(err(
-                "expected 'loopback' (or, once the HIL bridge lands, serial:PATH[@BAUD], can:IFACE, slcan:PATH, udp:ADDR)",
-            )),
+        let err = |reason: String| Error::Spec { spec: spec.to_owned(), reason };
+        let spec_t = spec.trim();
+        let path_baud = |rest: &str, default: u32| -> Result<(String, u32)> {
+            let (path, baud) = match rest.rsplit_once('@') {
+                Some((p, b)) => (p, b.parse().map_err(|_| err(format!("'{b}' is not a baud rate")))?),
+                None => (rest, default),
+            };
+            if path.is_empty() {
+                return Err(err("no device path".into()));
+            }
+            Ok((path.to_owned(), baud))
+        };
+        if spec_t == "loopback" {
+            return Ok(Self::Loopback);
         }
+        if let Some(rest) = spec_t.strip_prefix("serial:") {
+            let (path, baud) = path_baud(rest, 921_600)?;
+            return Ok(Self::Serial { path, baud });
+        }
+        if let Some(rest) = spec_t.strip_prefix("slcan:") {
+            let (path, baud) = path_baud(rest, 115_200)?;
+            return Ok(Self::Slcan { path, baud });
+        }
+        if let Some(rest) = spec_t.strip_prefix("udp:") {
+            let addr = std::net::ToSocketAddrs::to_socket_addrs(rest)
+                .ok()
+                .and_then(|mut a| a.next())
+                .ok_or_else(|| err(format!("'{rest}' is not HOST:PORT")))?;
+            return Ok(Self::Udp { addr });
+        }
+        for (prefix, fd) in [("can:", false), ("canfd:", true)] {
+            if let Some(iface) = spec_t.strip_prefix(prefix) {
+                if iface.is_empty() {
+                    return Err(err("no interface name".into()));
+                }
+                return Ok(Self::Can { iface: iface.to_owned(), fd });
+            }
+        }
+        Err(err(
+            "expected loopback, serial:PATH[@BAUD], udp:HOST:PORT, slcan:PATH[@BAUD], can:IFACE or canfd:IFACE".into()
+        ))
     }
 }
 
@@ -53,25 +94,51 @@ impl std::fmt::Display for ControllerSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Loopback => f.write_str("loopback"),
+            Self::Serial { path, baud } => write!(f, "serial:{path}@{baud}"),
+            Self::Udp { addr } => write!(f, "udp:{addr}"),
+            Self::Slcan { path, baud } => write!(f, "slcan:{path}@{baud}"),
+            Self::Can { iface, fd } => write!(f, "{}:{iface}", if *fd { "canfd" } else { "can" }),
         }
     }
 }
 
-/// A flight controller as the simulator sees it: sensor samples in, actuator
-/// commands out, once per controller tick.
-pub trait FlightController {
-    /// Runs one controller step at `t` with the samples that arrived since the
-    /// previous one, returning the commands to apply from now on.
-    fn step(
-        &mut self,
-        t: SimTime,
-        dt_s: f64,
-        inputs: &autopilot::SensorInputs,
-        guidance: &Guidance,
-    ) -> Result<ActuatorCommand>;
-
-    /// What the controller believes (estimated attitude, targets), for telemetry.
-    fn status(&self) -> autopilot::AutopilotStatus;
+/// Opens the link a spec names. For `loopback` the emulator is spawned on
+/// the other end; its report comes back through the join handle.
+pub async fn open(
+    spec: &ControllerSpec,
+    faults: Option<faults::Faults>,
+    emulator: emulator::EmulatorConfig,
+) -> Result<(link::Link, Option<tokio::task::JoinHandle<emulator::EmulatorReport>>)> {
+    let io =
+        |what: String| move |e: std::io::Error| Error::Spec { spec: spec.to_string(), reason: format!("{what}: {e}") };
+    match spec {
+        ControllerSpec::Loopback => {
+            let (ours, theirs) = link::Link::in_process_pair(faults);
+            let task = tokio::spawn(emulator::serve(theirs, emulator));
+            Ok((ours, Some(task)))
+        }
+        ControllerSpec::Serial { path, baud } => {
+            let port = tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud))
+                .map_err(|e| Error::Spec { spec: spec.to_string(), reason: format!("cannot open {path}: {e}") })?;
+            Ok((link::Link::stream(spec.to_string(), port, faults), None))
+        }
+        ControllerSpec::Slcan { path, baud } => {
+            let port = tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud))
+                .map_err(|e| Error::Spec { spec: spec.to_string(), reason: format!("cannot open {path}: {e}") })?;
+            Ok((link::Link::slcan(spec.to_string(), port, framing::can::NODE_SIMULATOR, false, faults), None))
+        }
+        ControllerSpec::Udp { addr } => {
+            let link = link::Link::udp_connect(*addr, faults)
+                .await
+                .map_err(io(format!("cannot open a UDP socket for {addr}")))?;
+            Ok((link, None))
+        }
+        ControllerSpec::Can { .. } => Err(Error::Spec {
+            spec: spec.to_string(),
+            reason: "SocketCAN links are not implemented yet; use slcan:PATH with a USB-CAN adapter, or serial/udp"
+                .into(),
+        }),
+    }
 }
 
 #[cfg(test)]
@@ -79,10 +146,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_loopback_is_accepted_today() {
+    fn specs_parse() {
         assert_eq!(ControllerSpec::parse("loopback").unwrap(), ControllerSpec::Loopback);
-        let err = ControllerSpec::parse("serial:/dev/ttyACM0@921600").unwrap_err().to_string();
-        assert!(err.contains("not implemented yet"), "{err}");
-        assert!(ControllerSpec::parse("bogus").is_err());
+        assert_eq!(
+            ControllerSpec::parse("serial:/dev/ttyACM0@921600").unwrap(),
+            ControllerSpec::Serial { path: "/dev/ttyACM0".into(), baud: 921_600 }
+        );
+        assert_eq!(
+            ControllerSpec::parse("slcan:/dev/ttyUSB0").unwrap(),
+            ControllerSpec::Slcan { path: "/dev/ttyUSB0".into(), baud: 115_200 }
+        );
+        assert_eq!(ControllerSpec::parse("udp:127.0.0.1:14560").unwrap().to_string(), "udp:127.0.0.1:14560");
+        assert_eq!(
+            ControllerSpec::parse("canfd:vcan0").unwrap(),
+            ControllerSpec::Can { iface: "vcan0".into(), fd: true }
+        );
+        for bad in ["bogus", "serial:", "serial:/dev/x@fast", "udp:nowhere", "can:"] {
+            assert!(ControllerSpec::parse(bad).is_err(), "{bad}");
+        }
     }
 }

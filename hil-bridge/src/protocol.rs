@@ -25,6 +25,7 @@ pub enum Kind {
     Hello = 0x01,
     HelloAck = 0x02,
     Engage = 0x03,
+    Bye = 0x04,
     Imu = 0x10,
     Mag = 0x11,
     Baro = 0x12,
@@ -38,10 +39,11 @@ pub enum Kind {
 }
 
 impl Kind {
-    pub const ALL: [Kind; 13] = [
+    pub const ALL: [Kind; 14] = [
         Kind::Hello,
         Kind::HelloAck,
         Kind::Engage,
+        Kind::Bye,
         Kind::Imu,
         Kind::Mag,
         Kind::Baro,
@@ -64,6 +66,7 @@ impl Kind {
             Kind::Hello => 12,
             Kind::HelloAck => 8,
             Kind::Engage => 32,
+            Kind::Bye => 8,
             Kind::Imu => 24,
             Kind::Mag => 12,
             Kind::Baro => 8,
@@ -131,6 +134,14 @@ pub struct HelloAck {
 pub struct Engage {
     /// aileron, elevator, rudder, throttle, spare 1–4 (as in [`Actuator`]).
     pub channels: [f32; 8],
+}
+
+/// Simulator → controller: the session is over (the run ended).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Bye {
+    /// 0 completed, 1 interrupted, 2 aborted.
+    pub reason: u8,
+    pub reserved: [u8; 7],
 }
 
 /// 3-axis gyro and accelerometer (thesis 7.1.2), body axes.
@@ -257,6 +268,7 @@ pub enum Body {
     Hello(Hello),
     HelloAck(HelloAck),
     Engage(Engage),
+    Bye(Bye),
     Imu(Imu),
     Mag(Mag),
     Baro(Baro),
@@ -275,6 +287,7 @@ impl Body {
             Body::Hello(_) => Kind::Hello,
             Body::HelloAck(_) => Kind::HelloAck,
             Body::Engage(_) => Kind::Engage,
+            Body::Bye(_) => Kind::Bye,
             Body::Imu(_) => Kind::Imu,
             Body::Mag(_) => Kind::Mag,
             Body::Baro(_) => Kind::Baro,
@@ -350,6 +363,7 @@ impl Packet {
             Body::Hello(p) => put(p, payload),
             Body::HelloAck(p) => put(p, payload),
             Body::Engage(p) => put(p, payload),
+            Body::Bye(p) => put(p, payload),
             Body::Imu(p) => put(p, payload),
             Body::Mag(p) => put(p, payload),
             Body::Baro(p) => put(p, payload),
@@ -383,6 +397,7 @@ impl Packet {
             Kind::Hello => Body::Hello(get(p)?),
             Kind::HelloAck => Body::HelloAck(get(p)?),
             Kind::Engage => Body::Engage(get(p)?),
+            Kind::Bye => Body::Bye(get(p)?),
             Kind::Imu => Body::Imu(get(p)?),
             Kind::Mag => Body::Mag(get(p)?),
             Kind::Baro => Body::Baro(get(p)?),
@@ -430,6 +445,7 @@ pub(crate) mod tests {
             }),
             Body::HelloAck(HelloAck { protocol_version: 1, accepted: 1, reserved: 0, board_id: 42 }),
             Body::Engage(Engage { channels: [0.0, -0.05, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0] }),
+            Body::Bye(Bye { reason: 0, reserved: [0; 7] }),
             Body::Imu(Imu { gyro_body_radps: [0.1, -0.2, 0.3], accel_body_mps2: [0.5, 0.0, -9.81] }),
             Body::Mag(Mag { field_body_ut: [20.0, 1.5, 43.0] }),
             Body::Baro(Baro { static_pa: 89_875.0, temperature_k: 281.65 }),
@@ -494,7 +510,7 @@ pub(crate) mod tests {
 
     #[test]
     fn the_header_layout_is_the_documented_one() {
-        let bytes = Packet::new(0x0403_0201, 0x0c0b_0a09_0807_0605, samples()[3]).encode();
+        let bytes = Packet::new(0x0403_0201, 0x0c0b_0a09_0807_0605, samples()[4]).encode();
         assert_eq!(&bytes[..16], &[0x10, 1, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);
         // Imu payload: gyro x as f32 LE at offset 16.
         assert_eq!(&bytes[16..20], &0.1f32.to_le_bytes());
@@ -503,7 +519,7 @@ pub(crate) mod tests {
 
     #[test]
     fn gps_and_actuator_offsets_match_the_document() {
-        let Body::Gps(g) = samples()[7] else { unreachable!() };
+        let Body::Gps(g) = samples()[8] else { unreachable!() };
         let b = Packet::new(1, 2, Body::Gps(g)).encode();
         assert_eq!(&b[16..24], &100u64.to_le_bytes());
         assert_eq!(&b[24..28], &474_734_000i32.to_le_bytes());
@@ -511,7 +527,7 @@ pub(crate) mod tests {
         assert_eq!(b[48], GPS_FIX_3D);
         assert_eq!(b[49], 11);
         assert_eq!(&b[50..52], &90u16.to_le_bytes());
-        let Body::Actuator(a) = samples()[9] else { unreachable!() };
+        let Body::Actuator(a) = samples()[10] else { unreachable!() };
         let b = Packet::new(1, 2, Body::Actuator(a)).encode();
         assert_eq!(&b[16..20], &9u32.to_le_bytes());
         assert_eq!(&b[24..32], &77u64.to_le_bytes());
@@ -533,7 +549,7 @@ pub(crate) mod tests {
         }
 
         #[test]
-        fn mutated_packets_never_panic(which in 0usize..13, pos in 0usize..64, value in any::<u8>(), cut in 0usize..70) {
+        fn mutated_packets_never_panic(which in 0usize..14, pos in 0usize..64, value in any::<u8>(), cut in 0usize..70) {
             let mut bytes = Packet::new(3, 4, samples()[which]).encode();
             let pos = pos % bytes.len();
             bytes[pos] = value;

@@ -11,6 +11,8 @@ pub enum SimError {
     Setup(String),
     #[error(transparent)]
     Controller(#[from] hil_bridge::Error),
+    #[error(transparent)]
+    Session(#[from] hil_bridge::session::SessionError),
     #[error("telemetry: {0}")]
     Telemetry(String),
     #[error("{}: {source}", path.display())]

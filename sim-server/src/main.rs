@@ -107,7 +107,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 stop: Some(stop),
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
-            let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let summary = runtime.block_on(sim_server::run(&scenario, &text, &parsed, &opts))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);

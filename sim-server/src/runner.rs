@@ -19,10 +19,12 @@ use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use autopilot::SensorInputs;
-use hil_bridge::{ControllerSpec, FlightController, Loopback};
+use hil_bridge::ControllerSpec;
+use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
+use hil_bridge::faults::Faults;
+use hil_bridge::session::{Session, SessionConfig, SessionError};
 use nalgebra::Vector3;
-use saa_types::{Geodetic, Guidance, LocalFrame};
+use saa_types::{Geodetic, LocalFrame};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -161,13 +163,28 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     meta.insert("init_ops".into(), json(own.init_ops()));
     meta.insert("fdm_inputs".into(), json(own.input_names()));
     meta.insert("origin".into(), json(&origin));
-    meta.insert("flight_controller".into(), fc_spec.to_string());
     log.metadata("saa-hil.run", meta)?;
 
     let initial_cmd = own.initial_command()?;
-    let mut controller: Box<dyn FlightController> = match fc_spec {
-        ControllerSpec::Loopback => Box::new(Loopback::new(scenario.flight_controller.autopilot.clone(), initial_cmd)),
+    let fc = &scenario.flight_controller;
+    let lockstep = fc.lockstep.unwrap_or(!opts.realtime);
+    let faults = (!fc.faults.is_clean()).then(|| Faults::new(fc.faults.clone(), seed));
+    let emulator_cfg = EmulatorConfig { autopilot: fc.autopilot.clone(), ..EmulatorConfig::default() };
+    let (link, emulator_task) = hil_bridge::open(&fc_spec, faults, emulator_cfg).await?;
+    let session_cfg = SessionConfig {
+        lockstep,
+        controller_rate_hz: fc.rate_hz.min(u32::from(u16::MAX)) as u16,
+        retry: Duration::from_secs_f64(fc.retry_ms / 1000.0),
+        timeout: Duration::from_secs_f64(fc.timeout_ms / 1000.0),
+        failsafe: fc.failsafe,
+        session_id: (seed & 0xffff_ffff) as u32,
     };
+    let mut controller = Session::connect(link, session_cfg, initial_cmd).await?;
+    // Not part of the hash: the same run over another transport must hash the same.
+    let mut link_meta = BTreeMap::new();
+    link_meta.insert("flight_controller".into(), fc_spec.to_string());
+    link_meta.insert("mode".into(), (if lockstep { "lockstep" } else { "realtime" }).into());
+    log.metadata_unhashed("saa-hil.link", link_meta)?;
     let mut imu = Imu::new(sensors.imu.clone(), seed);
     let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
     let mut baro = Barometer::new(sensors.baro.clone(), seed);
@@ -178,8 +195,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     // The run ends on an FDM tick: round the duration to whole FDM steps.
     let end_tick = end_tick - end_tick % fdm_group.period_ticks();
     let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
-    let guidance = Guidance::default();
-    let mut pending = SensorInputs::default();
+    let mut aborted: Option<String> = None;
     let mut cmd = initial_cmd;
     let mut counts = Counts::default();
     let mut fdm_step: u64 = 0;
@@ -231,25 +247,25 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         if groups[0].due(tick) {
             let s = imu.sample(t_s, &truth);
             log.write("/sensors/imu", t, &s)?;
-            pending.imu = Some(s);
+            controller.imu(&s).await;
             counts.imu_samples += 1;
         }
         if groups[1].due(tick) {
             let s = mag.sample(t_s, &truth);
             log.write("/sensors/mag", t, &s)?;
-            pending.mag = Some(s);
+            controller.mag(&s).await;
             counts.mag_samples += 1;
         }
         if groups[2].due(tick) {
             let s = baro.sample(t_s, &truth);
             log.write("/sensors/baro", t, &s)?;
-            pending.baro = Some(s);
+            controller.baro(&s).await;
             counts.baro_samples += 1;
         }
         if groups[3].due(tick) {
             let s = pitot.sample(t_s, &truth);
             log.write("/sensors/pitot", t, &s)?;
-            pending.pitot = Some(s);
+            controller.pitot(&s).await;
             counts.pitot_samples += 1;
         }
         if groups[4].due(tick) {
@@ -257,16 +273,29 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         }
         if let Some(fix) = gps.deliver(t_s) {
             log.write("/sensors/gps", t, &fix)?;
-            pending.gps = Some(fix);
+            controller.gps(&fix).await;
             counts.gps_fixes += 1;
         }
 
+        if tick.is_multiple_of(u64::from(clock.base_hz())) {
+            controller.heartbeat(t_s).await;
+        }
         if ctrl_group.due(tick) {
-            cmd = controller.step(t, ctrl_group.period_s(), &pending, &guidance)?;
-            pending = SensorInputs::default();
-            counts.controller_steps += 1;
-            log.write("/fc/actuators", t, &cmd)?;
-            log.write("/fc/status", t, &controller.status())?;
+            match controller.step(t_s, tick, ctrl_group.period_s()).await {
+                Ok(outcome) => {
+                    cmd = outcome.command;
+                    counts.controller_steps += 1;
+                    log.write("/fc/actuators", t, &cmd)?;
+                    if let Some(status) = outcome.status {
+                        log.write("/fc/status", t, &status)?;
+                    }
+                }
+                Err(e @ SessionError::Lost { .. }) => {
+                    aborted = Some(e.to_string());
+                    break;
+                }
+                Err(e) => return Err(e.into()),
+            }
         }
 
         if tick >= end_tick {
@@ -293,6 +322,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         tick += 1;
     }
     progress.finish_and_clear();
+    let t_end_s = clock.time(tick.min(end_tick)).seconds();
+    let reason = if aborted.is_some() { 2 } else { u8::from(interrupted) };
+    let link = controller.close(t_end_s, reason).await; // the emulator (if in process) ends
+    let emulator: Option<EmulatorReport> = match emulator_task {
+        Some(task) => task.await.ok(),
+        None => None,
+    };
     #[allow(clippy::disallowed_methods)]
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
@@ -316,6 +352,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     }
     if interrupted {
         failures.push(format!("interrupted at t = {simulated_s:.2} s of {} s", scenario.duration_s));
+    }
+    if let Some(why) = &aborted {
+        failures.push(format!("aborted: {why}"));
     }
     if let (Some(limit), Some((min, _))) = (scenario.pass.min_separation_m, min3d)
         && min < limit
@@ -359,6 +398,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         pass: PassResult { passed: failures.is_empty(), failures },
         counts,
         interrupted,
+        aborted,
+        link,
+        emulator,
     };
     let path = opts.out_dir.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;

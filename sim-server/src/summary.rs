@@ -73,6 +73,12 @@ pub struct Summary {
     pub pass: PassResult,
     pub counts: Counts,
     pub interrupted: bool,
+    /// Why the run stopped early (e.g. the controller was lost with failsafe = abort).
+    pub aborted: Option<String>,
+    /// The flight-controller link: counters, round trips, retries, time-outs, events.
+    pub link: hil_bridge::session::LinkReport,
+    /// The in-process emulator's own counts (`--fc loopback`).
+    pub emulator: Option<hil_bridge::emulator::EmulatorReport>,
 }
 
 fn opt_m(v: Option<f64>) -> String {
@@ -120,6 +126,25 @@ impl Summary {
             opt_s(self.min_separation_vertical_t_s)
         );
         s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
+        let c = &self.link.counters;
+        s += &format!(
+            "link         {} ({}): {} packets out, {} in, {} bad, {} retries, {} time-outs{}{}\n",
+            self.link.spec,
+            self.link.mode,
+            c.tx_packets,
+            c.rx_packets,
+            c.rx_bad,
+            self.link.retries,
+            self.link.timeouts,
+            self.link.rtt_median_us.map(|m| format!(", round trip median {m:.0} µs")).unwrap_or_default(),
+            self.link.rtt_p99_us.map(|m| format!(" p99 {m:.0} µs")).unwrap_or_default(),
+        );
+        if c.fault_dropped + c.fault_corrupted + c.fault_duplicated + c.fault_delayed > 0 {
+            s += &format!(
+                "faults       {} dropped, {} corrupted, {} duplicated, {} delayed\n",
+                c.fault_dropped, c.fault_corrupted, c.fault_duplicated, c.fault_delayed
+            );
+        }
         s += "detection    not in the loop yet (no rendering/vision)\n";
         s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
         s += &format!("sha256       {}\n", self.telemetry_sha256);

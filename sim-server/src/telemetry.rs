@@ -81,6 +81,14 @@ impl Telemetry {
             .map_err(mcap_err)
     }
 
+    /// A metadata record that is not part of the hash (how the run was
+    /// connected, which must not change its fingerprint).
+    pub fn metadata_unhashed(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        self.writer
+            .write_metadata(&mcap::records::Metadata { name: name.to_owned(), metadata: entries })
+            .map_err(mcap_err)
+    }
+
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
     pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
         let channel_id = match self.channels.get(topic) {

@@ -15,7 +15,7 @@ pub fn run_scenario(text: &str, out: &Path) -> sim_server::summary::Summary {
     std::fs::write(&path, text).unwrap();
     let scenario = Scenario::parse(text, &path).unwrap();
     let opts = RunOptions { out_dir: out.to_owned(), ..RunOptions::default() };
-    let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(sim_server::run(&path, text, &scenario, &opts)).unwrap()
 }
 

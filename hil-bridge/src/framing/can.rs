@@ -73,7 +73,7 @@ pub fn priority(kind: Kind) -> u32 {
         Kind::Sync | Kind::Actuator => 1,
         Kind::Imu | Kind::Guidance => 2,
         Kind::Mag | Kind::Baro | Kind::Airdata | Kind::Gps => 3,
-        Kind::Hello | Kind::HelloAck | Kind::Engage => 4,
+        Kind::Hello | Kind::HelloAck | Kind::Engage | Kind::Bye => 4,
         Kind::FcStatus => 5,
         Kind::Heartbeat => 6,
     }
@@ -311,8 +311,8 @@ mod tests {
     fn interleaved_transfers_of_different_types_reassemble() {
         let ps = sample_packets();
         let mut f = Fragmenter::new(CanMode::Classic, NODE_SIMULATOR);
-        let a = f.fragment(&ps[3].encode());
-        let b = f.fragment(&ps[7].encode());
+        let a = f.fragment(&ps[4].encode());
+        let b = f.fragment(&ps[8].encode());
         let mut r = Reassembler::new();
         let mut out = Vec::new();
         for i in 0..a.len().max(b.len()) {
@@ -325,20 +325,20 @@ mod tests {
             }
         }
         assert_eq!(out.len(), 2);
-        assert!(out.contains(&ps[3]) && out.contains(&ps[7]));
+        assert!(out.contains(&ps[4]) && out.contains(&ps[8]));
     }
 
     #[test]
     fn a_lost_frame_breaks_only_its_transfer() {
         let ps = sample_packets();
         let mut f = Fragmenter::new(CanMode::Classic, NODE_SIMULATOR);
-        let mut frames = f.fragment(&ps[3].encode());
+        let mut frames = f.fragment(&ps[4].encode());
         frames.remove(2);
-        frames.extend(f.fragment(&ps[3].encode()));
+        frames.extend(f.fragment(&ps[4].encode()));
         let mut r = Reassembler::new();
         let out: Vec<_> = frames.iter().filter_map(|fr| r.push(fr)).collect();
         assert!(out.iter().any(|o| o.is_err()));
-        assert_eq!(out.last(), Some(&Ok(ps[3])));
+        assert_eq!(out.last(), Some(&Ok(ps[4])));
     }
 
     #[test]
@@ -368,7 +368,7 @@ mod tests {
         }
 
         #[test]
-        fn every_single_bit_error_in_a_multi_frame_transfer_is_rejected(which in 0usize..13, frame in 0usize..10, bit in 0usize..64) {
+        fn every_single_bit_error_in_a_multi_frame_transfer_is_rejected(which in 0usize..14, frame in 0usize..10, bit in 0usize..64) {
             let p = sample_packets()[which];
             let mut f = Fragmenter::new(CanMode::Classic, NODE_SIMULATOR);
             let mut frames = f.fragment(&p.encode());

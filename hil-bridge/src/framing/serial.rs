@@ -164,7 +164,7 @@ mod tests {
         d.push(&junk, |_| frames += 1);
         assert_eq!(frames, 0);
         assert!(d.buf.capacity() <= 2 * MAX_FRAME_LEN);
-        let good = sample_packets()[3];
+        let good = sample_packets()[4];
         let mut results = Vec::new();
         d.push(&[0], |r| results.push(r));
         d.push(&encode_frame(&good.encode()), |r| results.push(r));
@@ -179,7 +179,7 @@ mod tests {
         }
 
         #[test]
-        fn split_points_do_not_matter(which in 0usize..13, split in 0usize..80) {
+        fn split_points_do_not_matter(which in 0usize..14, split in 0usize..80) {
             let p = sample_packets()[which];
             let f = encode_frame(&p.encode());
             let split = split % f.len();
@@ -191,7 +191,7 @@ mod tests {
         }
 
         #[test]
-        fn every_single_bit_error_in_a_frame_is_caught(which in 0usize..13, bit in 0usize..1000) {
+        fn every_single_bit_error_in_a_frame_is_caught(which in 0usize..14, bit in 0usize..1000) {
             let p = sample_packets()[which];
             let mut f = encode_frame(&p.encode());
             let body = f.len() - 1;

@@ -326,13 +326,37 @@ impl Default for GpsConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FlightControllerConfig {
-    /// `loopback` (the in-process autopilot); `--fc` overrides it.
+    /// `loopback` (the emulator in process), `serial:PATH[@BAUD]`, `udp:HOST:PORT`,
+    /// `slcan:PATH[@BAUD]`; `--fc` overrides it.
     #[serde(default = "default_fc")]
     pub spec: String,
     #[serde(default = "default_fc_rate")]
     pub rate_hz: u32,
+    /// Lockstep (a Sync per controller step, answered before the step) or
+    /// free-running; default: lockstep, free-running with `--realtime`.
+    #[serde(default)]
+    pub lockstep: Option<bool>,
+    /// Re-send an unanswered Sync after this long, ms.
+    #[serde(default = "default_retry_ms")]
+    pub retry_ms: f64,
+    /// The controller counts as lost after this long without an answer, ms.
+    #[serde(default = "default_timeout_ms")]
+    pub timeout_ms: f64,
+    /// What to fly when it is lost: `hold` (last command), `neutral` (trim), `abort`.
+    #[serde(default)]
+    pub failsafe: hil_bridge::session::Failsafe,
+    /// Fault injection on the link (both directions).
+    #[serde(default)]
+    pub faults: hil_bridge::faults::FaultConfig,
     #[serde(default)]
     pub autopilot: AutopilotConfig,
+}
+
+fn default_retry_ms() -> f64 {
+    50.0
+}
+fn default_timeout_ms() -> f64 {
+    1000.0
 }
 
 fn default_fc() -> String {
@@ -344,7 +368,16 @@ fn default_fc_rate() -> u32 {
 
 impl Default for FlightControllerConfig {
     fn default() -> Self {
-        Self { spec: default_fc(), rate_hz: default_fc_rate(), autopilot: AutopilotConfig::default() }
+        Self {
+            spec: default_fc(),
+            rate_hz: default_fc_rate(),
+            lockstep: None,
+            retry_ms: default_retry_ms(),
+            timeout_ms: default_timeout_ms(),
+            failsafe: hil_bridge::session::Failsafe::default(),
+            faults: hil_bridge::faults::FaultConfig::default(),
+            autopilot: AutopilotConfig::default(),
+        }
     }
 }
 
@@ -572,7 +605,30 @@ impl Scenario {
         if s.mag.field_ned_ut.iter().any(|v| !v.is_finite()) || s.mag.field_ned_ut.iter().all(|v| *v == 0.0) {
             return bad("sensors.mag.field_ned_ut", "must be a finite, non-zero vector".into());
         }
-        rate("flight_controller.rate_hz", self.flight_controller.rate_hz)?;
+        let fc = &self.flight_controller;
+        rate("flight_controller.rate_hz", fc.rate_hz)?;
+        if fc.rate_hz > u32::from(u16::MAX) {
+            return bad("flight_controller.rate_hz", format!("{} Hz does not fit the protocol's u16", fc.rate_hz));
+        }
+        if let Err(e) = hil_bridge::ControllerSpec::parse(&fc.spec) {
+            return bad("flight_controller.spec", e.to_string());
+        }
+        for (field, v, lo, hi) in
+            [("retry_ms", fc.retry_ms, 1.0, 60_000.0), ("timeout_ms", fc.timeout_ms, 1.0, 600_000.0)]
+        {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return bad(&format!("flight_controller.{field}"), format!("must be {lo}…{hi} ms, got {v}"));
+            }
+        }
+        if fc.retry_ms > fc.timeout_ms {
+            return bad(
+                "flight_controller.retry_ms",
+                format!("{} ms is longer than timeout_ms = {} ms", fc.retry_ms, fc.timeout_ms),
+            );
+        }
+        if let Err((field, message)) = fc.faults.validate() {
+            return bad(&format!("flight_controller.faults.{field}"), message);
+        }
         let c = &self.criteria;
         for (field, v) in [
             ("criteria.nmac_horizontal_m", c.nmac_horizontal_m),
