@@ -173,17 +173,16 @@ fn bad_aircraft_and_bad_controller_are_clean_errors() {
     assert!(!err.contains("panicked"), "{err}");
 
     let scenario = short_head_on(tmp.path(), 1.0, 1);
-    let o = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--fc",
-        "serial:/dev/ttyUSB9@921600",
-        "--out",
-        tmp.path().join("p").to_str().unwrap(),
-    ]);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("not implemented yet"), "{err}");
+    for (fc, says) in [
+        ("serial:/dev/ttyUSB9@921600", "cannot open /dev/ttyUSB9"),
+        ("can:vcan0", "not implemented yet"),
+        ("carrier-pigeon:1", "expected loopback"),
+    ] {
+        let o = run(&["run", scenario.to_str().unwrap(), "--fc", fc, "--out", tmp.path().join("p").to_str().unwrap()]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{fc}: {err}");
+        assert!(err.contains(says) && !err.contains("panicked"), "{fc}: {err}");
+    }
 }
 
 #[test]
