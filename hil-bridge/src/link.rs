@@ -35,6 +35,8 @@ pub struct LinkStats {
     pub fault_corrupted: AtomicU64,
     pub fault_delayed: AtomicU64,
     pub io_errors: AtomicU64,
+    /// The protocol version of the last packet rejected for its version (0: none).
+    pub foreign_version: AtomicU64,
 }
 
 /// A snapshot of [`LinkStats`].
@@ -345,13 +347,21 @@ impl Decoder {
         let bad = |stats: &LinkStats| {
             stats.rx_bad.fetch_add(1, Relaxed);
         };
+        let version = |stats: &LinkStats, got: u8| {
+            stats.rx_bad.fetch_add(1, Relaxed);
+            stats.foreign_version.store(u64::from(got), Relaxed);
+        };
         match self.medium {
             Medium::Datagram => match unseal(unit).map(Packet::decode) {
                 Some(Ok(p)) => out.push(p),
+                Some(Err(crate::protocol::DecodeError::Version { got })) => version(stats, got),
                 _ => bad(stats),
             },
             Medium::Stream => self.stream.push(unit, |r| match r {
                 Ok(p) => out.push(p),
+                Err(crate::framing::serial::FrameError::Packet(crate::protocol::DecodeError::Version { got })) => {
+                    version(stats, got)
+                }
                 Err(_) => bad(stats),
             }),
             Medium::Can(_) => {
@@ -359,6 +369,9 @@ impl Decoder {
                 self.slcan.push(unit, |line| match line {
                     slcan::Line::Frame(frame) => match reassembler.push(&frame) {
                         Some(Ok(p)) => out.push(p),
+                        Some(Err(crate::framing::can::ReassemblyError::Packet(
+                            crate::protocol::DecodeError::Version { got },
+                        ))) => version(stats, got),
                         Some(Err(_)) => bad(stats),
                         None => {}
                     },
@@ -613,5 +626,13 @@ impl Link {
 
     pub fn counters(&self) -> LinkCounters {
         self.stats.snapshot()
+    }
+
+    /// The protocol version the peer spoke, if a packet was rejected for it.
+    pub fn foreign_version(&self) -> Option<u8> {
+        match self.stats.foreign_version.load(Relaxed) {
+            0 => None,
+            v => Some(v as u8),
+        }
     }
 }

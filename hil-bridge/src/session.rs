@@ -138,6 +138,9 @@ impl Session {
                 Ok(Some(_)) => continue, // anything before the ack is stale
                 Ok(None) => return Err(SessionError::Closed { spec }),
                 Err(_) => {
+                    if let Some(got) = link.foreign_version() {
+                        return Err(SessionError::Version { spec, got });
+                    }
                     if Instant::now() > deadline {
                         return Err(SessionError::NoHandshake {
                             spec,

@@ -115,6 +115,10 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 println!("{}", summary.human());
                 println!("summary      {}", opts.out_dir.join("summary.json").display());
             }
+            if let Some(why) = &summary.aborted {
+                eprintln!("error: the run was aborted: {why} (telemetry kept up to then)");
+                return Ok(ExitCode::from(5));
+            }
             Ok(if summary.interrupted {
                 ExitCode::from(130)
             } else if strict && !summary.pass.passed {
