@@ -1,5 +1,6 @@
 //! The closed loop over every HIL transport, lockstep determinism, faults,
 //! time-outs and the failsafe, protocol version checks.
+#![allow(clippy::disallowed_methods)] // the tests bound wall-clock waits for child processes
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
