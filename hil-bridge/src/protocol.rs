@@ -509,6 +509,37 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn lengths_match_the_protocol_document() {
+        // docs/hil-protocol.md, column "total length".
+        let documented = [
+            (Kind::Hello, 28),
+            (Kind::HelloAck, 24),
+            (Kind::Engage, 48),
+            (Kind::Bye, 24),
+            (Kind::Imu, 40),
+            (Kind::Mag, 28),
+            (Kind::Baro, 24),
+            (Kind::Airdata, 20),
+            (Kind::Gps, 52),
+            (Kind::Sync, 32),
+            (Kind::Actuator, 64),
+            (Kind::FcStatus, 64),
+            (Kind::Guidance, 40),
+            (Kind::Heartbeat, 24),
+        ];
+        assert_eq!(documented.len(), Kind::ALL.len());
+        for (kind, len) in documented {
+            assert_eq!(kind.packet_len(), len, "{kind:?}");
+        }
+        let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/hil-protocol.md")).unwrap();
+        for (kind, len) in documented {
+            let row = format!("| 0x{:02x} | {kind:?} |", kind as u8);
+            let line = doc.lines().find(|l| l.starts_with(&row)).unwrap_or_else(|| panic!("{row} not in the document"));
+            assert!(line.contains(&format!("| {len} |")), "{line}");
+        }
+    }
+
+    #[test]
     fn the_header_layout_is_the_documented_one() {
         let bytes = Packet::new(0x0403_0201, 0x0c0b_0a09_0807_0605, samples()[4]).encode();
         assert_eq!(&bytes[..16], &[0x10, 1, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);

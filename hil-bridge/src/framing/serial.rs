@@ -205,3 +205,11 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod doc_tests {
+    #[test]
+    fn the_documented_maximum_frame_length_is_right() {
+        assert_eq!(super::MAX_FRAME_LEN, 69, "docs/hil-protocol.md says 69");
+    }
+}
