@@ -35,9 +35,10 @@ struct Cli {
     /// Autopilot gains and limits (TOML, the keys of a scenario's [flight_controller.autopilot]).
     #[arg(long)]
     autopilot: Option<PathBuf>,
-    /// Serve this many sessions, then exit (default: until killed or the link closes).
-    #[arg(long)]
-    sessions: Option<u32>,
+    /// Serve this many sessions, then exit; 0 serves until killed (UDP and serial only:
+    /// a pty is one session).
+    #[arg(long, default_value_t = 1)]
+    sessions: u32,
 }
 
 fn main() -> Result<()> {
@@ -63,7 +64,7 @@ fn main() -> Result<()> {
             let report = serve(link, cfg.clone()).await;
             eprintln!("session ended: {}", serde_json::to_string(&report)?);
             served += 1;
-            if cli.sessions.is_some_and(|n| served >= n) {
+            if cli.sessions != 0 && served >= cli.sessions {
                 return Ok(());
             }
             if cli.pty {
