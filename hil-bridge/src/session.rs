@@ -16,6 +16,10 @@ use serde::{Deserialize, Serialize};
 use std::time::Duration;
 use tokio::time::Instant;
 
+/// How long a lockstep step waits for the board's status after its actuator
+/// packet (they are sent back to back; a lost status is simply not logged).
+const STATUS_WAIT: Duration = Duration::from_millis(20);
+
 /// What to fly when the controller stops answering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -316,7 +320,7 @@ impl Session {
                             // The board's status for this tick follows the actuator packet;
                             // wait a moment for it so the log does not depend on timing.
                             self.status = None;
-                            let wait_until = Instant::now() + self.cfg.retry;
+                            let wait_until = Instant::now() + self.cfg.retry.min(STATUS_WAIT);
                             while let Ok(Some(p)) = tokio::time::timeout_at(wait_until, self.link.recv()).await {
                                 if let Body::FcStatus(s) = p.body
                                     && p.t_ns == t_ns

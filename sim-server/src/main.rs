@@ -36,7 +36,8 @@ enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Flight controller: `loopback` (the in-process autopilot).
+        /// Flight controller: `loopback` (the emulator in process), `serial:PATH[@BAUD]`,
+        /// `udp:HOST:PORT`, `slcan:PATH[@BAUD]` (see docs/hil-protocol.md).
         #[arg(long)]
         fc: Option<String>,
         /// Pace the simulation to the wall clock.

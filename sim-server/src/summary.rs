@@ -105,10 +105,14 @@ impl Summary {
             self.fdm.model, self.fdm.version, self.fdm.rate_hz, self.flight_controller
         );
         s += &format!(
-            "time         {:.1} s simulated in {:.2} s wall: {:.0}x real time{}\n",
+            "time         {:.1} s simulated in {:.2} s wall: {} real time{}\n",
             self.simulated_s,
             self.wall_s,
-            self.real_time_factor,
+            if self.real_time_factor >= 10.0 {
+                format!("{:.0}x", self.real_time_factor)
+            } else {
+                format!("{:.2}x", self.real_time_factor)
+            },
             match (self.deadline_misses, self.max_lateness_s) {
                 (Some(m), Some(l)) => format!(" (paced; {m} late steps, worst {:.1} ms)", l * 1e3),
                 _ => String::new(),
