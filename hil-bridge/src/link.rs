@@ -175,7 +175,25 @@ async fn put(sink: &mut Sink, unit: Unit) -> std::io::Result<()> {
     }
 }
 
-/// The writer: frames packets, applies faults, hands units to the I/O task.
+/// Writes one unit, counting it.
+async fn emit(sink: &mut Sink, unit: Unit, stats: &LinkStats) {
+    let n = unit.len() as u64;
+    match put(sink, unit).await {
+        Ok(()) => {
+            stats.tx_units.fetch_add(1, Relaxed);
+            stats.tx_bytes.fetch_add(n, Relaxed);
+        }
+        Err(_) => {
+            stats.io_errors.fetch_add(1, Relaxed);
+        }
+    }
+    if let Sink::Stream(w) = sink {
+        let _ = w.flush().await;
+    }
+}
+
+/// The writer: frames packets, applies faults, writes the units. One task owns
+/// the sink; delayed units come back to it through a channel when due.
 fn spawn_writer(
     medium: Medium,
     node: u8,
@@ -184,32 +202,25 @@ fn spawn_writer(
     faults: Option<Faults>,
     stats: Arc<LinkStats>,
 ) -> Vec<JoinHandle<()>> {
-    let (io_tx, mut io_rx) = mpsc::channel::<Unit>(QUEUE);
-    let io_stats = stats.clone();
-    let io = tokio::spawn(async move {
+    let task = tokio::spawn(async move {
         if let Sink::Stream(w) = &mut sink {
             // One delimiter first, so noise from before we started cannot merge into frame 1.
             let _ = w.write_all(&[0]).await;
         }
-        while let Some(unit) = io_rx.recv().await {
-            let n = unit.len() as u64;
-            match put(&mut sink, unit).await {
-                Ok(()) => {
-                    io_stats.tx_units.fetch_add(1, Relaxed);
-                    io_stats.tx_bytes.fetch_add(n, Relaxed);
-                }
-                Err(_) => {
-                    io_stats.io_errors.fetch_add(1, Relaxed);
-                }
-            }
-            if let Sink::Stream(w) = &mut sink {
-                let _ = w.flush().await;
-            }
-        }
-    });
-    let framer = tokio::spawn(async move {
+        let (late_tx, mut late_rx) = mpsc::channel::<Unit>(QUEUE);
         let mut fragmenter = Fragmenter::new(if let Medium::Can(m) = medium { m } else { CanMode::Classic }, node);
-        while let Some(out) = rx.recv().await {
+        loop {
+            let out = tokio::select! {
+                biased;
+                Some(unit) = late_rx.recv() => {
+                    emit(&mut sink, unit, &stats).await;
+                    continue;
+                }
+                out = rx.recv() => match out {
+                    Some(out) => out,
+                    None => break,
+                },
+            };
             stats.tx_packets.fetch_add(1, Relaxed);
             let units: Vec<Unit> = match medium {
                 Medium::Datagram => vec![Unit::Bytes(seal(&out.bytes))],
@@ -219,9 +230,7 @@ fn spawn_writer(
             let (kind, seq, t_ns) = header_fields(&out.bytes);
             for (i, mut unit) in units.into_iter().enumerate() {
                 let Some(faults) = &faults else {
-                    if io_tx.send(unit).await.is_err() {
-                        return;
-                    }
+                    emit(&mut sink, unit, &stats).await;
                     continue;
                 };
                 let key = UnitKey { kind, seq, attempt: out.attempt, fragment: i as u32 };
@@ -247,12 +256,10 @@ fn spawn_writer(
                         clone_unit(&unit)
                     };
                     if fate.delay.is_zero() {
-                        if io_tx.send(unit).await.is_err() {
-                            return;
-                        }
+                        emit(&mut sink, unit, &stats).await;
                     } else {
                         stats.fault_delayed.fetch_add(1, Relaxed);
-                        let tx = io_tx.clone();
+                        let tx = late_tx.clone();
                         tokio::spawn(async move {
                             tokio::time::sleep(fate.delay).await;
                             let _ = tx.send(unit).await;
@@ -261,8 +268,13 @@ fn spawn_writer(
                 }
             }
         }
+        // Let delayed units still in flight go out before the writer ends.
+        drop(late_tx);
+        while let Some(unit) = late_rx.recv().await {
+            emit(&mut sink, unit, &stats).await;
+        }
     });
-    vec![io, framer]
+    vec![task]
 }
 
 fn clone_unit(u: &Unit) -> Unit {
