@@ -204,3 +204,33 @@ fn crc32(data: &[u8]) -> u32 {
     }
     !crc
 }
+
+/// The Python with the reference packages (`scripts/setup-python`).
+fn python() -> Option<PathBuf> {
+    if std::env::var("SAA_SKIP_PYTHON").is_ok_and(|v| v == "1") {
+        return None;
+    }
+    let p = std::env::var_os("SAA_PYTHON").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/bin/python"));
+    assert!(p.exists(), "{} not found: run scripts/setup-python (or SAA_SKIP_PYTHON=1)", p.display());
+    Some(p)
+}
+
+#[test]
+fn python_can_talks_to_the_emulator_over_slcan_from_the_protocol_document_alone() {
+    let Some(py) = python() else { return };
+    let (child, pty) = emulator(&["--pty", "--slcan"]);
+    let out = Command::new(py).arg(repo().join("tests/python/slcan_peer.py")).arg(&pty).output().unwrap();
+    finish(child);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(r["hello_ack"]["protocol_version"], 1);
+    assert_eq!(r["hello_ack"]["accepted"], 1);
+    let steps = r["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 20);
+    for s in steps {
+        assert_eq!(s["ack_seq"], s["sync_seq"], "every Sync acknowledged: {s}");
+        let throttle = s["throttle"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&throttle));
+    }
+}
