@@ -36,6 +36,22 @@ pub struct AutopilotConfig {
     pub airspeed_kp: f64,
     pub airspeed_ki: f64,
     pub yaw_damper_kr: f64,
+    /// Waypoints to fly in order (empty: hold the course found at engagement).
+    pub route: Vec<Waypoint>,
+    /// A waypoint counts as reached within this distance, m.
+    pub waypoint_radius_m: f64,
+    /// After the last waypoint, start again from the first (else hold its course).
+    pub route_loop: bool,
+}
+
+/// A route point; its altitude is WGS-84 height (the autopilot flies it as the
+/// equivalent pressure altitude, using the baro−GPS offset seen at engagement).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
 }
 
 impl Default for AutopilotConfig {
@@ -57,6 +73,9 @@ impl Default for AutopilotConfig {
             airspeed_kp: 0.08,
             airspeed_ki: 0.03,
             yaw_damper_kr: 0.4,
+            route: Vec::new(),
+            waypoint_radius_m: 80.0,
+            route_loop: false,
         }
     }
 }
@@ -67,6 +86,8 @@ pub struct AutopilotStatus {
     pub engaged: bool,
     /// Flying guidance commands rather than its own targets.
     pub avoiding: bool,
+    /// Index of the waypoint being flown to, when following a route.
+    pub waypoint: Option<usize>,
     pub roll_rad: f64,
     pub pitch_rad: f64,
     pub yaw_rad: f64,
@@ -98,6 +119,10 @@ pub struct Autopilot {
     /// course between fixes is propagated with the yaw change.
     gps_course: Option<(f64, f64)>,
     course_target_from_gps: bool,
+    /// Last GPS position (lat, lon, alt) and baro − GPS altitude offset.
+    gps_position: Option<(f64, f64, f64)>,
+    baro_minus_gps_m: Option<f64>,
+    waypoint: usize,
     targets: Option<(f64, f64, f64)>, // course, altitude, airspeed
     int_bank: f64,
     int_alt: f64,
@@ -128,6 +153,9 @@ impl Autopilot {
             airspeed_mps: None,
             gps_course: None,
             course_target_from_gps: false,
+            gps_position: None,
+            baro_minus_gps_m: None,
+            waypoint: 0,
             targets: None,
             int_bank: 0.0,
             int_alt: 0.0,
@@ -201,6 +229,10 @@ impl Autopilot {
             if vn.hypot(ve) > 5.0 {
                 self.gps_course = Some((ve.atan2(vn), yaw));
             }
+            self.gps_position = Some((fix.lat_deg, fix.lon_deg, fix.alt_m));
+            if self.baro_minus_gps_m.is_none() {
+                self.baro_minus_gps_m = self.baro_alt_m.map(|b| b - fix.alt_m);
+            }
         }
         let course = match self.gps_course {
             Some((gps_course, yaw_then)) => wrap_pi(gps_course + wrap_pi(yaw - yaw_then)),
@@ -217,10 +249,46 @@ impl Autopilot {
         } else {
             targets.0
         };
-        let course_cmd = guidance.course_rad.unwrap_or(course_target);
-        let altitude_cmd = guidance.altitude_m.unwrap_or(targets.1);
+        self.targets = Some((course_target, targets.1, targets.2));
+        // The route, when there is one and GPS says where we are.
+        let (mut course_plan, mut altitude_plan) = (course_target, targets.1);
+        let mut on_route = None;
+        if let (Some((lat, lon, _)), false) = (self.gps_position, self.cfg.route.is_empty()) {
+            let n = self.cfg.route.len();
+            let to = |wp: &Waypoint| {
+                let dn = (wp.lat_deg - lat).to_radians() * 6_371_000.0;
+                let de = (wp.lon_deg - lon).to_radians() * 6_371_000.0 * lat.to_radians().cos();
+                (dn.hypot(de), de.atan2(dn))
+            };
+            if self.waypoint < n && to(&self.cfg.route[self.waypoint]).0 < self.cfg.waypoint_radius_m {
+                self.waypoint += 1;
+                if self.waypoint == n && self.cfg.route_loop {
+                    self.waypoint = 0;
+                }
+            }
+            let wp = self.cfg.route[self.waypoint.min(n - 1)];
+            if self.waypoint < n {
+                course_plan = to(&wp).1;
+                on_route = Some(self.waypoint);
+            } else {
+                // Past the last waypoint: keep its inbound course.
+                let prev = self.cfg.route[n.saturating_sub(2)];
+                let (_, c) = if n >= 2 {
+                    let dn = (wp.lat_deg - prev.lat_deg).to_radians();
+                    let de = (wp.lon_deg - prev.lon_deg).to_radians() * wp.lat_deg.to_radians().cos();
+                    (0.0, de.atan2(dn))
+                } else {
+                    (0.0, course_target)
+                };
+                course_plan = c;
+            }
+            if let Some(offset) = self.baro_minus_gps_m {
+                altitude_plan = wp.alt_m + offset;
+            }
+        }
+        let course_cmd = guidance.course_rad.unwrap_or(course_plan);
+        let altitude_cmd = guidance.altitude_m.unwrap_or(altitude_plan);
         let airspeed_cmd = guidance.airspeed_mps.unwrap_or(targets.2);
-        self.targets = Some((course_cmd, altitude_cmd, airspeed_cmd));
 
         let cfg = &self.cfg;
         let gyro = Vector3::from(imu.gyro_body_radps) - self.attitude.gyro_bias_radps();
@@ -257,6 +325,7 @@ impl Autopilot {
         self.status = AutopilotStatus {
             engaged: true,
             avoiding: guidance.course_rad.is_some() || guidance.altitude_m.is_some() || guidance.airspeed_mps.is_some(),
+            waypoint: on_route,
             roll_rad: roll,
             pitch_rad: pitch,
             yaw_rad: yaw,

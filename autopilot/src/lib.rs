@@ -15,4 +15,4 @@ mod attitude;
 mod autopilot;
 
 pub use attitude::AttitudeFilter;
-pub use autopilot::{Autopilot, AutopilotConfig, AutopilotStatus, SensorInputs};
+pub use autopilot::{Autopilot, AutopilotConfig, AutopilotStatus, SensorInputs, Waypoint};

@@ -55,11 +55,13 @@ fn status_packet(ap: &Autopilot) -> FcStatus {
             0
         } else if s.avoiding {
             3
+        } else if s.waypoint.is_some() {
+            2
         } else {
             1
         },
         engaged: u8::from(s.engaged),
-        waypoint: 0,
+        waypoint: s.waypoint.map_or(u16::MAX, |w| w.min(usize::from(u16::MAX - 1)) as u16),
         reserved: 0,
     }
 }

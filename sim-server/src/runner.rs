@@ -55,6 +55,12 @@ struct FdmInputs<'a> {
 }
 
 #[derive(Serialize)]
+struct GuidanceLog {
+    active: bool,
+    guidance: saa_types::Guidance,
+}
+
+#[derive(Serialize)]
 struct Intruders<'a> {
     intruders: &'a [crate::intruder::IntruderTruth],
 }
@@ -196,6 +202,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let end_tick = end_tick - end_tick % fdm_group.period_ticks();
     let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
     let mut aborted: Option<String> = None;
+    let mut guidance_sent: Option<saa_types::Guidance> = None;
     let mut cmd = initial_cmd;
     let mut counts = Counts::default();
     let mut fdm_step: u64 = 0;
@@ -279,6 +286,27 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
 
         if tick.is_multiple_of(u64::from(clock.base_hz())) {
             controller.heartbeat(t_s).await;
+        }
+        // Scripted guidance: sent when it changes, and refreshed once a second.
+        if ctrl_group.due(tick) {
+            let active = scenario.guidance.iter().find(|g| t_s >= g.start_s && t_s < g.end_s);
+            let wanted = active.map(|g| saa_types::Guidance {
+                course_rad: g.course_deg.map(f64::to_radians),
+                altitude_m: g.altitude_m,
+                airspeed_mps: g.airspeed_mps,
+            });
+            let refresh = tick.is_multiple_of(u64::from(clock.base_hz()));
+            if wanted != guidance_sent || (refresh && !scenario.guidance.is_empty()) {
+                controller.guidance(t_s, &wanted.unwrap_or_default(), if wanted.is_some() { 2 } else { 0 }).await;
+                if wanted != guidance_sent {
+                    log.write(
+                        "/guidance",
+                        t,
+                        &GuidanceLog { active: wanted.is_some(), guidance: wanted.unwrap_or_default() },
+                    )?;
+                }
+                guidance_sent = wanted;
+            }
         }
         if ctrl_group.due(tick) {
             match controller.step(t_s, tick, ctrl_group.period_s()).await {

@@ -71,6 +71,10 @@ pub struct Scenario {
     pub sensors: SensorsConfig,
     #[serde(default)]
     pub flight_controller: FlightControllerConfig,
+    /// Scripted guidance (avoidance commands) sent to the flight controller,
+    /// until the SAA pipeline produces its own.
+    #[serde(default, rename = "guidance")]
+    pub guidance: Vec<GuidanceWindow>,
     #[serde(default)]
     pub criteria: SeparationCriteria,
     #[serde(default)]
@@ -381,6 +385,24 @@ impl Default for FlightControllerConfig {
     }
 }
 
+/// One window of scripted guidance: from `start_s` to `end_s` the controller
+/// is asked to fly these values (each optional), then to resume its own plan.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GuidanceWindow {
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Course over ground, degrees true.
+    #[serde(default)]
+    pub course_deg: Option<f64>,
+    /// Pressure altitude, m.
+    #[serde(default)]
+    pub altitude_m: Option<f64>,
+    /// Calibrated airspeed, m/s.
+    #[serde(default)]
+    pub airspeed_mps: Option<f64>,
+}
+
 /// Separation thresholds: NMAC 500 ft / 100 ft; small-UAS well clear 2000 ft / 250 ft.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -628,6 +650,28 @@ impl Scenario {
         }
         if let Err((field, message)) = fc.faults.validate() {
             return bad(&format!("flight_controller.faults.{field}"), message);
+        }
+        for (i, g) in self.guidance.iter().enumerate() {
+            let f = |name: &str| format!("guidance[{i}].{name}");
+            if !(g.start_s.is_finite() && g.start_s >= 0.0) {
+                return bad(&f("start_s"), format!("must be ≥ 0, got {}", g.start_s));
+            }
+            if !(g.end_s.is_finite() && g.end_s > g.start_s) {
+                return bad(&f("end_s"), format!("must be after start_s, got {}", g.end_s));
+            }
+            if g.course_deg.is_none() && g.altitude_m.is_none() && g.airspeed_mps.is_none() {
+                return bad(&f("course_deg"), "give course_deg, altitude_m and/or airspeed_mps".into());
+            }
+            for (name, v) in
+                [("course_deg", g.course_deg), ("altitude_m", g.altitude_m), ("airspeed_mps", g.airspeed_mps)]
+            {
+                if let Some(v) = v {
+                    finite(&f(name), v)?;
+                }
+            }
+            if let Some(v) = g.airspeed_mps {
+                positive(&f("airspeed_mps"), v)?;
+            }
         }
         let c = &self.criteria;
         for (field, v) in [
