@@ -375,6 +375,29 @@ impl Session {
         }
     }
 
+    /// One line of live link health, for benches.
+    pub fn health_line(&self) -> String {
+        let c = self.link.counters();
+        let last = self.rtts_us.iter().rev().take(200).copied().collect::<Vec<_>>();
+        let median = if last.is_empty() {
+            String::from("—")
+        } else {
+            let mut v = last.clone();
+            v.sort_by(f64::total_cmp);
+            format!("{:.0} µs", v[v.len() / 2])
+        };
+        format!(
+            "{}: {} out, {} in, {} bad, {} retries, {} time-outs, rtt {median}{}",
+            self.link.name(),
+            c.tx_packets,
+            c.rx_packets,
+            c.rx_bad,
+            self.report_counts.1,
+            self.report_counts.2,
+            if self.lost { ", CONTROLLER LOST (failsafe)" } else { "" }
+        )
+    }
+
     /// Ends the session: tells the controller, then closes the link.
     pub async fn close(mut self, t_s: f64, reason: u8) -> LinkReport {
         self.send(convert::ns(t_s), Body::Bye(protocol::Bye { reason, reserved: [0; 7] })).await;

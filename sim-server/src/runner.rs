@@ -344,7 +344,16 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             counts.fdm_steps += 1;
             if fdm_step.is_multiple_of(60) {
                 progress.set_position(tick);
-                progress.set_message(format!("{:.1} / {:.1} s simulated", t_s, scenario.duration_s));
+                let health = if opts.realtime || fc_spec != ControllerSpec::Loopback {
+                    format!("  {}", controller.health_line())
+                } else {
+                    String::new()
+                };
+                progress.set_message(format!("{:.1} / {:.1} s simulated{health}", t_s, scenario.duration_s));
+                // Benches without a terminal still get the link health, every 5 s.
+                if opts.realtime && progress.is_hidden() && fdm_step.is_multiple_of(u64::from(fdm_group.hz) * 5) {
+                    eprintln!("t = {t_s:6.1} s  {}", controller.health_line());
+                }
             }
         }
         tick += 1;
