@@ -19,6 +19,8 @@ pub mod link;
 pub mod protocol;
 pub mod session;
 pub mod slcan;
+#[cfg(target_os = "linux")]
+mod socketcan_io;
 
 /// Errors of a flight-controller link.
 #[derive(Debug, thiserror::Error)]
@@ -133,11 +135,17 @@ pub async fn open(
                 .map_err(io(format!("cannot open a UDP socket for {addr}")))?;
             Ok((link, None))
         }
-        ControllerSpec::Can { .. } => Err(Error::Spec {
-            spec: spec.to_string(),
-            reason: "SocketCAN links are not implemented yet; use slcan:PATH with a USB-CAN adapter, or serial/udp"
-                .into(),
-        }),
+        #[cfg(target_os = "linux")]
+        ControllerSpec::Can { iface, fd } => {
+            let mode = if *fd { framing::can::CanMode::Fd } else { framing::can::CanMode::Classic };
+            let link = link::Link::socketcan(iface, mode, framing::can::NODE_SIMULATOR, faults)
+                .map_err(|e| Error::Spec { spec: spec.to_string(), reason: e.to_string() })?;
+            Ok((link, None))
+        }
+        #[cfg(not(target_os = "linux"))]
+        ControllerSpec::Can { .. } => {
+            Err(Error::Spec { spec: spec.to_string(), reason: "SocketCAN exists on Linux only; use slcan:PATH".into() })
+        }
     }
 }
 

@@ -84,8 +84,10 @@ pub enum Medium {
     Datagram,
     /// COBS frames on a byte stream (serial, pty).
     Stream,
-    /// CAN frames (SLCAN, SocketCAN).
+    /// CAN frames in SLCAN ASCII on a byte stream.
     Can(CanMode),
+    /// CAN frames on a SocketCAN interface.
+    SocketCan(CanMode),
 }
 
 struct Outgoing {
@@ -125,6 +127,8 @@ enum Sink {
     Udp(Arc<UdpSocket>, Arc<Mutex<Option<SocketAddr>>>),
     Stream(Box<dyn AsyncWrite + Send + Unpin>),
     Slcan(mpsc::Sender<Vec<u8>>),
+    #[cfg(target_os = "linux")]
+    SocketCan(Arc<crate::socketcan_io::Socket>),
 }
 
 /// A wire unit on its way out.
@@ -167,6 +171,8 @@ async fn put(sink: &mut Sink, unit: Unit) -> std::io::Result<()> {
             }
         }
         (Sink::Stream(w), Unit::Bytes(b)) => w.write_all(&b).await,
+        #[cfg(target_os = "linux")]
+        (Sink::SocketCan(sock), Unit::Frame(f)) => sock.write(&f).await,
         (Sink::Slcan(tx), Unit::Frame(f)) => tx
             .send(slcan::encode(&f).into_bytes())
             .await
@@ -208,7 +214,11 @@ fn spawn_writer(
             let _ = w.write_all(&[0]).await;
         }
         let (late_tx, mut late_rx) = mpsc::channel::<Unit>(QUEUE);
-        let mut fragmenter = Fragmenter::new(if let Medium::Can(m) = medium { m } else { CanMode::Classic }, node);
+        let mode = match medium {
+            Medium::Can(m) | Medium::SocketCan(m) => m,
+            _ => CanMode::Classic,
+        };
+        let mut fragmenter = Fragmenter::new(mode, node);
         loop {
             let out = tokio::select! {
                 biased;
@@ -225,7 +235,9 @@ fn spawn_writer(
             let units: Vec<Unit> = match medium {
                 Medium::Datagram => vec![Unit::Bytes(seal(&out.bytes))],
                 Medium::Stream => vec![Unit::Bytes(encode_frame(&out.bytes))],
-                Medium::Can(_) => fragmenter.fragment(&out.bytes).into_iter().map(Unit::Frame).collect(),
+                Medium::Can(_) | Medium::SocketCan(_) => {
+                    fragmenter.fragment(&out.bytes).into_iter().map(Unit::Frame).collect()
+                }
             };
             let (kind, seq, t_ns) = header_fields(&out.bytes);
             for (i, mut unit) in units.into_iter().enumerate() {
@@ -335,6 +347,8 @@ enum Source {
     Udp(Arc<UdpSocket>, Arc<Mutex<Option<SocketAddr>>>, bool),
     Stream(Box<dyn AsyncRead + Send + Unpin>),
     Slcan(Box<dyn AsyncRead + Send + Unpin>, Option<mpsc::Sender<Vec<u8>>>),
+    #[cfg(target_os = "linux")]
+    SocketCan(Arc<crate::socketcan_io::Socket>),
 }
 
 /// Decodes units into packets for one medium.
@@ -376,6 +390,20 @@ impl Decoder {
                 }
                 Err(_) => bad(stats),
             }),
+            Medium::SocketCan(_) => {
+                // Units from SocketCAN: id u32 LE, length, data.
+                let Some((id, rest)) = unit.split_first_chunk::<4>() else { return bad(stats) };
+                let Some((&len, data)) = rest.split_first() else { return bad(stats) };
+                let frame = CanFrame::new(u32::from_le_bytes(*id), &data[..usize::from(len).min(data.len())]);
+                match self.reassembler.push(&frame) {
+                    Some(Ok(p)) => out.push(p),
+                    Some(Err(crate::framing::can::ReassemblyError::Packet(
+                        crate::protocol::DecodeError::Version { got },
+                    ))) => version(stats, got),
+                    Some(Err(_)) => bad(stats),
+                    None => {}
+                }
+            }
             Medium::Can(_) => {
                 let reassembler = &mut self.reassembler;
                 self.slcan.push(unit, |line| match line {
@@ -473,6 +501,20 @@ async fn read_unit(source: &mut Source, buf: &mut [u8]) -> Option<Vec<u8>> {
         Source::Stream(r) => match r.read(buf).await {
             Ok(0) | Err(_) => None,
             Ok(n) => Some(buf[..n].to_vec()),
+        },
+        #[cfg(target_os = "linux")]
+        Source::SocketCan(sock) => loop {
+            match sock.read().await {
+                Ok(Some(f)) => {
+                    let mut unit = Vec::with_capacity(5 + usize::from(f.len));
+                    unit.extend_from_slice(&f.id.to_le_bytes());
+                    unit.push(f.len);
+                    unit.extend_from_slice(f.bytes());
+                    return Some(unit);
+                }
+                Ok(None) => continue, // not a frame of ours (standard id, remote, error)
+                Err(_) => return None,
+            }
         },
         Source::Slcan(r, reply) => match r.read(buf).await {
             Ok(0) | Err(_) => None,
@@ -608,6 +650,21 @@ impl Link {
             faults,
             vec![wire],
         )
+    }
+
+    /// CAN frames on a SocketCAN interface (`can0`, `vcan0`), classic or FD.
+    #[cfg(target_os = "linux")]
+    pub fn socketcan(iface: &str, mode: CanMode, node: u8, faults: Option<Faults>) -> std::io::Result<Link> {
+        let sock = Arc::new(crate::socketcan_io::Socket::open(iface, mode)?);
+        Ok(Self::assemble(
+            format!("{}:{iface}", if mode == CanMode::Fd { "canfd" } else { "can" }),
+            Medium::SocketCan(mode),
+            node,
+            Sink::SocketCan(sock.clone()),
+            Source::SocketCan(sock),
+            faults,
+            vec![],
+        ))
     }
 
     pub fn name(&self) -> &str {

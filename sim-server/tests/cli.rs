@@ -175,7 +175,7 @@ fn bad_aircraft_and_bad_controller_are_clean_errors() {
     let scenario = short_head_on(tmp.path(), 1.0, 1);
     for (fc, says) in [
         ("serial:/dev/ttyUSB9@921600", "cannot open /dev/ttyUSB9"),
-        ("can:vcan0", "not implemented yet"),
+        ("can:nosuchcan0", "nosuchcan0"),
         ("carrier-pigeon:1", "expected loopback"),
     ] {
         let o = run(&["run", scenario.to_str().unwrap(), "--fc", fc, "--out", tmp.path().join("p").to_str().unwrap()]);

@@ -7,12 +7,13 @@
 //! saa-fc-emu --pty --slcan         # the same, speaking SLCAN: saa-sim run S --fc slcan:/dev/pts/N
 //! saa-fc-emu --udp 127.0.0.1:14600 # then: saa-sim run S --fc udp:127.0.0.1:14600
 //! saa-fc-emu --serial /dev/ttyUSB0@921600
+//! saa-fc-emu --can vcan0 [--fd]     # then: saa-sim run S --fc can:vcan0 (canfd:vcan0)
 //! ```
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hil_bridge::emulator::{EmulatorConfig, serve};
-use hil_bridge::framing::can::NODE_FLIGHT_CONTROLLER;
+use hil_bridge::framing::can::{CanMode, NODE_FLIGHT_CONTROLLER};
 use hil_bridge::link::Link;
 use std::io::Write;
 use std::path::PathBuf;
@@ -29,6 +30,12 @@ struct Cli {
     /// Serve on UDP at HOST:PORT (port 0 picks one); the address is printed as `udp ADDR`.
     #[arg(long)]
     udp: Option<String>,
+    /// Serve on a SocketCAN interface (e.g. vcan0); add --fd for CAN FD frames.
+    #[arg(long, conflicts_with_all = ["pty", "serial", "udp"])]
+    can: Option<String>,
+    /// With --can: CAN FD frames (up to 64 bytes) instead of classic CAN.
+    #[arg(long, requires = "can")]
+    fd: bool,
     /// Speak SLCAN (CAN frames as ASCII, like a USB-CAN adapter) instead of COBS frames.
     #[arg(long)]
     slcan: bool,
@@ -103,7 +110,13 @@ async fn open(cli: &Cli) -> Result<Link> {
         say(format!("udp {local}"));
         return Ok(link);
     }
-    bail!("say where to serve: --pty, --serial PATH or --udp ADDR")
+    if let Some(iface) = &cli.can {
+        let mode = if cli.fd { CanMode::Fd } else { CanMode::Classic };
+        let link = Link::socketcan(iface, mode, NODE_FLIGHT_CONTROLLER, None)?;
+        say(format!("can {iface}"));
+        return Ok(link);
+    }
+    bail!("say where to serve: --pty, --serial PATH, --udp ADDR or --can IFACE")
 }
 
 fn frame<S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Send + 'static>(cli: &Cli, name: String, s: S) -> Link {
