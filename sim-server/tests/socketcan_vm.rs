@@ -1,0 +1,77 @@
+//! SocketCAN on vcan: this machine kind's kernel has no CAN, so the closed
+//! loop over `can:vcan0` and `canfd:vcan0` runs inside a QEMU VM with a stock
+//! Debian kernel (`scripts/vcan-vm`), and must give the in-process telemetry
+//! hash. `SAA_SKIP_VM=1` skips it explicitly.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn hash(summary: &Path) -> String {
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+    s["telemetry_sha256"].as_str().unwrap().to_owned()
+}
+
+#[test]
+fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
+    if std::env::var("SAA_SKIP_VM").is_ok_and(|v| v == "1") {
+        eprintln!("SAA_SKIP_VM=1: skipping the SocketCAN VM test");
+        return;
+    }
+    // Under /tmp, which the VM sees at the same path (the host root over 9p).
+    let dir = std::env::temp_dir().join(format!("saa-vcan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 8.0");
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let sim = env!("CARGO_BIN_EXE_saa-sim");
+    let emu = env!("CARGO_BIN_EXE_saa-fc-emu");
+
+    let host = Command::new(sim)
+        .args(["run", scenario.to_str().unwrap(), "--out", dir.join("host").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(host.status.success(), "{}", String::from_utf8_lossy(&host.stderr));
+
+    let script = dir.join("in-vm.sh");
+    std::fs::write(
+        &script,
+        format!(
+            "set -e\n\
+             for mode in can canfd; do\n\
+               flag=; [ $mode = canfd ] && flag=--fd\n\
+               {emu} --can vcan0 $flag > {d}/emu-$mode.log 2>&1 &\n\
+               sleep 1\n\
+               {sim} run {s} --fc $mode:vcan0 --out {d}/$mode > {d}/sim-$mode.log 2>&1\n\
+               wait\n\
+             done\n",
+            d = dir.display(),
+            s = scenario.display()
+        ),
+    )
+    .unwrap();
+    let vm = Command::new(repo().join("scripts/vcan-vm")).arg(&script).output().unwrap();
+    let log = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap_or_default();
+    assert!(
+        vm.status.success(),
+        "VM run failed:\n{}\n{}\nsim: {}\nemulator: {}",
+        String::from_utf8_lossy(&vm.stdout),
+        String::from_utf8_lossy(&vm.stderr),
+        log("sim-can.log"),
+        log("emu-can.log")
+    );
+    let reference = hash(&dir.join("host/summary.json"));
+    for mode in ["can", "canfd"] {
+        assert_eq!(hash(&dir.join(mode).join("summary.json")), reference, "{mode}:vcan0 flew another trajectory");
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(mode).join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["link"]["counters"]["rx_bad"], 0);
+        assert!(s["link"]["spec"].as_str().unwrap().starts_with(mode));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
