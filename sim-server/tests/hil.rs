@@ -234,3 +234,30 @@ fn python_can_talks_to_the_emulator_over_slcan_from_the_protocol_document_alone(
         assert!((0.0..=1.0).contains(&throttle));
     }
 }
+
+#[test]
+fn real_time_mode_with_a_free_running_board_over_a_pty() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario(tmp.path(), "rt", 2.0, "");
+    let (child, pty) = emulator(&["--pty"]);
+    let out = tmp.path().join("rt");
+    let o = sim(&[
+        "run",
+        s.to_str().unwrap(),
+        "--realtime",
+        "--fc",
+        &format!("serial:{pty}"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    finish(child);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sm = summary(&out);
+    assert_eq!(sm["link"]["mode"], "realtime");
+    assert_eq!(sm["link"]["timeouts"], 0, "{}", sm["link"]);
+    assert!(sm["wall_s"].as_f64().unwrap() >= 1.9, "paced");
+    // The board ran on its own clock and its commands arrived, with a measured latency.
+    assert!(sm["link"]["counters"]["rx_packets"].as_u64().unwrap() > 200, "{}", sm["link"]);
+    assert!(sm["link"]["rtt_median_us"].as_f64().unwrap() > 0.0);
+    assert!(sm["deadline_misses"].is_u64());
+}
