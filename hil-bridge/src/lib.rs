@@ -11,11 +11,13 @@
 //! - [`emulator`]: the flight controller's side — the [`autopilot`] behind
 //!   the packets, in process or as the `saa-fc-emu` binary.
 
+pub mod controller;
 pub mod convert;
 pub mod emulator;
 pub mod faults;
 pub mod framing;
 pub mod link;
+pub mod mav;
 pub mod protocol;
 pub mod session;
 pub mod slcan;
@@ -44,6 +46,58 @@ pub enum ControllerSpec {
     Slcan { path: String, baud: u32 },
     /// SocketCAN interface, `can:can0` (classic) or `canfd:can0`.
     Can { iface: String, fd: bool },
+    /// Listen on TCP and serve the first controller that connects (PX4 SITL's
+    /// simulator side, port 4560), `tcp-listen:HOST:PORT`.
+    TcpListen { addr: std::net::SocketAddr },
+}
+
+/// What the link speaks: our packet protocol or MAVLink HIL.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Protocol {
+    Native,
+    Mavlink,
+}
+
+/// A full `--fc` value: where, and in which protocol (`…,mavlink`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FcSpec {
+    pub medium: ControllerSpec,
+    pub protocol: Protocol,
+}
+
+impl FcSpec {
+    pub fn parse(spec: &str) -> Result<Self> {
+        let err = |reason: String| Error::Spec { spec: spec.to_owned(), reason };
+        let (medium, protocol) = match spec.trim().rsplit_once(',') {
+            Some((m, "native")) => (m, Protocol::Native),
+            Some((m, "mavlink")) => (m, Protocol::Mavlink),
+            Some((_, "dronecan")) => return Err(err("DroneCAN is not implemented yet; use native or mavlink".into())),
+            Some((_, p)) => return Err(err(format!("unknown protocol '{p}': native or mavlink"))),
+            None => (spec.trim(), Protocol::Native),
+        };
+        let medium = ControllerSpec::parse(medium).map_err(|e| match e {
+            Error::Spec { reason, .. } => err(reason),
+        })?;
+        match (&medium, protocol) {
+            (
+                ControllerSpec::Loopback | ControllerSpec::Slcan { .. } | ControllerSpec::Can { .. },
+                Protocol::Mavlink,
+            ) => Err(err("MAVLink runs on serial:, udp: or tcp-listen:".into())),
+            (ControllerSpec::TcpListen { .. }, Protocol::Native) => {
+                Err(err("tcp-listen: is for MAVLink (PX4 SITL); add ,mavlink".into()))
+            }
+            _ => Ok(Self { medium, protocol }),
+        }
+    }
+}
+
+impl std::fmt::Display for FcSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.protocol {
+            Protocol::Native => write!(f, "{}", self.medium),
+            Protocol::Mavlink => write!(f, "{},mavlink", self.medium),
+        }
+    }
 }
 
 impl ControllerSpec {
@@ -78,6 +132,13 @@ impl ControllerSpec {
                 .ok_or_else(|| err(format!("'{rest}' is not HOST:PORT")))?;
             return Ok(Self::Udp { addr });
         }
+        if let Some(rest) = spec_t.strip_prefix("tcp-listen:") {
+            let addr = std::net::ToSocketAddrs::to_socket_addrs(rest)
+                .ok()
+                .and_then(|mut a| a.next())
+                .ok_or_else(|| err(format!("'{rest}' is not HOST:PORT")))?;
+            return Ok(Self::TcpListen { addr });
+        }
         for (prefix, fd) in [("can:", false), ("canfd:", true)] {
             if let Some(iface) = spec_t.strip_prefix(prefix) {
                 if iface.is_empty() {
@@ -100,6 +161,7 @@ impl std::fmt::Display for ControllerSpec {
             Self::Udp { addr } => write!(f, "udp:{addr}"),
             Self::Slcan { path, baud } => write!(f, "slcan:{path}@{baud}"),
             Self::Can { iface, fd } => write!(f, "{}:{iface}", if *fd { "canfd" } else { "can" }),
+            Self::TcpListen { addr } => write!(f, "tcp-listen:{addr}"),
         }
     }
 }
@@ -142,6 +204,10 @@ pub async fn open(
                 .map_err(|e| Error::Spec { spec: spec.to_string(), reason: e.to_string() })?;
             Ok((link, None))
         }
+        ControllerSpec::TcpListen { .. } => Err(Error::Spec {
+            spec: spec.to_string(),
+            reason: "tcp-listen: carries MAVLink only (add ,mavlink)".into(),
+        }),
         #[cfg(not(target_os = "linux"))]
         ControllerSpec::Can { .. } => {
             Err(Error::Spec { spec: spec.to_string(), reason: "SocketCAN exists on Linux only; use slcan:PATH".into() })
@@ -171,6 +237,14 @@ mod tests {
         );
         for bad in ["bogus", "serial:", "serial:/dev/x@fast", "udp:nowhere", "can:"] {
             assert!(ControllerSpec::parse(bad).is_err(), "{bad}");
+        }
+        let m = FcSpec::parse("serial:/dev/ttyACM0@921600,mavlink").unwrap();
+        assert_eq!(m.protocol, Protocol::Mavlink);
+        assert_eq!(m.to_string(), "serial:/dev/ttyACM0@921600,mavlink");
+        assert_eq!(FcSpec::parse("tcp-listen:127.0.0.1:4560,mavlink").unwrap().protocol, Protocol::Mavlink);
+        assert_eq!(FcSpec::parse("udp:127.0.0.1:9,native").unwrap().protocol, Protocol::Native);
+        for bad in ["loopback,mavlink", "can:can0,mavlink", "tcp-listen:127.0.0.1:4560", "serial:/dev/x,smoke"] {
+            assert!(FcSpec::parse(bad).is_err(), "{bad}");
         }
     }
 }

@@ -13,6 +13,8 @@ pub enum SimError {
     Controller(#[from] hil_bridge::Error),
     #[error(transparent)]
     Session(#[from] hil_bridge::session::SessionError),
+    #[error(transparent)]
+    Link(#[from] hil_bridge::controller::ControllerError),
     #[error("telemetry: {0}")]
     Telemetry(String),
     #[error("{}: {source}", path.display())]

@@ -19,10 +19,11 @@ use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use hil_bridge::ControllerSpec;
+use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
-use hil_bridge::session::{Session, SessionConfig, SessionError};
+use hil_bridge::session::SessionConfig;
+use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
 use saa_types::{Geodetic, LocalFrame};
 use serde::Serialize;
@@ -102,11 +103,28 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
         .collect()
 }
 
+/// The ground truth a MAVLink autopilot receives as HIL_STATE_QUATERNION.
+fn state_truth(t: &OwnTruth) -> StateTruth {
+    let q = nalgebra::UnitQuaternion::from_euler_angles(t.euler_rad[0], t.euler_rad[1], t.euler_rad[2]);
+    StateTruth {
+        t_s: t.t_s,
+        quaternion_wxyz: [q.w, q.i, q.j, q.k],
+        rates_body_radps: t.rates_body_radps,
+        lat_deg: t.lat_deg,
+        lon_deg: t.lon_deg,
+        alt_m: t.alt_m,
+        vel_ned_mps: t.vel_ned_mps,
+        cas_mps: t.cas_mps,
+        tas_mps: t.tas_mps,
+        accel_body_mps2: t.specific_force_body_mps2,
+    }
+}
+
 /// Runs one scenario to the end and writes `summary.json` and `telemetry.mcap` into `opts.out_dir`.
 pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario, opts: &RunOptions) -> Result<Summary> {
     let seed = opts.seed.unwrap_or(scenario.seed);
     let fc_spec_text = opts.fc.clone().unwrap_or_else(|| scenario.flight_controller.spec.clone());
-    let fc_spec = ControllerSpec::parse(&fc_spec_text)?;
+    let fc_spec = FcSpec::parse(&fc_spec_text)?;
 
     let sensors = &scenario.sensors;
     let clock = Clock::new(&[
@@ -176,7 +194,6 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let lockstep = fc.lockstep.unwrap_or(!opts.realtime);
     let faults = (!fc.faults.is_clean()).then(|| Faults::new(fc.faults.clone(), seed));
     let emulator_cfg = EmulatorConfig { autopilot: fc.autopilot.clone(), ..EmulatorConfig::default() };
-    let (link, emulator_task) = hil_bridge::open(&fc_spec, faults, emulator_cfg).await?;
     let session_cfg = SessionConfig {
         lockstep,
         controller_rate_hz: fc.rate_hz.min(u32::from(u16::MAX)) as u16,
@@ -185,7 +202,19 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         failsafe: fc.failsafe,
         session_id: (seed & 0xffff_ffff) as u32,
     };
-    let mut controller = Session::connect(link, session_cfg, initial_cmd).await?;
+    let options = ControllerOptions {
+        faults,
+        emulator: emulator_cfg,
+        session: session_cfg,
+        mixer: fc.mavlink.mixer,
+        trim: initial_cmd,
+    };
+    let (mut controller, emulator_task) = Controller::connect(&fc_spec, options).await?;
+    // MAVLink autopilots get the ground truth too (HIL_STATE_QUATERNION).
+    let state_every = match (controller.is_mavlink(), fc.mavlink.state_rate_hz) {
+        (true, hz) if hz > 0 => Some((fdm_group.hz / hz.min(fdm_group.hz)).max(1)),
+        _ => None,
+    };
     // Not part of the hash: the same run over another transport must hash the same.
     let mut link_meta = BTreeMap::new();
     link_meta.insert("flight_controller".into(), fc_spec.to_string());
@@ -245,6 +274,11 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 intruder_truths.push(intr.truth());
             }
             log.write("/own/truth", t, &truth)?;
+            if let Some(every) = state_every
+                && fdm_step.is_multiple_of(u64::from(every))
+            {
+                controller.state(&state_truth(&truth)).await;
+            }
             if !intruders.is_empty() {
                 log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
@@ -318,7 +352,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                         log.write("/fc/status", t, &status)?;
                     }
                 }
-                Err(e @ SessionError::Lost { .. }) => {
+                Err(e) if e.is_lost() => {
                     aborted = Some(e.to_string());
                     break;
                 }
@@ -344,7 +378,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             counts.fdm_steps += 1;
             if fdm_step.is_multiple_of(60) {
                 progress.set_position(tick);
-                let health = if opts.realtime || fc_spec != ControllerSpec::Loopback {
+                let health = if opts.realtime || fc_spec.medium != ControllerSpec::Loopback {
                     format!("  {}", controller.health_line())
                 } else {
                     String::new()

@@ -352,8 +352,27 @@ pub struct FlightControllerConfig {
     /// Fault injection on the link (both directions).
     #[serde(default)]
     pub faults: hil_bridge::faults::FaultConfig,
+    /// MAVLink HIL settings (`--fc …,mavlink`).
+    #[serde(default)]
+    pub mavlink: MavlinkConfig,
     #[serde(default)]
     pub autopilot: AutopilotConfig,
+}
+
+/// `[flight_controller.mavlink]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MavlinkConfig {
+    /// HIL_ACTUATOR_CONTROLS channels → surfaces (default: PX4 fixed-wing order).
+    pub mixer: hil_bridge::mav::Mixer,
+    /// HIL_STATE_QUATERNION (ground truth) rate; 0 sends none.
+    pub state_rate_hz: u32,
+}
+
+impl Default for MavlinkConfig {
+    fn default() -> Self {
+        Self { mixer: hil_bridge::mav::Mixer::default(), state_rate_hz: 50 }
+    }
 }
 
 fn default_retry_ms() -> f64 {
@@ -380,6 +399,7 @@ impl Default for FlightControllerConfig {
             timeout_ms: default_timeout_ms(),
             failsafe: hil_bridge::session::Failsafe::default(),
             faults: hil_bridge::faults::FaultConfig::default(),
+            mavlink: MavlinkConfig::default(),
             autopilot: AutopilotConfig::default(),
         }
     }
@@ -632,7 +652,10 @@ impl Scenario {
         if fc.rate_hz > u32::from(u16::MAX) {
             return bad("flight_controller.rate_hz", format!("{} Hz does not fit the protocol's u16", fc.rate_hz));
         }
-        if let Err(e) = hil_bridge::ControllerSpec::parse(&fc.spec) {
+        if let Err(e) = fc.mavlink.mixer.validate() {
+            return bad("flight_controller.mavlink.mixer", e);
+        }
+        if let Err(e) = hil_bridge::FcSpec::parse(&fc.spec) {
             return bad("flight_controller.spec", e.to_string());
         }
         for (field, v, lo, hi) in
