@@ -173,7 +173,14 @@ impl MavLink {
                     let busy = Duration::from_secs_f64(bytes.len() as f64 * 10.0 / f64::from(baud));
                     let now = Instant::now();
                     line_free_at = line_free_at.max(now) + busy;
-                    tokio::time::sleep_until(line_free_at).await;
+                    // tokio's timer has 1 ms resolution; a frame takes ~0.8 ms at 921600
+                    // baud, so short waits sleep on a blocking-pool thread instead.
+                    let wait = line_free_at.saturating_duration_since(now);
+                    if wait > Duration::from_millis(3) {
+                        tokio::time::sleep_until(line_free_at).await;
+                    } else if !wait.is_zero() {
+                        let _ = tokio::task::spawn_blocking(move || std::thread::sleep(wait)).await;
+                    }
                 }
                 if w.write_all(&bytes).await.is_err() {
                     break;
