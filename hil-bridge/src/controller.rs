@@ -1,6 +1,7 @@
 //! One interface over every kind of flight-controller session: our native
 //! packet protocol (any medium) or MAVLink HIL.
 
+use crate::dronecan::{CanPort, DroneCanConfig, DroneCanError, DroneCanSession};
 use crate::emulator::{EmulatorConfig, EmulatorReport};
 use crate::faults::Faults;
 use crate::mav::{MavError, MavLink, MavSession, Mixer};
@@ -19,12 +20,19 @@ pub enum ControllerError {
     Session(#[from] SessionError),
     #[error(transparent)]
     Mavlink(#[from] MavError),
+    #[error(transparent)]
+    Dronecan(#[from] DroneCanError),
 }
 
 impl ControllerError {
     /// The controller stopped answering and the failsafe is `abort`.
     pub fn is_lost(&self) -> bool {
-        matches!(self, Self::Session(SessionError::Lost { .. }) | Self::Mavlink(MavError::Lost { .. }))
+        matches!(
+            self,
+            Self::Session(SessionError::Lost { .. })
+                | Self::Mavlink(MavError::Lost { .. })
+                | Self::Dronecan(DroneCanError::Lost { .. })
+        )
     }
 }
 
@@ -35,6 +43,7 @@ pub struct ControllerOptions {
     pub emulator: EmulatorConfig,
     pub session: SessionConfig,
     pub mixer: Mixer,
+    pub dronecan: DroneCanConfig,
     pub trim: ActuatorCommand,
 }
 
@@ -42,6 +51,7 @@ pub struct ControllerOptions {
 pub enum Controller {
     Native(Box<Session>),
     Mavlink(Box<MavSession>),
+    Dronecan(Box<DroneCanSession>),
 }
 
 /// The ground truth HIL_STATE_QUATERNION carries.
@@ -98,6 +108,28 @@ impl Controller {
                 let session = MavSession::connect(link, opts.session, opts.mixer, opts.trim).await?;
                 Ok((Controller::Mavlink(Box::new(session)), None))
             }
+            Protocol::Dronecan => {
+                let name = spec.to_string();
+                let port = match &spec.medium {
+                    ControllerSpec::Slcan { path, baud } => {
+                        let serial =
+                            tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud)).map_err(|e| {
+                                Error::Spec { spec: name.clone(), reason: format!("cannot open {path}: {e}") }
+                            })?;
+                        CanPort::slcan(format!("slcan:{path}"), serial, false)
+                    }
+                    #[cfg(target_os = "linux")]
+                    ControllerSpec::Can { iface, .. } => CanPort::socketcan(iface)
+                        .map_err(|e| Error::Spec { spec: name.clone(), reason: e.to_string() })?,
+                    _ => {
+                        return Err(Error::Spec { spec: name, reason: "DroneCAN runs on slcan: or can:".into() }.into());
+                    }
+                };
+                Ok((
+                    Controller::Dronecan(Box::new(DroneCanSession::new(port, opts.dronecan, opts.session, opts.trim))),
+                    None,
+                ))
+            }
         }
     }
 
@@ -109,6 +141,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.imu(s).await,
             Controller::Mavlink(c) => c.imu(s).await,
+            Controller::Dronecan(c) => c.imu(s).await,
         }
     }
 
@@ -116,6 +149,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.mag(s).await,
             Controller::Mavlink(c) => c.mag(s),
+            Controller::Dronecan(c) => c.mag(s).await,
         }
     }
 
@@ -123,6 +157,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.baro(s).await,
             Controller::Mavlink(c) => c.baro(s),
+            Controller::Dronecan(c) => c.baro(s).await,
         }
     }
 
@@ -130,6 +165,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.pitot(s).await,
             Controller::Mavlink(c) => c.pitot(s),
+            Controller::Dronecan(c) => c.pitot(s).await,
         }
     }
 
@@ -137,6 +173,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.gps(f).await,
             Controller::Mavlink(c) => c.gps(f).await,
+            Controller::Dronecan(c) => c.gps(f).await,
         }
     }
 
@@ -144,6 +181,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.heartbeat(t_s).await,
             Controller::Mavlink(c) => c.heartbeat().await,
+            Controller::Dronecan(c) => c.heartbeat(t_s).await,
         }
     }
 
@@ -151,6 +189,8 @@ impl Controller {
         match self {
             Controller::Native(c) => c.guidance(t_s, g, saa_status).await,
             Controller::Mavlink(c) => c.guidance(g).await,
+            // DroneCAN has no guidance message of its own; nothing is sent.
+            Controller::Dronecan(_) => {}
         }
     }
 
@@ -181,6 +221,10 @@ impl Controller {
                 let (command, failsafe) = c.step(t_s).await?;
                 Ok(StepOutcome { command, status: None::<FcStatus>, failsafe })
             }
+            Controller::Dronecan(c) => {
+                let (command, failsafe) = c.step(t_s).await?;
+                Ok(StepOutcome { command, status: None, failsafe })
+            }
         }
     }
 
@@ -188,6 +232,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.health_line(),
             Controller::Mavlink(c) => c.health_line(),
+            Controller::Dronecan(c) => c.health_line(),
         }
     }
 
@@ -195,6 +240,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.report(),
             Controller::Mavlink(c) => c.report(),
+            Controller::Dronecan(c) => c.report(),
         }
     }
 
@@ -202,6 +248,7 @@ impl Controller {
         match self {
             Controller::Native(c) => c.close(t_s, reason).await,
             Controller::Mavlink(c) => c.report(),
+            Controller::Dronecan(c) => c.report(),
         }
     }
 }

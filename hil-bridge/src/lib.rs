@@ -13,6 +13,7 @@
 
 pub mod controller;
 pub mod convert;
+pub mod dronecan;
 pub mod emulator;
 pub mod faults;
 pub mod framing;
@@ -56,6 +57,7 @@ pub enum ControllerSpec {
 pub enum Protocol {
     Native,
     Mavlink,
+    Dronecan,
 }
 
 /// A full `--fc` value: where, and in which protocol (`…,mavlink`).
@@ -71,8 +73,8 @@ impl FcSpec {
         let (medium, protocol) = match spec.trim().rsplit_once(',') {
             Some((m, "native")) => (m, Protocol::Native),
             Some((m, "mavlink")) => (m, Protocol::Mavlink),
-            Some((_, "dronecan")) => return Err(err("DroneCAN is not implemented yet; use native or mavlink".into())),
-            Some((_, p)) => return Err(err(format!("unknown protocol '{p}': native or mavlink"))),
+            Some((m, "dronecan")) => (m, Protocol::Dronecan),
+            Some((_, p)) => return Err(err(format!("unknown protocol '{p}': native, mavlink or dronecan"))),
             None => (spec.trim(), Protocol::Native),
         };
         let medium = ControllerSpec::parse(medium).map_err(|e| match e {
@@ -86,6 +88,10 @@ impl FcSpec {
             (ControllerSpec::TcpListen { .. }, Protocol::Native) => {
                 Err(err("tcp-listen: is for MAVLink (PX4 SITL); add ,mavlink".into()))
             }
+            (ControllerSpec::Slcan { .. } | ControllerSpec::Can { fd: false, .. }, Protocol::Dronecan) => {
+                Ok(Self { medium, protocol })
+            }
+            (_, Protocol::Dronecan) => Err(err("DroneCAN runs on slcan: or can: (classic CAN)".into())),
             _ => Ok(Self { medium, protocol }),
         }
     }
@@ -96,6 +102,7 @@ impl std::fmt::Display for FcSpec {
         match self.protocol {
             Protocol::Native => write!(f, "{}", self.medium),
             Protocol::Mavlink => write!(f, "{},mavlink", self.medium),
+            Protocol::Dronecan => write!(f, "{},dronecan", self.medium),
         }
     }
 }
@@ -243,7 +250,16 @@ mod tests {
         assert_eq!(m.to_string(), "serial:/dev/ttyACM0@921600,mavlink");
         assert_eq!(FcSpec::parse("tcp-listen:127.0.0.1:4560,mavlink").unwrap().protocol, Protocol::Mavlink);
         assert_eq!(FcSpec::parse("udp:127.0.0.1:9,native").unwrap().protocol, Protocol::Native);
-        for bad in ["loopback,mavlink", "can:can0,mavlink", "tcp-listen:127.0.0.1:4560", "serial:/dev/x,smoke"] {
+        assert_eq!(FcSpec::parse("slcan:/dev/ttyACM0,dronecan").unwrap().protocol, Protocol::Dronecan);
+        assert_eq!(FcSpec::parse("can:can0,dronecan").unwrap().to_string(), "can:can0,dronecan");
+        for bad in [
+            "loopback,mavlink",
+            "can:can0,mavlink",
+            "tcp-listen:127.0.0.1:4560",
+            "serial:/dev/x,smoke",
+            "udp:127.0.0.1:1,dronecan",
+            "canfd:can0,dronecan",
+        ] {
             assert!(FcSpec::parse(bad).is_err(), "{bad}");
         }
     }

@@ -207,6 +207,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         emulator: emulator_cfg,
         session: session_cfg,
         mixer: fc.mavlink.mixer,
+        dronecan: fc.dronecan,
         trim: initial_cmd,
     };
     let (mut controller, emulator_task) = Controller::connect(&fc_spec, options).await?;

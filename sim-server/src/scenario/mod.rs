@@ -355,6 +355,9 @@ pub struct FlightControllerConfig {
     /// MAVLink HIL settings (`--fc …,mavlink`).
     #[serde(default)]
     pub mavlink: MavlinkConfig,
+    /// DroneCAN settings (`--fc slcan:…,dronecan` / `can:…,dronecan`): sensor node ids, actuator mapping.
+    #[serde(default)]
+    pub dronecan: hil_bridge::dronecan::DroneCanConfig,
     #[serde(default)]
     pub autopilot: AutopilotConfig,
 }
@@ -400,6 +403,7 @@ impl Default for FlightControllerConfig {
             failsafe: hil_bridge::session::Failsafe::default(),
             faults: hil_bridge::faults::FaultConfig::default(),
             mavlink: MavlinkConfig::default(),
+            dronecan: hil_bridge::dronecan::DroneCanConfig::default(),
             autopilot: AutopilotConfig::default(),
         }
     }
@@ -651,6 +655,9 @@ impl Scenario {
         rate("flight_controller.rate_hz", fc.rate_hz)?;
         if fc.rate_hz > u32::from(u16::MAX) {
             return bad("flight_controller.rate_hz", format!("{} Hz does not fit the protocol's u16", fc.rate_hz));
+        }
+        if let Err(e) = fc.dronecan.validate() {
+            return bad("flight_controller.dronecan", e);
         }
         if let Err(e) = fc.mavlink.mixer.validate() {
             return bad("flight_controller.mavlink.mixer", e);

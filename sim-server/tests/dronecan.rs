@@ -1,0 +1,106 @@
+//! DroneCAN against pydronecan on SLCAN over a pty: our sensor nodes'
+//! messages decode with the right values, and its ArrayCommand / RawCommand
+//! move our surfaces and throttle.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn python() -> Option<PathBuf> {
+    if std::env::var("SAA_SKIP_PYTHON").is_ok_and(|v| v == "1") {
+        return None;
+    }
+    let p = std::env::var_os("SAA_PYTHON").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/bin/python"));
+    assert!(p.exists(), "{} not found: run scripts/setup-python (or SAA_SKIP_PYTHON=1)", p.display());
+    Some(p)
+}
+
+#[test]
+fn pydronecan_reads_our_sensor_nodes_and_its_commands_move_our_surfaces() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let commands = tmp.path().join("commands.json");
+    let mut peer = Command::new(py)
+        .arg(repo().join("tests/python/dronecan_peer.py"))
+        .arg(&commands)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(peer.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let pty = line.split_whitespace().nth(1).unwrap().to_owned();
+
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 6.0");
+    let scenario = tmp.path().join("d.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let run_dir = tmp.path().join("run");
+    let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args([
+            "run",
+            scenario.to_str().unwrap(),
+            "--fc",
+            &format!("slcan:{pty},dronecan"),
+            "--out",
+            run_dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    let status = peer.wait().unwrap();
+    let mut err = String::new();
+    peer.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(status.success(), "pydronecan peer: {err}");
+    let report: serde_json::Value = serde_json::from_str(rest.lines().last().unwrap()).unwrap();
+
+    // What pydronecan received: every kind, from the configured nodes, with physical values.
+    assert!(report["bad"].as_array().unwrap().is_empty(), "{report}");
+    let seen = &report["seen"];
+    assert!(seen["imu"].as_u64().unwrap() >= 700, "{report}");
+    for k in ["mag", "pressure", "temperature", "airdata"] {
+        assert!(seen[k].as_u64().unwrap() >= 230, "{k}: {report}");
+    }
+    assert!(seen["fix"].as_u64().unwrap() >= 29 && seen["status"].as_u64().unwrap() >= 20, "{report}");
+    assert_eq!(report["nodes"], serde_json::json!({"imu": 20, "mag": 21, "air": 22, "gps": 23}));
+    let az = report["accel_z_level_mean"].as_f64().unwrap();
+    assert!((-10.2..-9.4).contains(&az), "level accel z {az}");
+
+    // What it sent moved our actuators: each command shows up, f16-exact, on /fc/actuators at its IMU's time.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["link"]["timeouts"].as_u64().unwrap() <= 1, "{}", summary["link"]);
+    assert_eq!(summary["link"]["counters"]["rx_bad"], 0, "{}", summary["link"]);
+    let sent: Vec<(u64, f64, f64, f64, i64)> =
+        serde_json::from_str(&std::fs::read_to_string(&commands).unwrap()).unwrap();
+    let log = sim_server::telemetry::read_log(&run_dir.join("telemetry.mcap")).unwrap();
+    let applied: std::collections::HashMap<u64, serde_json::Value> = log
+        .topic::<serde_json::Value>("/fc/actuators")
+        .map(|m| m.unwrap())
+        .map(|(t, v)| ((t + 500) / 1000, v))
+        .collect();
+    let mut matched = 0;
+    for (t_us, aileron, elevator, _rudder, raw) in &sent {
+        let Some(a) = applied.get(t_us) else { continue };
+        let close = |x: &serde_json::Value, want: f64| (x.as_f64().unwrap() - want).abs() < 2e-3;
+        if close(&a["aileron"], *aileron)
+            && close(&a["elevator"], *elevator)
+            && close(&a["throttle"], *raw as f64 / 8191.0)
+        {
+            matched += 1;
+        }
+    }
+    assert!(matched as f64 >= 0.95 * sent.len() as f64, "{matched} of {} commands applied as sent", sent.len());
+    // The aileron pulse (0.2 from 5.0 to 5.5 s) rolled the aircraft right.
+    let truths: Vec<serde_json::Value> = log.topic::<serde_json::Value>("/own/truth").map(|m| m.unwrap().1).collect();
+    let p_at = |t: f64| truths[(t * 120.0) as usize]["rates_body_radps"][0].as_f64().unwrap();
+    assert!(p_at(5.4) > p_at(4.9) + 0.05, "roll rate {} → {}", p_at(4.9), p_at(5.4));
+}
