@@ -78,10 +78,13 @@ fn pydronecan_reads_our_sensor_nodes_and_its_commands_move_our_surfaces() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap()).unwrap();
     assert!(summary["link"]["timeouts"].as_u64().unwrap() <= 1, "{}", summary["link"]);
-    assert_eq!(summary["link"]["counters"]["rx_bad"], 0, "{}", summary["link"]);
-    let sent: Vec<(u64, f64, f64, f64, i64)> =
-        serde_json::from_str(&std::fs::read_to_string(&commands).unwrap()).unwrap();
+    // The three malformed transfers were counted and dropped; the LogMessage was not an error.
+    assert_eq!(report["injected"], 3, "{report}");
+    assert_eq!(summary["link"]["counters"]["rx_bad"], 3, "{}", summary["link"]);
+    let exchanged: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&commands).unwrap()).unwrap();
+    let sent: Vec<(u64, f64, f64, f64, i64)> = serde_json::from_value(exchanged["sent"].clone()).unwrap();
     let log = sim_server::telemetry::read_log(&run_dir.join("telemetry.mcap")).unwrap();
+    values_match_the_logged_sensors(&log, &exchanged["got"]);
     let applied: std::collections::HashMap<u64, serde_json::Value> = log
         .topic::<serde_json::Value>("/fc/actuators")
         .map(|m| m.unwrap())
@@ -98,9 +101,80 @@ fn pydronecan_reads_our_sensor_nodes_and_its_commands_move_our_surfaces() {
             matched += 1;
         }
     }
+    // The malformed transfers carried rudder 1.0; the peer only ever sends 0
+    // (before its first command the surfaces sit at trim, ≈ 0).
+    let bad: Vec<_> = applied.iter().filter(|(_, a)| a["rudder"].as_f64().unwrap().abs() > 0.01).take(5).collect();
+    assert!(bad.is_empty(), "a malformed command was applied: {bad:?}");
     assert!(matched as f64 >= 0.95 * sent.len() as f64, "{matched} of {} commands applied as sent", sent.len());
     // The aileron pulse (0.2 from 5.0 to 5.5 s) rolled the aircraft right.
     let truths: Vec<serde_json::Value> = log.topic::<serde_json::Value>("/own/truth").map(|m| m.unwrap().1).collect();
     let p_at = |t: f64| truths[(t * 120.0) as usize]["rates_body_radps"][0].as_f64().unwrap();
     assert!(p_at(5.4) > p_at(4.9) + 0.05, "roll rate {} → {}", p_at(4.9), p_at(5.4));
+}
+
+/// Every value pydronecan decoded is the sample we logged, to the precision of
+/// its DSDL field (float16: 2⁻¹¹ relative; float32; integer 1e-8 deg / mm).
+fn values_match_the_logged_sensors(log: &sim_server::telemetry::LogContents, got: &serde_json::Value) {
+    use saa_types::{BaroSample, GpsFix, ImuSample, MagSample, PitotSample};
+    let f16_close = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b.abs() + 1e-7;
+    let list = |k: &str| got[k].as_array().unwrap().clone();
+    let nums =
+        |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+
+    let imu: std::collections::HashMap<u64, ImuSample> = log
+        .topic::<ImuSample>("/sensors/imu")
+        .map(|m| m.unwrap().1)
+        .map(|s| ((s.t_s * 1e6).round() as u64, s))
+        .collect();
+    let rx = list("imu");
+    assert!(rx.len() >= 700);
+    for v in &rx {
+        let v = nums(v);
+        let s = imu.get(&(v[0] as u64)).unwrap_or_else(|| panic!("RawIMU at {} µs was never sampled", v[0]));
+        for i in 0..3 {
+            assert!(f16_close(v[1 + i], s.accel_body_mps2[i]), "accel[{i}] {} vs {:?}", v[1 + i], s);
+            assert!(f16_close(v[4 + i], s.gyro_body_radps[i]), "gyro[{i}] {} vs {:?}", v[4 + i], s);
+        }
+    }
+
+    // Messages without a timestamp arrive in the order sampled: the received
+    // run is a contiguous stretch of the logged one.
+    fn in_order<T>(what: &str, rx: &[Vec<f64>], logged: &[T], same: impl Fn(&[f64], &T) -> bool) {
+        assert!(!rx.is_empty(), "no {what} received");
+        let k = logged.iter().position(|s| same(&rx[0], s)).unwrap_or_else(|| panic!("first {what} never logged"));
+        for (i, v) in rx.iter().enumerate() {
+            let s = logged.get(k + i).unwrap_or_else(|| panic!("{what} #{i} beyond the log"));
+            assert!(same(v, s), "{what} #{i}: received {v:?}, logged {}", i + k);
+        }
+    }
+    let mags: Vec<MagSample> = log.topic::<MagSample>("/sensors/mag").map(|m| m.unwrap().1).collect();
+    let rx: Vec<Vec<f64>> = list("mag").iter().map(nums).collect();
+    in_order("MagneticFieldStrength2", &rx, &mags, |v, s| (0..3).all(|i| f16_close(v[i], s.field_body_ut[i] / 100.0)));
+    let baros: Vec<BaroSample> = log.topic::<BaroSample>("/sensors/baro").map(|m| m.unwrap().1).collect();
+    let rx: Vec<Vec<f64>> = list("pressure").iter().map(|v| vec![v.as_f64().unwrap()]).collect();
+    in_order("StaticPressure", &rx, &baros, |v, s| (v[0] - s.static_pa).abs() <= 1e-6 * s.static_pa);
+    let pitots: Vec<PitotSample> = log.topic::<PitotSample>("/sensors/pitot").map(|m| m.unwrap().1).collect();
+    let rx: Vec<Vec<f64>> = list("airdata").iter().map(|v| vec![v.as_f64().unwrap()]).collect();
+    in_order("RawAirData", &rx, &pitots, |v, s| {
+        (v[0] - s.differential_pa).abs() <= 1e-6 * s.differential_pa.abs() + 1e-6
+    });
+
+    let fixes: std::collections::HashMap<u64, GpsFix> = log
+        .topic::<GpsFix>("/sensors/gps")
+        .map(|m| m.unwrap().1)
+        .map(|f| ((f.t_delivered_s * 1e6).round() as u64, f))
+        .collect();
+    let rx = list("fix");
+    assert!(rx.len() >= 29);
+    for v in &rx {
+        let v = nums(v);
+        let f = fixes.get(&(v[0] as u64)).unwrap_or_else(|| panic!("Fix2 at {} µs was never logged", v[0]));
+        assert_eq!(v[1] as u64, (f.t_valid_s * 1e6).round() as u64);
+        assert!((v[2] * 1e-8 - f.lat_deg).abs() <= 1e-8 && (v[3] * 1e-8 - f.lon_deg).abs() <= 1e-8, "{v:?} {f:?}");
+        assert!((v[4] * 1e-3 - f.alt_m).abs() <= 1e-3, "{v:?} {f:?}");
+        for i in 0..3 {
+            assert!((v[5 + i] - f.vel_ned_mps[i]).abs() <= 1e-6 * f.vel_ned_mps[i].abs() + 1e-6, "{v:?} {f:?}");
+        }
+        assert_eq!(v[8] as u8, f.satellites);
+    }
 }

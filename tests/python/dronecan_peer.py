@@ -6,11 +6,15 @@ It subscribes to the simulated sensor nodes (RawIMU, MagneticFieldStrength2,
 StaticPressure, StaticTemperature, RawAirData, Fix2, NodeStatus), checks the
 values, and answers every RawIMU with an actuator.ArrayCommand (aileron 0,
 elevator 1, rudder 2: wings level, pitch hold) and an esc.RawCommand
-(throttle), plus an aileron pulse from 5.0 to 5.5 s.
+(throttle), plus an aileron pulse from 5.0 to 5.5 s. At 3 s it puts three
+malformed ArrayCommand transfers on the bus (wrong CRC, wrong toggle, no start
+of transfer) that must be counted and dropped, and a LogMessage (a type the
+simulator has no use for) that must be ignored.
 
 usage: dronecan_peer.py COMMANDS_JSON
 First line out: "pty PATH" (for saa-sim --fc slcan:PATH,dronecan); last line:
-a JSON report. The commands sent are written to COMMANDS_JSON.
+a JSON report. The commands sent and the sensor values received are
+written to COMMANDS_JSON, for the test to compare with saa-sim's telemetry.
 """
 import json
 import math
@@ -52,11 +56,36 @@ def main(commands_path):
     nodes = {}
     level_az = []
     sent = []
-    state = {"last_rx": time.time(), "alt_p": None, "thr": 0.6}
+    got = {"imu": [], "mag": [], "pressure": [], "airdata": [], "fix": []}
+    state = {"last_rx": time.time(), "alt_p": None, "thr": 0.6, "injected": 0, "tid": 7}
 
     def note(what):
         if len(bad) < 20:
             bad.append(what)
+
+    def inject_malformed():
+        """Three broken two-frame ArrayCommand transfers, each one error; the
+        commands in them (elevator 1.0) must never reach the surfaces."""
+        cmds = [dronecan.uavcan.equipment.actuator.Command(actuator_id=i, command_type=0, command_value=1.0)
+                for i in range(3)]
+        for case in ("crc", "toggle", "no-start"):
+            t = dronecan.transport.Transfer(payload=dronecan.uavcan.equipment.actuator.ArrayCommand(commands=cmds),
+                                            source_node_id=10, transfer_id=state["tid"], transfer_priority=30,
+                                            service_not_message=False)
+            state["tid"] = (state["tid"] + 1) % 32
+            frames = [(f.message_id, bytearray(f.bytes)) for f in t.to_frames()]
+            assert len(frames) == 2, len(frames)
+            if case == "crc":
+                frames[1][1][0] ^= 0x01
+            elif case == "toggle":
+                frames[1][1][-1] ^= 0x20
+            else:
+                frames = frames[1:]
+            for mid, data in frames:
+                node.can_driver.send(mid, bytes(data), extended=True)
+        node.broadcast(dronecan.uavcan.protocol.debug.LogMessage(
+            level=dronecan.uavcan.protocol.debug.LogLevel(value=1), source="peer", text="three bad transfers sent"))
+        state["injected"] = 3
 
     def on_imu(e):
         m = e.message
@@ -72,6 +101,9 @@ def main(commands_path):
         if abs(math.sqrt(ax * ax + ay * ay + az * az) - G) > 3:
             note(f"accel magnitude {ax} {ay} {az}")
         t = m.timestamp.usec * 1e-6
+        if t >= 3.0 and not state["injected"]:
+            inject_malformed()
+        got["imu"].append([m.timestamp.usec, ax, ay, az, p, q, m.rate_gyro_latest[2]])
         aileron = max(-1, min(1, -1.5 * roll - 0.2 * p))
         if 5.0 <= t < 5.5:
             aileron = 0.2
@@ -88,11 +120,13 @@ def main(commands_path):
         seen["mag"] += 1
         nodes.setdefault("mag", e.transfer.source_node_id)
         f = math.sqrt(sum(x * x for x in e.message.magnetic_field_ga))
+        got["mag"].append(list(e.message.magnetic_field_ga))
         if not (0.3 < f < 0.7):
             note(f"mag {f} gauss")
 
     def on_pressure(e):
         seen["pressure"] += 1
+        got["pressure"].append(e.message.static_pressure)
         nodes.setdefault("air", e.transfer.source_node_id)
         if not (85000 < e.message.static_pressure < 95000):
             note(f"static pressure {e.message.static_pressure}")
@@ -105,6 +139,7 @@ def main(commands_path):
     def on_airdata(e):
         seen["airdata"] += 1
         d = e.message.differential_pressure
+        got["airdata"].append(d)
         if not (300 < d < 800):
             note(f"differential pressure {d}")
         if abs(e.message.static_pressure - 89900) > 1500:
@@ -115,6 +150,8 @@ def main(commands_path):
         nodes.setdefault("gps", e.transfer.source_node_id)
         m = e.message
         lat, lon = m.latitude_deg_1e8 * 1e-8, m.longitude_deg_1e8 * 1e-8
+        got["fix"].append([m.timestamp.usec, m.gnss_timestamp.usec, m.latitude_deg_1e8, m.longitude_deg_1e8,
+                           m.height_ellipsoid_mm, *m.ned_velocity, m.sats_used])
         if abs(lat - 47.47) > 0.1 or abs(lon - 19.06) > 0.1:
             note(f"fix position {lat} {lon}")
         if abs(m.height_ellipsoid_mm * 1e-3 - 1000) > 50:
@@ -148,8 +185,8 @@ def main(commands_path):
             break
     node.close()
     with open(commands_path, "w") as f:
-        json.dump(sent, f)
-    report = dict(seen=seen, bad=bad, nodes=nodes, commands=len(sent),
+        json.dump(dict(sent=sent, got=got), f)
+    report = dict(seen=seen, bad=bad, nodes=nodes, commands=len(sent), injected=state["injected"],
                   accel_z_level_mean=(sum(level_az) / len(level_az)) if level_az else None)
     print(json.dumps(report), flush=True)
 

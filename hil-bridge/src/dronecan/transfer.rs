@@ -87,8 +87,6 @@ pub enum TransferError {
     Sequence,
     #[error("transfer CRC mismatch")]
     Crc,
-    #[error("multi-frame transfer of unknown data type {0}: its CRC cannot be checked")]
-    UnknownType(u16),
     #[error("transfer longer than {MAX_PAYLOAD} bytes")]
     Oversize,
 }
@@ -99,7 +97,8 @@ pub struct ReceiverStats {
     pub frames: u64,
     pub transfers: u64,
     pub errors: u64,
-    /// Service frames and anonymous/standard-id traffic, ignored.
+    /// Service frames and message types we have no use for (another node's
+    /// LogMessage, say): not malformed, just not ours.
     pub ignored: u64,
 }
 
@@ -139,6 +138,10 @@ impl Receiver {
         }
         let Some((&tail, body)) = frame.bytes().split_last() else { return Some(Err(TransferError::Empty)) };
         let dt_id = ((frame.id >> 8) & 0xffff) as u16;
+        let Some(dt) = by_id(dt_id) else {
+            self.stats.ignored += 1;
+            return None;
+        };
         let source_node = (frame.id & 0x7f) as u8;
         let priority = ((frame.id >> 24) & 0x1f) as u8;
         let key = (dt_id, source_node);
@@ -173,7 +176,6 @@ impl Receiver {
         if t.buf.len() < 2 {
             return Some(Err(TransferError::Crc));
         }
-        let Some(dt) = by_id(dt_id) else { return Some(Err(TransferError::UnknownType(dt_id))) };
         let crc = u16::from_le_bytes([t.buf[0], t.buf[1]]);
         let payload = t.buf[2..].to_vec();
         if transfer_crc(&dt, &payload) != crc {
@@ -245,12 +247,33 @@ mod tests {
         assert!(matches!(rx.push(&short[0]), Some(Ok(_))));
     }
 
+    #[test]
+    fn types_we_do_not_use_are_ignored_not_errors() {
+        // uavcan.protocol.debug.LogMessage (16383) in three frames, CRC unknowable to us.
+        let mut rx = Receiver::new();
+        for tail in [0x80u8, 0x20, 0x40] {
+            assert_eq!(rx.push(&CanFrame::new(message_id(24, 16383, 10), &[1, 2, 3, tail])), None);
+        }
+        assert_eq!((rx.stats.errors, rx.stats.ignored), (0, 3));
+    }
+
     proptest! {
         #[test]
-        fn random_frames_never_panic(frames in proptest::collection::vec((any::<u32>(), proptest::collection::vec(any::<u8>(), 0..9)), 0..100)) {
+        fn random_frames_never_panic(
+            frames in proptest::collection::vec(
+                (any::<u32>(), 0..super::super::types::ALL.len(), proptest::collection::vec(any::<u8>(), 0..9)),
+                0..100,
+            )
+        ) {
             let mut rx = Receiver::new();
-            for (id, data) in frames {
-                let _ = rx.push(&CanFrame::new(id & 0x1fff_ffff, &data));
+            for (bits, kind, data) in frames {
+                // Mostly known types (so reassembly is exercised), some arbitrary ids.
+                let id = if bits & 3 == 0 {
+                    bits & 0x1fff_ffff
+                } else {
+                    message_id((bits >> 24) as u8, super::super::types::ALL[kind].id, (bits & 0x7f) as u8)
+                };
+                let _ = rx.push(&CanFrame::new(id, &data));
             }
             prop_assert!(rx.inflight.values().all(|t| t.buf.len() <= MAX_PAYLOAD + 9));
         }

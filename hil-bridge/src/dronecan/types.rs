@@ -307,6 +307,79 @@ mod tests {
         );
     }
 
+    fn hex(b: &[u8]) -> String {
+        b.iter().map(|x| format!("{x:02x}")).collect()
+    }
+
+    /// Golden payloads from pydronecan 1.0.27 (`Message._pack(tao=True)`)
+    /// for the same values: our encoders are byte-for-byte the reference. (The
+    /// data type signatures are checked end to end: pydronecan verifies the
+    /// transfer CRC they seed on every multi-frame RawIMU and Fix2 we send.)
+    #[test]
+    fn encodings_match_pydronecan_byte_for_byte() {
+        let ns =
+            NodeStatus { uptime_sec: 123_456, health: 1, mode: 2, sub_mode: 3, vendor_specific_status_code: 0xbeef };
+        assert_eq!(hex(&ns.encode()), "40e2010053efbe");
+        let mag = MagneticFieldStrength2 { sensor_id: 0, magnetic_field_ga: [0.25, -0.125, 0.5] };
+        assert_eq!(hex(&mag.encode()), "00003400b00038");
+        let imu = RawImu {
+            timestamp_usec: 1_234_567,
+            integration_interval_s: 0.01,
+            rate_gyro_latest_radps: [0.5, -0.25, 0.125],
+            rate_gyro_integral_rad: [0.005, -0.0025, 0.00125],
+            accelerometer_latest_mps2: [1.5, -0.75, -9.75],
+            accelerometer_integral_mps: [0.015, -0.0075, -0.0975],
+        };
+        assert_eq!(
+            hex(&imu.encode()),
+            "87d612000000000ad7233c003800b400300ad7a33b0ad723bb0ad7a33a003e00bae0c88fc2753c8fc2f5bb14aec7bd"
+        );
+        let sp = StaticPressure { static_pressure_pa: 89_874.5, static_pressure_variance: 4.0 };
+        assert_eq!(hex(&sp.encode()), "4089af470044");
+        let st = StaticTemperature { static_temperature_k: 281.5, static_temperature_variance: 1.0 };
+        assert_eq!(hex(&st.encode()), "665c003c");
+        let air = RawAirData {
+            flags: 0,
+            static_pressure_pa: 89_874.5,
+            differential_pressure_pa: 551.25,
+            static_pressure_sensor_temperature_k: 281.5,
+            differential_pressure_sensor_temperature_k: 281.5,
+            static_air_temperature_k: 281.5,
+            pitot_temperature_k: f32::NAN,
+        };
+        // pydronecan writes NaN as 0x7fff; any float16 NaN is NaN to a reader.
+        let a = hex(&air.encode());
+        assert_eq!(&a[..30], "004089af4700d00944665c665c665c");
+        let pitot = u16::from_le_bytes([air.encode()[15], air.encode()[16]]);
+        assert!(pitot & 0x7c00 == 0x7c00 && pitot & 0x03ff != 0, "NaN as {pitot:#06x}");
+        let fix = Fix2 {
+            timestamp_usec: 1_000_001,
+            gnss_timestamp_usec: 999_000,
+            gnss_time_standard: 3,
+            num_leap_seconds: 18,
+            longitude_deg_1e8: 1_906_030_000,
+            latitude_deg_1e8: 4_747_340_000,
+            height_ellipsoid_mm: 1_000_000,
+            height_msl_mm: 955_000,
+            ned_velocity_mps: [30.0, 0.5, -0.25],
+            sats_used: 11,
+            status: 3,
+            mode: 0,
+            sub_mode: 0,
+            pdop: 1.25,
+        };
+        assert_eq!(
+            hex(&fix.encode()),
+            "41420f00000000583e0f00000000600012b0b59b71070547b0d0501083c3c490700000f0410000003f000080be2f0000003d"
+        );
+        assert_eq!(hex(&encode_raw_command(&[8191, -8191, 0, 1234])), "ff7c0600003484");
+        let cmds = [
+            ActuatorCommand { actuator_id: 0, command_type: 0, command_value: 0.5 },
+            ActuatorCommand { actuator_id: 2, command_type: 0, command_value: -0.25 },
+        ];
+        assert_eq!(hex(&encode_array_command(&cmds)), "00000038020000b4");
+    }
+
     #[test]
     fn commands_round_trip() {
         let raw = [8191i16, -8191, 0, 1234];
