@@ -125,10 +125,8 @@ impl Controller {
                         return Err(Error::Spec { spec: name, reason: "DroneCAN runs on slcan: or can:".into() }.into());
                     }
                 };
-                Ok((
-                    Controller::Dronecan(Box::new(DroneCanSession::new(port, opts.dronecan, opts.session, opts.trim))),
-                    None,
-                ))
+                let session = DroneCanSession::connect(port, opts.dronecan, opts.session, opts.trim).await?;
+                Ok((Controller::Dronecan(Box::new(session)), None))
             }
         }
     }

@@ -72,6 +72,12 @@ fn parse(line: &[u8]) -> Line {
     }
 }
 
+/// Commands a host sends an adapter to set it up: close, open, listen-only,
+/// bit rate, bit timing, status flags. Adapters never send them.
+pub fn is_host_setup_command(c: u8) -> bool {
+    matches!(c, b'C' | b'O' | b'L' | b'S' | b's' | b'F')
+}
+
 /// How many setup commands a chunk of input holds (for an adapter's acks).
 pub fn command_count(bytes: &[u8]) -> usize {
     bytes

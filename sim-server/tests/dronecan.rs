@@ -1,6 +1,7 @@
 //! DroneCAN against pydronecan on SLCAN over a pty: our sensor nodes'
 //! messages decode with the right values, and its ArrayCommand / RawCommand
 //! move our surfaces and throttle.
+#![allow(clippy::disallowed_methods)] // the tests bound wall-clock waits for child processes
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -77,7 +78,7 @@ fn pydronecan_reads_our_sensor_nodes_and_its_commands_move_our_surfaces() {
     // What it sent moved our actuators: each command shows up, f16-exact, on /fc/actuators at its IMU's time.
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap()).unwrap();
-    assert!(summary["link"]["timeouts"].as_u64().unwrap() <= 1, "{}", summary["link"]);
+    assert!(summary["link"]["timeouts"].as_u64().unwrap() == 0, "{}", summary["link"]);
     // The three malformed transfers were counted and dropped; the LogMessage was not an error.
     assert_eq!(report["injected"], 3, "{report}");
     assert_eq!(summary["link"]["counters"]["rx_bad"], 3, "{}", summary["link"]);
@@ -177,4 +178,27 @@ fn values_match_the_logged_sensors(log: &sim_server::telemetry::LogContents, got
         }
         assert_eq!(v[8] as u8, f.satellites);
     }
+}
+
+#[test]
+fn an_empty_bus_is_a_clear_error_not_a_run_on_failsafe() {
+    let (_master, slave) = serialport::TTYPort::pair().unwrap();
+    let pty = serialport::SerialPort::name(&slave).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 2.0")
+        + "\n[flight_controller.dronecan]\nwait_for_node_s = 1.0\n";
+    let scenario = tmp.path().join("d.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let started = std::time::Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--fc", &format!("slcan:{pty},dronecan")])
+        .args(["--out", tmp.path().join("o").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no other node") && err.contains("NodeStatus"), "{err}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(8));
 }

@@ -1,7 +1,8 @@
 //! SocketCAN on vcan: this machine kind's kernel has no CAN, so the closed
 //! loop over `can:vcan0` and `canfd:vcan0` runs inside a QEMU VM with a stock
 //! Debian kernel (`scripts/vcan-vm`), and must give the in-process telemetry
-//! hash. `SAA_SKIP_VM=1` skips it explicitly.
+//! hash. In the same VM, pydronecan on vcan0 flies the loop as a DroneCAN
+//! autopilot over `can:vcan0,dronecan`. `SAA_SKIP_VM=1` skips it explicitly.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -38,6 +39,21 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
         .unwrap();
     assert!(host.status.success(), "{}", String::from_utf8_lossy(&host.stderr));
 
+    // The DroneCAN leg needs the reference Python (scripts/setup-python).
+    let py = (!std::env::var("SAA_SKIP_PYTHON").is_ok_and(|v| v == "1")).then(|| repo().join(".venv/bin/python"));
+    let dronecan_leg = match &py {
+        Some(py) => format!(
+            "{py} {peer} {d}/dronecan-cmds.json vcan0 > {d}/peer.log 2> {d}/peer.err &\n\
+             until grep -q iface {d}/peer.log; do sleep 0.2; done\n\
+             {sim} run {s} --fc can:vcan0,dronecan --out {d}/dronecan > {d}/sim-dronecan.log 2>&1\n\
+             wait\n",
+            py = py.display(),
+            peer = repo().join("tests/python/dronecan_peer.py").display(),
+            d = dir.display(),
+            s = scenario.display()
+        ),
+        None => String::new(),
+    };
     let script = dir.join("in-vm.sh");
     std::fs::write(
         &script,
@@ -49,7 +65,8 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
                sleep 1\n\
                {sim} run {s} --fc $mode:vcan0 --out {d}/$mode > {d}/sim-$mode.log 2>&1\n\
                wait\n\
-             done\n",
+             done\n\
+             {dronecan_leg}",
             d = dir.display(),
             s = scenario.display()
         ),
@@ -65,6 +82,18 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
         log("sim-can.log"),
         log("emu-can.log")
     );
+    if py.is_some() {
+        let s: serde_json::Value = serde_json::from_str(&log("dronecan/summary.json"))
+            .unwrap_or_else(|e| panic!("{e}: {}\n{}", log("sim-dronecan.log"), log("peer.err")));
+        let link = &s["link"];
+        assert_eq!(link["spec"], "can:vcan0,dronecan");
+        assert_eq!((link["timeouts"].as_u64(), link["failsafe_steps"].as_u64()), (Some(0), Some(0)), "{link}");
+        // The peer's three deliberately malformed transfers, and nothing else.
+        assert_eq!(link["counters"]["rx_bad"], 3, "{link}");
+        let report: serde_json::Value = serde_json::from_str(log("peer.log").lines().last().unwrap()).unwrap();
+        assert!(report["bad"].as_array().unwrap().is_empty(), "{report}");
+        assert_eq!(report["commands"], link["steps"], "pydronecan answered every RawIMU: {report}");
+    }
     let reference = hash(&dir.join("host/summary.json"));
     for mode in ["can", "canfd"] {
         assert_eq!(hash(&dir.join(mode).join("summary.json")), reference, "{mode}:vcan0 flew another trajectory");

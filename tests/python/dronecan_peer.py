@@ -11,8 +11,10 @@ malformed ArrayCommand transfers on the bus (wrong CRC, wrong toggle, no start
 of transfer) that must be counted and dropped, and a LogMessage (a type the
 simulator has no use for) that must be ignored.
 
-usage: dronecan_peer.py COMMANDS_JSON
-First line out: "pty PATH" (for saa-sim --fc slcan:PATH,dronecan); last line:
+usage: dronecan_peer.py COMMANDS_JSON [IFACE]
+Without IFACE it makes an SLCAN pty pair; first line out: "pty PATH" (for
+saa-sim --fc slcan:PATH,dronecan). With IFACE (e.g. vcan0) it joins that
+SocketCAN bus instead (saa-sim --fc can:IFACE,dronecan). Last line:
 a JSON report. The commands sent and the sensor values received are
 written to COMMANDS_JSON, for the test to compare with saa-sim's telemetry.
 """
@@ -42,15 +44,20 @@ def bridge(a, b):
             os.write(b if src == a else a, data)
 
 
-def main(commands_path):
-    ma, sa = os.openpty()
-    mb, sb = os.openpty()
-    for fd in (ma, sa, mb, sb):
-        tty.setraw(fd)
-    threading.Thread(target=bridge, args=(ma, mb), daemon=True).start()
-    print(f"pty {os.ttyname(sa)}", flush=True)
-
-    node = dronecan.make_node(os.ttyname(sb), node_id=10, bitrate=1000000, baudrate=115200)
+def main(commands_path, iface=None):
+    if iface:
+        # pydronecan's own SocketCAN driver: its python-can one calls
+        # flush_tx_buffer, which python-can's socketcan bus does not have.
+        node = dronecan.node.Node(dronecan.driver.socketcan.SocketCAN(iface), node_id=10)
+        print(f"iface {iface}", flush=True)
+    else:
+        ma, sa = os.openpty()
+        mb, sb = os.openpty()
+        for fd in (ma, sa, mb, sb):
+            tty.setraw(fd)
+        threading.Thread(target=bridge, args=(ma, mb), daemon=True).start()
+        print(f"pty {os.ttyname(sa)}", flush=True)
+        node = dronecan.make_node(os.ttyname(sb), node_id=10, bitrate=1000000, baudrate=115200)
     seen = {k: 0 for k in ["imu", "mag", "pressure", "temperature", "airdata", "fix", "status"]}
     bad = []
     nodes = {}
@@ -192,4 +199,4 @@ def main(commands_path):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])

@@ -89,18 +89,23 @@ impl CanPort {
                 if n == 0 {
                     break;
                 }
-                if adapter {
-                    for _ in 0..slcan::command_count(&buf[..n]) {
-                        let _ = wire_tx.send(b"\r".to_vec()).await;
-                    }
-                }
+                let mut acks = 0;
                 dec.push(&buf[..n], |line| match line {
                     slcan::Line::Frame(f) => frames.push(f),
                     slcan::Line::Bad => {
                         bc.fetch_add(1, Relaxed);
                     }
+                    // A host's setup command means the other end is a host
+                    // (pydronecan over a null-modem pty), not an adapter: ack
+                    // it as an adapter would. Adapters never send these, and
+                    // their own acks and `z` replies are left unanswered, so
+                    // two ends cannot ping-pong.
+                    slcan::Line::Command(c) if adapter || slcan::is_host_setup_command(c) => acks += 1,
                     _ => {}
                 });
+                for _ in 0..acks {
+                    let _ = wire_tx.send(b"\r".to_vec()).await;
+                }
                 for f in frames.drain(..) {
                     rc.fetch_add(1, Relaxed);
                     if in_tx.send(f).await.is_err() {
@@ -191,6 +196,9 @@ pub struct DroneCanConfig {
     pub rudder: ActuatorMap,
     /// esc.RawCommand index that drives the throttle (cmd / 8191, negative = 0).
     pub throttle_esc: usize,
+    /// How long to wait at start for another node (the autopilot's 1 Hz
+    /// NodeStatus, or a command) before giving up, s.
+    pub wait_for_node_s: f64,
 }
 
 impl Default for DroneCanConfig {
@@ -204,6 +212,7 @@ impl Default for DroneCanConfig {
             elevator: ActuatorMap { actuator_id: 1, scale: 1.0 },
             rudder: ActuatorMap { actuator_id: 2, scale: 1.0 },
             throttle_esc: 0,
+            wait_for_node_s: 10.0,
         }
     }
 }
@@ -220,6 +229,9 @@ impl DroneCanConfig {
                 return Err(format!("{name} {n} is not a DroneCAN node id (1…125)"));
             }
         }
+        if !(0.1..=600.0).contains(&self.wait_for_node_s) {
+            return Err(format!("wait_for_node_s {} is not within 0.1…600 s", self.wait_for_node_s));
+        }
         if self.throttle_esc >= 20 {
             return Err(format!("throttle_esc {} is beyond RawCommand's 20 channels", self.throttle_esc));
         }
@@ -229,6 +241,10 @@ impl DroneCanConfig {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DroneCanError {
+    #[error(
+        "DroneCAN on {spec}: no other node (no NodeStatus, no command) heard within {timeout:?} — is the autopilot on the bus, at the same bit rate?"
+    )]
+    NoNode { spec: String, timeout: Duration },
     #[error("DroneCAN autopilot on {spec}: the CAN port closed")]
     Closed { spec: String },
     #[error(
@@ -255,6 +271,8 @@ pub struct DroneCanSession {
     /// a synchronous step waits until every kind it knows has come.
     kinds_seen: std::collections::BTreeSet<u16>,
     kinds_since_imu: std::collections::BTreeSet<u16>,
+    /// The first foreign node heard (the autopilot, presumably).
+    peer_node: Option<u8>,
     lost: bool,
     last_answer: Instant,
     rtts_us: Vec<f64>,
@@ -278,12 +296,45 @@ impl DroneCanSession {
             imu_sent_at: None,
             kinds_seen: Default::default(),
             kinds_since_imu: Default::default(),
+            peer_node: None,
             lost: false,
             last_answer: Instant::now(),
             rtts_us: Vec::new(),
             counts: (0, 0, 0, 0),
             events: Vec::new(),
         }
+    }
+
+    /// Announces our sensor nodes and waits until another node speaks
+    /// (autopilots send NodeStatus at 1 Hz), so a run never starts against an
+    /// empty bus.
+    pub async fn connect(
+        port: CanPort,
+        cfg: DroneCanConfig,
+        session: SessionConfig,
+        trim: ActuatorCommand,
+    ) -> Result<Self, DroneCanError> {
+        let timeout = Duration::from_secs_f64(cfg.wait_for_node_s);
+        let mut s = Self::new(port, cfg, session, trim);
+        tracing::info!(target: "hil", "{}: waiting up to {timeout:?} for the autopilot's NodeStatus", s.port.name());
+        let deadline = Instant::now() + timeout;
+        while s.peer_node.is_none() {
+            s.heartbeat(0.0).await;
+            let until = (Instant::now() + Duration::from_millis(500)).min(deadline);
+            while s.peer_node.is_none() {
+                match tokio::time::timeout_at(until, s.port.recv()).await {
+                    Ok(Some(f)) => s.take(&f),
+                    Ok(None) => return Err(DroneCanError::Closed { spec: s.port.name().into() }),
+                    Err(_) => break,
+                }
+            }
+            if s.peer_node.is_none() && Instant::now() >= deadline {
+                return Err(DroneCanError::NoNode { spec: s.port.name().into(), timeout });
+            }
+        }
+        tracing::info!(target: "hil", "{}: node {} is on the bus", s.port.name(), s.peer_node.unwrap_or(0));
+        s.last_answer = Instant::now();
+        Ok(s)
     }
 
     async fn publish(&mut self, dt: DataType, priority: u8, node: u8, payload: Vec<u8>) {
@@ -377,6 +428,12 @@ impl DroneCanSession {
 
     fn take(&mut self, f: &CanFrame) {
         let Some(Ok(t)) = self.rx.push(f) else { return };
+        if self.peer_node.is_none()
+            && ![self.cfg.imu_node, self.cfg.mag_node, self.cfg.air_data_node, self.cfg.gps_node]
+                .contains(&t.source_node)
+        {
+            self.peer_node = Some(t.source_node);
+        }
         let changed = match t.data_type_id {
             id if id == RAW_COMMAND.id => match decode_raw_command(&t.payload) {
                 Some(cmd) if cmd.len() > self.cfg.throttle_esc => {
@@ -468,8 +525,9 @@ impl DroneCanSession {
 
     pub fn health_line(&self) -> String {
         format!(
-            "{}: {} frames out, {} in, {} bad transfers, {} commands, {} time-outs{}",
+            "{} (autopilot node {}): {} frames out, {} in, {} bad transfers, {} commands, {} time-outs{}",
             self.port.name(),
+            self.peer_node.map_or("?".into(), |n| n.to_string()),
             self.port.tx_frames.load(Relaxed),
             self.port.rx_frames.load(Relaxed),
             self.rx.stats.errors,
