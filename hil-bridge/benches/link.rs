@@ -1,7 +1,8 @@
 //! HIL link benchmarks: sensor→actuator round trip (median, p99) and maximum
 //! sustained packet rate per transport, and the CAN bus load of the default
 //! packet stream on 1 Mbit/s classic CAN (from the identifier plan, frame
-//! sizes and worst-case bit stuffing). `scripts/bench-hil` runs it.
+//! sizes and worst-case bit stuffing) and of the DroneCAN stream (the frames
+//! our encoders and transfer layer produce). `scripts/bench-hil` runs it.
 //!
 //! The board side is a minimal echo (Sync in, Actuator out) in the same
 //! process, so the figures are the link's own cost, not the autopilot's.
@@ -145,6 +146,87 @@ fn bus_load() {
     println!("  + lockstep control at 120 Hz (Sync, Actuator, FcStatus): {:5.1} %", (sensors + control) / 1e4);
 }
 
+/// DroneCAN on 1 Mbit/s classic CAN: the frames each of our transfers takes
+/// (payload + tail bytes, + transfer CRC when multi-frame), at our rates.
+fn dronecan_bus_load() {
+    use hil_bridge::dronecan::transfer::Transmitter;
+    use hil_bridge::dronecan::types::*;
+    let mut tx = Transmitter::default();
+    let mut bits = |dt: DataType, payload: Vec<u8>| {
+        tx.frames(&dt, 16, 20, &payload).iter().map(|f| classic_frame_bits(usize::from(f.len))).sum::<usize>() as f64
+    };
+    let imu = bits(
+        RAW_IMU,
+        RawImu {
+            timestamp_usec: 1,
+            integration_interval_s: 0.008,
+            rate_gyro_latest_radps: [0.0; 3],
+            rate_gyro_integral_rad: [0.0; 3],
+            accelerometer_latest_mps2: [0.0; 3],
+            accelerometer_integral_mps: [0.0; 3],
+        }
+        .encode(),
+    );
+    let mag =
+        bits(MAGNETIC_FIELD_STRENGTH2, MagneticFieldStrength2 { sensor_id: 0, magnetic_field_ga: [0.0; 3] }.encode());
+    let baro =
+        bits(STATIC_PRESSURE, StaticPressure { static_pressure_pa: 0.0, static_pressure_variance: 0.0 }.encode())
+            + bits(
+                STATIC_TEMPERATURE,
+                StaticTemperature { static_temperature_k: 0.0, static_temperature_variance: 0.0 }.encode(),
+            );
+    let air = bits(
+        RAW_AIR_DATA,
+        RawAirData {
+            flags: 0,
+            static_pressure_pa: 0.0,
+            differential_pressure_pa: 0.0,
+            static_pressure_sensor_temperature_k: 0.0,
+            differential_pressure_sensor_temperature_k: 0.0,
+            static_air_temperature_k: 0.0,
+            pitot_temperature_k: 0.0,
+        }
+        .encode(),
+    );
+    let gps = bits(
+        FIX2,
+        Fix2 {
+            timestamp_usec: 1,
+            gnss_timestamp_usec: 1,
+            gnss_time_standard: 0,
+            num_leap_seconds: 0,
+            longitude_deg_1e8: 0,
+            latitude_deg_1e8: 0,
+            height_ellipsoid_mm: 0,
+            height_msl_mm: 0,
+            ned_velocity_mps: [0.0; 3],
+            sats_used: 0,
+            status: 3,
+            mode: 0,
+            sub_mode: 0,
+            pdop: 0.0,
+        }
+        .encode(),
+    );
+    let status = 4.0
+        * bits(
+            NODE_STATUS,
+            NodeStatus { uptime_sec: 0, health: 0, mode: 0, sub_mode: 0, vendor_specific_status_code: 0 }.encode(),
+        );
+    let cmd = ActuatorCommand { actuator_id: 0, command_type: 0, command_value: 0.0 };
+    let commands =
+        bits(ARRAY_COMMAND, encode_array_command(&[cmd; 3])) + bits(RAW_COMMAND, encode_raw_command(&[0; 4]));
+    let others = 40.0 * (mag + baro + air) + 5.0 * gps + status;
+    println!("== DroneCAN bus load, 1 Mbit/s classic CAN, worst-case bit stuffing");
+    for imu_hz in [120.0, 250.0] {
+        println!(
+            "  RawIMU {imu_hz:3.0} Hz + mag/pressure+temperature/airdata 40 Hz + Fix2 5 Hz + 4 NodeStatus: {:5.1} %; + ArrayCommand(3) and RawCommand(4) per RawIMU: {:5.1} %",
+            (imu_hz * imu + others) / 1e4,
+            (imu_hz * (imu + commands) + others) / 1e4
+        );
+    }
+}
+
 fn main() {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     println!("== round trip (Imu + Sync out, Actuator back; board = echo in this process) and sustained one-way rate");
@@ -159,4 +241,5 @@ fn main() {
     }
     println!("  targets: in-process and UDP p99 < 200 µs; serial/pty p99 < 1000 µs");
     bus_load();
+    dronecan_bus_load();
 }
