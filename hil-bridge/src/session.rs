@@ -45,6 +45,14 @@ pub struct SessionConfig {
     pub session_id: u32,
 }
 
+/// Median, p99 and maximum of the round trips, µs (None before the first).
+pub fn rtt_percentiles(rtts_us: &[f64]) -> (Option<f64>, Option<f64>, Option<f64>) {
+    let mut r = rtts_us.to_vec();
+    r.sort_by(f64::total_cmp);
+    let pct = |q: f64| (!r.is_empty()).then(|| r[((r.len() - 1) as f64 * q).round() as usize]);
+    (pct(0.5), pct(0.99), r.last().copied())
+}
+
 /// A timeline entry for the summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct LinkEvent {
@@ -407,9 +415,7 @@ impl Session {
     }
 
     pub fn report(&self) -> LinkReport {
-        let mut rtts = self.rtts_us.clone();
-        rtts.sort_by(f64::total_cmp);
-        let pct = |q: f64| (!rtts.is_empty()).then(|| rtts[((rtts.len() - 1) as f64 * q).round() as usize]);
+        let (rtt_median_us, rtt_p99_us, rtt_max_us) = rtt_percentiles(&self.rtts_us);
         let (steps, retries, timeouts, failsafe_steps, stale) = self.report_counts;
         LinkReport {
             spec: self.link.name().to_owned(),
@@ -420,9 +426,9 @@ impl Session {
             timeouts,
             failsafe_steps,
             stale_actuators: stale,
-            rtt_median_us: pct(0.5),
-            rtt_p99_us: pct(0.99),
-            rtt_max_us: rtts.last().copied(),
+            rtt_median_us,
+            rtt_p99_us,
+            rtt_max_us,
             events: self.events.clone(),
         }
     }

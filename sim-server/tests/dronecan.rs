@@ -4,21 +4,10 @@
 #![allow(clippy::disallowed_methods)] // the tests bound wall-clock waits for child processes
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn python() -> Option<PathBuf> {
-    if std::env::var("SAA_SKIP_PYTHON").is_ok_and(|v| v == "1") {
-        return None;
-    }
-    let p = std::env::var_os("SAA_PYTHON").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/bin/python"));
-    assert!(p.exists(), "{} not found: run scripts/setup-python (or SAA_SKIP_PYTHON=1)", p.display());
-    Some(p)
-}
+mod common;
+use common::{python, repo};
 
 #[test]
 fn pydronecan_reads_our_sensor_nodes_and_its_commands_move_our_surfaces() {

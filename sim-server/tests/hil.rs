@@ -7,9 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
+use common::{python, repo};
 
 fn sim(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_saa-sim")).args(args).current_dir(repo()).output().unwrap()
@@ -203,16 +202,6 @@ fn crc32(data: &[u8]) -> u32 {
         }
     }
     !crc
-}
-
-/// The Python with the reference packages (`scripts/setup-python`).
-fn python() -> Option<PathBuf> {
-    if std::env::var("SAA_SKIP_PYTHON").is_ok_and(|v| v == "1") {
-        return None;
-    }
-    let p = std::env::var_os("SAA_PYTHON").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/bin/python"));
-    assert!(p.exists(), "{} not found: run scripts/setup-python (or SAA_SKIP_PYTHON=1)", p.display());
-    Some(p)
 }
 
 #[test]

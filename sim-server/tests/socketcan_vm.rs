@@ -4,12 +4,11 @@
 //! hash. In the same VM, pydronecan on vcan0 flies the loop as a DroneCAN
 //! autopilot over `can:vcan0,dronecan`. `SAA_SKIP_VM=1` skips it explicitly.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
+use common::repo;
 
 fn hash(summary: &Path) -> String {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();

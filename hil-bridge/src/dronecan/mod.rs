@@ -538,9 +538,7 @@ impl DroneCanSession {
     }
 
     pub fn report(&self) -> LinkReport {
-        let mut rtts = self.rtts_us.clone();
-        rtts.sort_by(f64::total_cmp);
-        let pct = |q: f64| (!rtts.is_empty()).then(|| rtts[((rtts.len() - 1) as f64 * q).round() as usize]);
+        let (rtt_median_us, rtt_p99_us, rtt_max_us) = crate::session::rtt_percentiles(&self.rtts_us);
         LinkReport {
             spec: format!("{},dronecan", self.port.name()),
             mode: if self.session.lockstep { "lockstep" } else { "realtime" },
@@ -557,9 +555,9 @@ impl DroneCanSession {
             timeouts: self.counts.1,
             failsafe_steps: self.counts.2,
             stale_actuators: 0,
-            rtt_median_us: pct(0.5),
-            rtt_p99_us: pct(0.99),
-            rtt_max_us: rtts.last().copied(),
+            rtt_median_us,
+            rtt_p99_us,
+            rtt_max_us,
             events: self.events.clone(),
         }
     }

@@ -616,9 +616,7 @@ impl MavSession {
 
     pub fn report(&self) -> LinkReport {
         let c = self.link.counters();
-        let mut rtts = self.rtts_us.clone();
-        rtts.sort_by(f64::total_cmp);
-        let pct = |q: f64| (!rtts.is_empty()).then(|| rtts[((rtts.len() - 1) as f64 * q).round() as usize]);
+        let (rtt_median_us, rtt_p99_us, rtt_max_us) = crate::session::rtt_percentiles(&self.rtts_us);
         LinkReport {
             spec: self.link.name().to_owned(),
             mode: if self.cfg.lockstep && self.lockstep_seen { "lockstep" } else { "realtime" },
@@ -637,9 +635,9 @@ impl MavSession {
             timeouts: self.counts.1,
             failsafe_steps: self.counts.2,
             stale_actuators: 0,
-            rtt_median_us: pct(0.5),
-            rtt_p99_us: pct(0.99),
-            rtt_max_us: rtts.last().copied(),
+            rtt_median_us,
+            rtt_p99_us,
+            rtt_max_us,
             events: self.events.clone(),
         }
     }
