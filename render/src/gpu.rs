@@ -1,0 +1,756 @@
+//! The wgpu renderer: background pass, per-intruder supersampled tiles,
+//! composite, readback. Headless; any adapter (a GPU, Mesa lavapipe, llvmpipe).
+
+use crate::camera::{BodyPose, Camera, ColorMode};
+use crate::mesh::{Mesh, Vertex};
+use crate::scene::{EARTH_RADIUS_M, SceneConfig};
+use crate::textures::{self, CLOUD_SIZE, MipChain, TERRAIN_SIZE};
+use crate::truth::{self, FrameTruth, IntruderPose, PoseTruth};
+use crate::{Frame, RenderError};
+use nalgebra::Vector3;
+use std::collections::HashMap;
+use wgpu::util::DeviceExt;
+
+/// Most supersampling per axis of an intruder tile.
+pub const MAX_SUPERSAMPLE: u32 = 8;
+/// Texels an intruder tile may use (bounds the cost of a close-up).
+const MAX_TILE_TEXELS: u32 = 1 << 20;
+const NEAR_M: f64 = 0.25;
+/// Triangles per horizon fan (`RING` in background.wgsl).
+const HORIZON_RING: u32 = 256;
+/// Cloud noise texel, m: the layer repeats every 8.2 km.
+const CLOUD_TEXEL_M: f64 = 16.0;
+
+/// A target texture with its readback buffer.
+struct Target {
+    view: wgpu::TextureView,
+    texture: wgpu::Texture,
+    buffer: wgpu::Buffer,
+    padded_row: u32,
+}
+
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    /// Sky, sky + clouds, ground, ground + clouds; each gray and RGB.
+    bg: [[wgpu::RenderPipeline; 2]; 4],
+    bg_layout: wgpu::BindGroupLayout,
+    intr: wgpu::RenderPipeline,
+    comp: [wgpu::RenderPipeline; 2],
+    terrain_view: wgpu::TextureView,
+    cloud_view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+    vertices: wgpu::Buffer,
+    vertex_count: u32,
+    mesh: Mesh,
+    scene: SceneConfig,
+    cloud_noise: MipChain,
+    ground_down_m: f64,
+    targets: HashMap<(u32, u32, ColorMode), Target>,
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer").field("adapter", &self.info.name).finish_non_exhaustive()
+    }
+}
+
+fn format_of(color: ColorMode) -> wgpu::TextureFormat {
+    match color {
+        ColorMode::Gray => wgpu::TextureFormat::R8Unorm,
+        ColorMode::Rgb => wgpu::TextureFormat::Rgba8Unorm,
+    }
+}
+
+fn upload(device: &wgpu::Device, queue: &wgpu::Queue, chain: &MipChain, label: &str) -> wgpu::TextureView {
+    let format = if chain.channels == 4 { wgpu::TextureFormat::Rgba8Unorm } else { wgpu::TextureFormat::R8Unorm };
+    let size = chain.size as u32;
+    let tex = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width: size, height: size, depth_or_array_layers: 1 },
+        mip_level_count: chain.levels.len() as u32,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    for (level, data) in chain.levels.iter().enumerate() {
+        let s = (size >> level).max(1);
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &tex,
+                mip_level: level as u32,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            data,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(s * chain.channels as u32),
+                rows_per_image: Some(s),
+            },
+            wgpu::Extent3d { width: s, height: s, depth_or_array_layers: 1 },
+        );
+    }
+    tex.create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+fn uniform(device: &wgpu::Device, data: &[[f32; 4]]) -> wgpu::Buffer {
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(data),
+        usage: wgpu::BufferUsages::UNIFORM,
+    })
+}
+
+fn v4(v: Vector3<f64>, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+fn rgb4(c: [f32; 3], w: f32) -> [f32; 4] {
+    [c[0], c[1], c[2], w]
+}
+
+impl Renderer {
+    /// Opens an adapter (a GPU when there is one, else Mesa's CPU drivers),
+    /// builds the scene's textures and uploads the intruder mesh.
+    /// `ground_down_m`: the ground's NED down coordinate.
+    pub fn new(scene: &SceneConfig, seed: u64, mesh: Mesh, ground_down_m: f64) -> Result<Self, RenderError> {
+        scene.validate().map_err(RenderError::Config)?;
+        // Vulkan first (a GPU, or lavapipe); GL (llvmpipe) only when there is no
+        // Vulkan driver — probing EGL alone prints display-server complaints.
+        let open = |backends| {
+            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+                backends,
+                ..wgpu::InstanceDescriptor::new_without_display_handle()
+            });
+            pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                apply_limit_buckets: false,
+            }))
+        };
+        let adapter = open(wgpu::Backends::VULKAN).or_else(|_| open(wgpu::Backends::GL)).map_err(|e| {
+            RenderError::NoAdapter(format!(
+                "{e} (on a machine without a GPU install Mesa's CPU Vulkan driver: apt-get install mesa-vulkan-drivers libvulkan1)"
+            ))
+        })?;
+        let info = adapter.get_info();
+        tracing::info!(adapter = %info.name, backend = ?info.backend, "render adapter");
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("saa-render"),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        device.on_uncaptured_error(std::sync::Arc::new(|e| tracing::error!("wgpu: {e}")));
+
+        let module = |src: &str, label: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
+            })
+        };
+        let bg_mod = module(include_str!("shaders/background.wgsl"), "background");
+        let intr_mod = module(include_str!("shaders/intruder.wgsl"), "intruder");
+        let comp_mod = module(include_str!("shaders/composite.wgsl"), "composite");
+
+        let pipeline = |m: &wgpu::ShaderModule,
+                        format: wgpu::TextureFormat,
+                        blend: Option<wgpu::BlendState>,
+                        topology: wgpu::PrimitiveTopology| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: None,
+                layout: None,
+                vertex: wgpu::VertexState {
+                    module: m,
+                    entry_point: Some("vs"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState { topology, ..Default::default() },
+                depth_stencil: None,
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: m,
+                    entry_point: Some("fs"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let premultiplied = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
+        let gray = format_of(ColorMode::Gray);
+        let rgb = format_of(ColorMode::Rgb);
+        let tri = wgpu::PrimitiveTopology::TriangleList;
+        let strip = wgpu::PrimitiveTopology::TriangleStrip;
+        // One explicit layout: the background variants use different subsets of it.
+        let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let bg_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("background"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                tex_entry(1),
+                tex_entry(2),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let bg_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("background"),
+            bind_group_layouts: &[Some(&bg_layout)],
+            immediate_size: 0,
+        });
+        let bg_variant = |vs: &str, fs: &str, format| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(fs),
+                layout: Some(&bg_pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &bg_mod,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState { topology: tri, ..Default::default() },
+                depth_stencil: None,
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &bg_mod,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let bg = [
+            ("vs_sky", "fs_sky"),
+            ("vs_sky", "fs_sky_clouds"),
+            ("vs_ground", "fs_ground"),
+            ("vs_ground", "fs_ground_clouds"),
+        ]
+        .map(|(vs, fs)| [bg_variant(vs, fs, gray), bg_variant(vs, fs, rgb)]);
+        let comp = [pipeline(&comp_mod, gray, premultiplied, strip), pipeline(&comp_mod, rgb, premultiplied, strip)];
+        let intr = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("intruder"),
+            layout: None,
+            vertex: wgpu::VertexState {
+                module: &intr_mod,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32],
+                })],
+            },
+            primitive: wgpu::PrimitiveState { topology: tri, cull_mode: None, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &intr_mod,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: rgb,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+
+        let seed = scene.seed.unwrap_or(seed);
+        let terrain = textures::terrain(seed);
+        let cloud_noise = textures::clouds(seed);
+        let terrain_view = upload(&device, &queue, &terrain, "terrain");
+        let cloud_view = upload(&device, &queue, &cloud_noise, "clouds");
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            anisotropy_clamp: 1,
+            ..Default::default()
+        });
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("intruder mesh"),
+            contents: bytemuck::cast_slice(&mesh.vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        Ok(Self {
+            device,
+            queue,
+            info,
+            bg,
+            bg_layout,
+            intr,
+            comp,
+            terrain_view,
+            cloud_view,
+            sampler,
+            vertex_count: mesh.vertices.len() as u32,
+            vertices,
+            mesh,
+            scene: scene.clone(),
+            cloud_noise,
+            ground_down_m,
+            targets: HashMap::new(),
+        })
+    }
+
+    /// The adapter's name and backend, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)".
+    pub fn adapter_name(&self) -> String {
+        format!("{} ({:?})", self.info.name, self.info.backend)
+    }
+
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    fn target(&mut self, w: u32, h: u32, color: ColorMode) -> &Target {
+        let device = &self.device;
+        self.targets.entry((w, h, color)).or_insert_with(|| {
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("frame"),
+                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: format_of(color),
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            });
+            let bpp = if color == ColorMode::Gray { 1 } else { 4 };
+            let padded_row = (w * bpp).div_ceil(256) * 256;
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: u64::from(padded_row) * u64::from(h),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            Target { view: texture.create_view(&Default::default()), texture, buffer, padded_row }
+        })
+    }
+
+    /// Cloud opacity on the layer at a horizontal NED point (full-resolution
+    /// noise; the shader's formula).
+    fn cloud_alpha(&self, north_m: f64, east_m: f64, dist_m: f64) -> f64 {
+        let c = &self.scene.clouds;
+        let (a_max, _, _) = c.contrast.shading();
+        if a_max == 0.0 {
+            return 0.0;
+        }
+        let period = CLOUD_TEXEL_M * CLOUD_SIZE as f64;
+        let (u, v) = (east_m / period, north_m / period);
+        let n0 = textures::sample_wrapped(&self.cloud_noise, u, v);
+        let n1 = textures::sample_wrapped(&self.cloud_noise, u * 5.3, v * 5.3);
+        let n = n0 + 0.10 * (n1 - 0.5);
+        let thr = 1.0 - c.coverage;
+        let x = ((n - thr) / 0.12).clamp(0.0, 1.0);
+        f64::from(a_max) * x * x * (3.0 - 2.0 * x) * (-dist_m * self.cloud_fade_per_m()).exp()
+    }
+
+    fn cloud_fade_per_m(&self) -> f64 {
+        1.0 / (0.35 * self.scene.visibility_m)
+    }
+
+    /// Light passing the cloud layer between the camera and a point.
+    fn cloud_transmittance(&self, cam_ned: &Vector3<f64>, target_ned: &Vector3<f64>, h_agl_m: f64) -> f64 {
+        let hc = self.scene.clouds.base_agl_m - h_agl_m;
+        let rise = cam_ned.z - target_ned.z; // + when the target is higher
+        if hc == 0.0 || rise == 0.0 || !(hc / rise > 0.0 && hc / rise < 1.0) {
+            return 1.0;
+        }
+        let f = hc / rise;
+        let p = cam_ned + (target_ned - cam_ned) * f;
+        1.0 - self.cloud_alpha(p.x, p.y, (p - cam_ned).norm())
+    }
+
+    /// Renders every camera for one own pose; one submission, one wait.
+    pub fn render(
+        &mut self,
+        cameras: &[Camera],
+        own: &BodyPose,
+        intruders: &[IntruderPose],
+        t_s: f64,
+    ) -> Result<Vec<Frame>, RenderError> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        let mut truths = Vec::with_capacity(cameras.len());
+        for cam in cameras {
+            if cam.width == 0 || cam.height == 0 {
+                return Err(RenderError::Config(format!("camera {}: empty image", cam.name)));
+            }
+            let truth = self.encode_camera(&mut encoder, cam, own, intruders, t_s);
+            truths.push(truth);
+        }
+        let mut keys = Vec::with_capacity(cameras.len());
+        for cam in cameras {
+            let key = (cam.width, cam.height, cam.color);
+            let t = self.target(cam.width, cam.height, cam.color);
+            encoder.copy_texture_to_buffer(
+                t.texture.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &t.buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(t.padded_row),
+                        rows_per_image: None,
+                    },
+                },
+                wgpu::Extent3d { width: cam.width, height: cam.height, depth_or_array_layers: 1 },
+            );
+            keys.push(key);
+        }
+        // Two cameras of one size and format share a target: render them in turns.
+        let mut seen = std::collections::HashSet::new();
+        if keys.iter().any(|k| !seen.insert(*k)) {
+            drop(encoder);
+            let _ = pollster::block_on(scope.pop());
+            let mut frames = Vec::with_capacity(cameras.len());
+            for cam in cameras {
+                frames.extend(self.render(std::slice::from_ref(cam), own, intruders, t_s)?);
+            }
+            return Ok(frames);
+        }
+        self.queue.submit([encoder.finish()]);
+        for k in &keys {
+            self.targets[k].buffer.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+        }
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Device(e.to_string()));
+        }
+        let mut frames = Vec::with_capacity(cameras.len());
+        for ((cam, truth), k) in cameras.iter().zip(truths).zip(&keys) {
+            let t = &self.targets[k];
+            let ch = cam.color.channels();
+            let mut pixels = Vec::with_capacity((cam.width * cam.height) as usize * ch);
+            {
+                let view = t.buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
+                for row in view.chunks_exact(t.padded_row as usize).take(cam.height as usize) {
+                    match cam.color {
+                        ColorMode::Gray => pixels.extend_from_slice(&row[..cam.width as usize]),
+                        ColorMode::Rgb => {
+                            for px in row[..cam.width as usize * 4].chunks_exact(4) {
+                                pixels.extend_from_slice(&px[..3]);
+                            }
+                        }
+                    }
+                }
+            }
+            t.buffer.unmap();
+            frames.push(Frame { width: cam.width, height: cam.height, color: cam.color, pixels, truth });
+        }
+        Ok(frames)
+    }
+
+    fn encode_camera(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        cam: &Camera,
+        own: &BodyPose,
+        intruders: &[IntruderPose],
+        t_s: f64,
+    ) -> FrameTruth {
+        self.target(cam.width, cam.height, cam.color);
+        let pose = cam.pose(own);
+        let h_agl = self.ground_down_m - pose.position_ned_m.z;
+        let gray = cam.color == ColorMode::Gray;
+        let scene = &self.scene;
+        let (zenith, horizon_rgb, sun_rgb) = scene.sky_colors();
+        let sun = scene.sun_ned();
+        let sun_up = sun_rgb_light(scene.sun_elevation_deg);
+        let ned_from_cam = pose.cam_from_ned.transpose();
+        let k = &cam.intrinsics;
+        let period = scene.terrain_texel_m * TERRAIN_SIZE as f64;
+        let frac = |x: f64, p: f64| x.rem_euclid(p) / p;
+        let (n, e) = (pose.position_ned_m.x, pose.position_ned_m.y);
+        let cloud_period = CLOUD_TEXEL_M * CLOUD_SIZE as f64;
+        let (a_max, c_lit, c_dark) = scene.clouds.contrast.shading();
+        let bg_uniform = uniform(
+            &self.device,
+            &[
+                v4(ned_from_cam.column(0).into(), 0.0),
+                v4(ned_from_cam.column(1).into(), 0.0),
+                v4(ned_from_cam.column(2).into(), 0.0),
+                [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32],
+                v4(sun, 0.53f64.to_radians().cos()),
+                [frac(e, period) as f32, frac(n, period) as f32, h_agl.max(0.01) as f32, EARTH_RADIUS_M as f32],
+                [frac(e, 16.0 * period) as f32, frac(n, 16.0 * period) as f32, scene.terrain_texel_m as f32, 0.0],
+                [
+                    (scene.clouds.base_agl_m - h_agl) as f32,
+                    (1.0 - scene.clouds.coverage) as f32,
+                    a_max,
+                    cloud_period as f32,
+                ],
+                [frac(e, cloud_period) as f32, frac(n, cloud_period) as f32, c_lit, c_dark],
+                rgb4(zenith, scene.extinction_per_m() as f32),
+                rgb4(horizon_rgb, if gray { 1.0 } else { 0.0 }),
+                rgb4(sun_rgb, sun_up),
+                [k.fx as f32, self.cloud_fade_per_m() as f32, period as f32, truth::horizon_dip_rad(h_agl) as f32],
+                [cam.width as f32, cam.height as f32, 0.0, 0.0],
+            ],
+        );
+        let clouds_on = a_max > 0.0 && scene.clouds.coverage > 0.0;
+        let hc = scene.clouds.base_agl_m - h_agl;
+        let sky_pipe = &self.bg[usize::from(clouds_on && hc > 0.0)][usize::from(!gray)];
+        let ground_pipe = &self.bg[2 + usize::from(clouds_on && hc < 0.0)][usize::from(!gray)];
+        let bg_bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.bg_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: bg_uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&self.terrain_view) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&self.cloud_view) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+            ],
+        });
+
+        // Intruders: truth, and a tile for each one in view, far to near.
+        let mut truths = Vec::with_capacity(intruders.len());
+        let mut draws = Vec::new();
+        for intr in intruders {
+            let placement = truth::place(cam, &pose, intr, &self.mesh, NEAR_M);
+            let tau = self.cloud_transmittance(&pose.position_ned_m, &intr.position_ned_m, h_agl);
+            let t = truth::intruder_truth(
+                cam,
+                &pose,
+                intr,
+                &self.mesh,
+                &placement,
+                h_agl,
+                tau,
+                self.scene.extinction_per_m(),
+            );
+            if t.in_view && !t.occluded_by_ground && tau > 0.0 {
+                draws.push((placement, t.haze, tau, t.range_m));
+            }
+            truths.push(t);
+        }
+        draws.sort_by(|a, b| b.3.total_cmp(&a.3));
+        let mut tiles = Vec::with_capacity(draws.len());
+        for (placement, haze, tau, range) in &draws {
+            tiles.push(self.encode_tile(
+                encoder,
+                cam,
+                &pose,
+                placement,
+                *haze,
+                *tau,
+                *range,
+                horizon_rgb,
+                sun_rgb,
+                gray,
+            ));
+        }
+
+        let target = &self.targets[&(cam.width, cam.height, cam.color)];
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("frame"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                ..Default::default()
+            });
+            pass.set_bind_group(0, &bg_bind, &[]);
+            pass.set_pipeline(sky_pipe);
+            pass.draw(0..3 * HORIZON_RING, 0..1);
+            pass.set_pipeline(ground_pipe);
+            pass.draw(0..3 * HORIZON_RING, 0..1);
+            pass.set_pipeline(&self.comp[usize::from(!gray)]);
+            for bind in &tiles {
+                pass.set_bind_group(0, bind, &[]);
+                pass.draw(0..4, 0..1);
+            }
+        }
+
+        FrameTruth {
+            camera: cam.name.clone(),
+            t_s,
+            width: cam.width,
+            height: cam.height,
+            intrinsics: cam.intrinsics,
+            pose: PoseTruth {
+                position_ned_m: pose.position_ned_m.into(),
+                cam_from_ned: [0, 1, 2].map(|r| [0, 1, 2].map(|c| pose.cam_from_ned[(r, c)])),
+            },
+            height_agl_m: h_agl,
+            horizon: truth::horizon(cam, &pose, h_agl),
+            intruders: truths,
+        }
+    }
+
+    /// Draws one intruder into its own supersampled tile; returns the
+    /// composite pass's bind group for it.
+    #[allow(clippy::too_many_arguments)]
+    fn encode_tile(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        cam: &Camera,
+        pose: &crate::camera::CameraPose,
+        placement: &truth::Placement,
+        haze: f64,
+        tau: f64,
+        range_m: f64,
+        haze_rgb: [f32; 3],
+        sun_rgb: [f32; 3],
+        gray: bool,
+    ) -> wgpu::BindGroup {
+        // The tile: the projected bounds, one pixel of margin, clipped to the image.
+        let (w, h) = (f64::from(cam.width), f64::from(cam.height));
+        let (x0, y0, x1, y1) = match placement.bbox_px {
+            Some(b) => (
+                (b[0] - 1.0).floor().max(0.0),
+                (b[1] - 1.0).floor().max(0.0),
+                (b[2] + 2.0).ceil().min(w),
+                (b[3] + 2.0).ceil().min(h),
+            ),
+            None => (0.0, 0.0, w, h),
+        };
+        let (tw, th) = ((x1 - x0).max(1.0) as u32, (y1 - y0).max(1.0) as u32);
+        let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw * th)).sqrt().floor() as u32).clamp(1, MAX_SUPERSAMPLE);
+        let limit = self.device.limits().max_texture_dimension_2d;
+        let s = s.min((limit / tw.max(th)).max(1));
+        let size = wgpu::Extent3d { width: tw * s, height: th * s, depth_or_array_layers: 1 };
+        let make = |format, usage| {
+            self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("intruder tile"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let color = make(
+            wgpu::TextureFormat::Rgba8Unorm,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let depth = make(wgpu::TextureFormat::Depth32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let color_view = color.create_view(&Default::default());
+        let depth_view = depth.create_view(&Default::default());
+
+        let r = placement.cam_from_body;
+        let p = placement.position_cam_m;
+        let k = &cam.intrinsics;
+        let sun_cam = pose.cam_from_ned * self.scene.sun_ned();
+        let up_cam = pose.cam_from_ned * Vector3::new(0.0, 0.0, -1.0);
+        let far = range_m + 2.0 * self.mesh.span_m.max(self.mesh.length_m) + 10.0;
+        let direct = 0.8 * f64::from(sun_rgb_light(self.scene.sun_elevation_deg));
+        let u = uniform(
+            &self.device,
+            &[
+                v4(r.row(0).transpose(), p.x),
+                v4(r.row(1).transpose(), p.y),
+                v4(r.row(2).transpose(), p.z),
+                [k.fx as f32, k.fy as f32, (k.cx - x0 + 0.5) as f32, (k.cy - y0 + 0.5) as f32],
+                [tw as f32, th as f32, NEAR_M as f32, far as f32],
+                v4(sun_cam, 0.38),
+                v4(up_cam, direct),
+                rgb4(sun_rgb, 0.0),
+            ],
+        );
+        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.intr.get_bind_group_layout(0),
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: u.as_entire_binding() }],
+        });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("intruder tile"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &depth_view,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    stencil_ops: None,
+                }),
+                ..Default::default()
+            });
+            pass.set_pipeline(&self.intr);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.set_vertex_buffer(0, self.vertices.slice(..));
+            pass.draw(0..self.vertex_count, 0..1);
+        }
+        let cu = uniform(
+            &self.device,
+            &[
+                [x0 as f32, y0 as f32, tw as f32, th as f32],
+                [s as f32, haze as f32, tau as f32, if gray { 1.0 } else { 0.0 }],
+                rgb4(haze_rgb, 0.0),
+                [cam.width as f32, cam.height as f32, 0.0, 0.0],
+            ],
+        );
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.comp[usize::from(!gray)].get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: cu.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&color_view) },
+            ],
+        })
+    }
+}
+
+/// Direct sunlight on a horizontal surface relative to a high sun.
+fn sun_rgb_light(sun_elevation_deg: f64) -> f32 {
+    (0.45 + 0.75 * sun_elevation_deg.max(0.0).to_radians().sin()) as f32
+}
