@@ -39,6 +39,7 @@ pub struct Renderer {
     intr: wgpu::RenderPipeline,
     comp: [wgpu::RenderPipeline; 2],
     terrain_view: wgpu::TextureView,
+    terrain_gray_view: wgpu::TextureView,
     cloud_view: wgpu::TextureView,
     sampler: wgpu::Sampler,
     vertices: wgpu::Buffer,
@@ -229,6 +230,7 @@ impl Renderer {
             immediate_size: 0,
         });
         let bg_variant = |vs: &str, fs: &str, format| {
+            let gray_constant = [("GRAY", if format == gray { 1.0 } else { 0.0 })];
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(fs),
                 layout: Some(&bg_pipeline_layout),
@@ -244,7 +246,10 @@ impl Renderer {
                 fragment: Some(wgpu::FragmentState {
                     module: &bg_mod,
                     entry_point: Some(fs),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &gray_constant,
+                        ..Default::default()
+                    },
                     targets: &[Some(wgpu::ColorTargetState {
                         format,
                         blend: None,
@@ -303,13 +308,14 @@ impl Renderer {
         let terrain = textures::terrain(seed);
         let cloud_noise = textures::clouds(seed);
         let terrain_view = upload(&device, &queue, &terrain, "terrain");
+        let terrain_gray_view = upload(&device, &queue, &terrain.luminance(), "terrain luminance");
         let cloud_view = upload(&device, &queue, &cloud_noise, "clouds");
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             address_mode_u: wgpu::AddressMode::Repeat,
             address_mode_v: wgpu::AddressMode::Repeat,
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Nearest,
             anisotropy_clamp: 1,
             ..Default::default()
         });
@@ -327,6 +333,7 @@ impl Renderer {
             intr,
             comp,
             terrain_view,
+            terrain_gray_view,
             cloud_view,
             sampler,
             vertex_count: mesh.vertices.len() as u32,
@@ -542,7 +549,14 @@ impl Renderer {
             layout: &self.bg_layout,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: bg_uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&self.terrain_view) },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(if gray {
+                        &self.terrain_gray_view
+                    } else {
+                        &self.terrain_view
+                    }),
+                },
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&self.cloud_view) },
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::Sampler(&self.sampler) },
             ],

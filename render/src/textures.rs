@@ -43,6 +43,20 @@ impl MipChain {
     }
 }
 
+impl MipChain {
+    /// The luminance (Rec. 601) of an RGBA chain, one channel, mips rebuilt.
+    pub fn luminance(&self) -> MipChain {
+        let base = self.levels[0]
+            .chunks_exact(self.channels)
+            .map(|p| {
+                let l = 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
+                (l + 0.5).min(255.0) as u8
+            })
+            .collect();
+        MipChain::new(self.size, 1, base)
+    }
+}
+
 /// Cheap integer hash → [0, 1): per-texel grain without an RNG stream.
 fn hash01(x: u32, y: u32, seed: u32) -> f32 {
     let mut h = x.wrapping_mul(0x8da6_b343) ^ y.wrapping_mul(0xd816_3841) ^ seed.wrapping_mul(0xcb1a_b31f);

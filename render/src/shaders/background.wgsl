@@ -32,6 +32,10 @@ struct Bg {
     size: vec4f,
 }
 
+// Grayscale pipelines bind a one-channel (luminance) terrain: a quarter of
+// the filtering work on a software rasteriser.
+override GRAY: bool = false;
+
 @group(0) @binding(0) var<uniform> u: Bg;
 @group(0) @binding(1) var terrain: texture_2d<f32>;
 @group(0) @binding(2) var clouds: texture_2d<f32>;
@@ -121,9 +125,10 @@ fn ground_or_far(d: vec3f) -> f32 {
 fn ground(d: vec3f, t: f32) -> vec3f {
     let period = u.misc.z;
     let uv = u.pos.xy + vec2f(d.y, d.x) * (t / period);
-    let footprint = t / u.misc.x * inverseSqrt(max(d.z, 1e-4));
-    let lod = log2(max(footprint / u.macro_pos.z, 1e-6)) + u.macro_pos.w;
-    let g = textureSampleLevel(terrain, samp, uv, lod).rgb;
+    // Implicit derivatives: the rasteriser picks one LOD per 2×2 quad, far
+    // cheaper on llvmpipe than a per-pixel explicit LOD.
+    let texel = textureSample(terrain, samp, uv);
+    let g = select(texel.rgb, vec3f(texel.r), GRAY);
     let lit = g * u.sun_color.rgb * u.sun_color.w;
     return mix(lit, u.horizon.rgb, 1.0 - exp(-u.zenith.w * t));
 }
@@ -136,20 +141,20 @@ fn clouds_over(col: vec3f, d: vec3f) -> vec3f {
     let valid = t_raw > 0.0 && t_raw < 1e6;
     let t_c = select(0.0, t_raw, valid);
     let cuv = u.cloud_pos.xy + vec2f(d.y, d.x) * (t_c / u.cloud.w);
-    let footprint = t_c / u.misc.x * inverseSqrt(max(abs(sin_e), 1e-4));
-    let lod = log2(max(footprint / (u.cloud.w / 512.0), 1e-6));
-    let n = textureSampleLevel(clouds, samp, cuv, lod).r;
+    let n = textureSample(clouds, samp, cuv).r;
     let thr = u.cloud.y;
-    let a = select(0.0, u.cloud.z * smoothstep(thr, thr + 0.12, n) * exp(-u.misc.y * t_c), valid);
+    // One exponential for both the haze on the cloud and its fade with distance.
+    let clear = exp(-u.zenith.w * t_c);
+    let a = select(0.0, u.cloud.z * smoothstep(thr, thr + 0.12, n) * clear, valid);
     let dens = smoothstep(thr, 1.0, n);
     let lum = mix(u.cloud_pos.z, u.cloud_pos.w, dens);
-    let cloud_rgb = mix(lum * u.sun_color.rgb, u.horizon.rgb, 1.0 - exp(-u.zenith.w * t_c));
+    let cloud_rgb = mix(u.horizon.rgb, lum * u.sun_color.rgb, clear);
     return mix(col, cloud_rgb, a);
 }
 
 fn out(col: vec3f) -> vec4f {
     let l = dot(col, vec3f(0.299, 0.587, 0.114));
-    return select(vec4f(col, 1.0), vec4f(l, l, l, 1.0), u.horizon.w > 0.5);
+    return select(vec4f(col, 1.0), vec4f(l, l, l, 1.0), GRAY);
 }
 
 @fragment
