@@ -15,8 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut r = Renderer::new(&scene, 1, Mesh::cessna172(11.0, 8.25), 1000.0)?;
     println!("adapter: {}", r.adapter_name());
     println!("scene: sky + medium clouds + terrain + one C172 at 800 m, moving camera; {frames} frames each");
-    let cases: [(&str, Preset, ColorMode, f64); 7] = [
-        ("tiny", Preset::Cam752, ColorMode::Gray, -1.0),
+    let cases: [(&str, Preset, ColorMode, f64); 6] = [
         ("752x480 gray (cam752)", Preset::Cam752, ColorMode::Gray, 150.0),
         ("752x480 rgb (cam752)", Preset::Cam752, ColorMode::Rgb, 0.0),
         ("1920x1080 gray (hd1080)", Preset::Hd1080, ColorMode::Gray, 30.0),
@@ -27,7 +26,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("{:<28} {:>10} {:>10} {:>10}", "case", "median ms", "fps", "target");
     for (name, preset, color, target) in cases {
         let mut cams = preset.cameras(color);
-        if target < 0.0 { cams[0].width = 16; cams[0].height = 16; cams[0].intrinsics = Intrinsics::from_hfov(16, 16, 1.0); }
+        if target < 0.0 {
+            cams[0].width = 16;
+            cams[0].height = 16;
+            cams[0].intrinsics = Intrinsics::from_hfov(16, 16, 1.0);
+        }
         let mut times = Vec::with_capacity(frames);
         for i in 0..frames + 3 {
             // The camera flies north at 30 m/s with a gentle roll oscillation: new texels every frame.

@@ -12,9 +12,9 @@ use std::collections::HashMap;
 use wgpu::util::DeviceExt;
 
 /// Most supersampling per axis of an intruder tile.
-pub const MAX_SUPERSAMPLE: u32 = 8;
+pub const MAX_SUPERSAMPLE: u32 = 64;
 /// Texels an intruder tile may use (bounds the cost of a close-up).
-const MAX_TILE_TEXELS: u32 = 1 << 20;
+const MAX_TILE_TEXELS: u32 = 1 << 21;
 const NEAR_M: f64 = 0.25;
 /// Triangles per horizon fan (`RING` in background.wgsl).
 const HORIZON_RING: u32 = 256;
@@ -49,6 +49,7 @@ pub struct Renderer {
     cloud_noise: MipChain,
     ground_down_m: f64,
     targets: HashMap<(u32, u32, ColorMode), Target>,
+    coverage_only: bool,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -343,6 +344,7 @@ impl Renderer {
             cloud_noise,
             ground_down_m,
             targets: HashMap::new(),
+            coverage_only: false,
         })
     }
 
@@ -412,6 +414,21 @@ impl Renderer {
         let f = hc / rise;
         let p = cam_ned + (target_ned - cam_ned) * f;
         1.0 - self.cloud_alpha(p.x, p.y, (p - cam_ned).norm())
+    }
+
+    /// Renders only the intruders' resolved pixel coverage (0..1 as 0..255)
+    /// over black, through the same tiles and resolve as `render`: the
+    /// silhouette the geometry tests measure.
+    pub fn render_coverage(
+        &mut self,
+        cameras: &[Camera],
+        own: &BodyPose,
+        intruders: &[IntruderPose],
+    ) -> Result<Vec<Frame>, RenderError> {
+        self.coverage_only = true;
+        let frames = self.render(cameras, own, intruders, 0.0);
+        self.coverage_only = false;
+        frames
     }
 
     /// Renders every camera for one own pose; one submission, one wait.
@@ -579,25 +596,16 @@ impl Renderer {
                 self.scene.extinction_per_m(),
             );
             if t.in_view && !t.occluded_by_ground && tau > 0.0 {
-                draws.push((placement, t.haze, tau, t.range_m));
+                draws.push((truths.len(), placement, t.haze, tau, t.range_m));
             }
             truths.push(t);
         }
-        draws.sort_by(|a, b| b.3.total_cmp(&a.3));
+        draws.sort_by(|a, b| b.4.total_cmp(&a.4));
         let mut tiles = Vec::with_capacity(draws.len());
-        for (placement, haze, tau, range) in &draws {
-            tiles.push(self.encode_tile(
-                encoder,
-                cam,
-                &pose,
-                placement,
-                *haze,
-                *tau,
-                *range,
-                horizon_rgb,
-                sun_rgb,
-                gray,
-            ));
+        for (index, placement, haze, tau, _) in &draws {
+            let (bind, s) = self.encode_tile(encoder, cam, &pose, placement, *haze, *tau, horizon_rgb, sun_rgb, gray);
+            truths[*index].supersample = s;
+            tiles.push(bind);
         }
 
         let target = &self.targets[&(cam.width, cam.height, cam.color)];
@@ -615,11 +623,13 @@ impl Renderer {
                 })],
                 ..Default::default()
             });
-            pass.set_bind_group(0, &bg_bind, &[]);
-            pass.set_pipeline(sky_pipe);
-            pass.draw(0..3 * HORIZON_RING, 0..1);
-            pass.set_pipeline(ground_pipe);
-            pass.draw(0..3 * HORIZON_RING, 0..1);
+            if !self.coverage_only {
+                pass.set_bind_group(0, &bg_bind, &[]);
+                pass.set_pipeline(sky_pipe);
+                pass.draw(0..3 * HORIZON_RING, 0..1);
+                pass.set_pipeline(ground_pipe);
+                pass.draw(0..3 * HORIZON_RING, 0..1);
+            }
             pass.set_pipeline(&self.comp[usize::from(!gray)]);
             for bind in &tiles {
                 pass.set_bind_group(0, bind, &[]);
@@ -654,11 +664,10 @@ impl Renderer {
         placement: &truth::Placement,
         haze: f64,
         tau: f64,
-        range_m: f64,
         haze_rgb: [f32; 3],
         sun_rgb: [f32; 3],
         gray: bool,
-    ) -> wgpu::BindGroup {
+    ) -> (wgpu::BindGroup, u32) {
         // The tile: the projected bounds, one pixel of margin, clipped to the image.
         let (w, h) = (f64::from(cam.width), f64::from(cam.height));
         let (x0, y0, x1, y1) = match placement.bbox_px {
@@ -700,7 +709,13 @@ impl Renderer {
         let k = &cam.intrinsics;
         let sun_cam = pose.cam_from_ned * self.scene.sun_ned();
         let up_cam = pose.cam_from_ned * Vector3::new(0.0, 0.0, -1.0);
-        let far = range_m + 2.0 * self.mesh.span_m.max(self.mesh.length_m) + 10.0;
+        // Depth range hugging the aircraft: with a fixed 0.25 m near plane a
+        // 32-bit depth buffer resolves only ~1 m at 2 km, and its surfaces
+        // would fight (the far-target flicker the thesis's FlightGear had not).
+        // (In depth along the optical axis, not range: off-axis they differ.)
+        let radius = self.mesh.radius_m();
+        let near = (p.z - radius - 1.0).max(NEAR_M);
+        let far = p.z.max(NEAR_M) + radius + 1.0;
         let direct = 0.8 * f64::from(sun_rgb_light(self.scene.sun_elevation_deg));
         let u = uniform(
             &self.device,
@@ -709,7 +724,7 @@ impl Renderer {
                 v4(r.row(1).transpose(), p.y),
                 v4(r.row(2).transpose(), p.z),
                 [k.fx as f32, k.fy as f32, (k.cx - x0 + 0.5) as f32, (k.cy - y0 + 0.5) as f32],
-                [tw as f32, th as f32, NEAR_M as f32, far as f32],
+                [tw as f32, th as f32, near as f32, far as f32],
                 v4(sun_cam, 0.38),
                 v4(up_cam, direct),
                 rgb4(sun_rgb, 0.0),
@@ -748,19 +763,31 @@ impl Renderer {
             &self.device,
             &[
                 [x0 as f32, y0 as f32, tw as f32, th as f32],
-                [s as f32, haze as f32, tau as f32, if gray { 1.0 } else { 0.0 }],
+                [
+                    s as f32,
+                    haze as f32,
+                    tau as f32,
+                    if self.coverage_only {
+                        2.0
+                    } else if gray {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                ],
                 rgb4(haze_rgb, 0.0),
                 [cam.width as f32, cam.height as f32, 0.0, 0.0],
             ],
         );
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout: &self.comp[usize::from(!gray)].get_bind_group_layout(0),
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: cu.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&color_view) },
             ],
-        })
+        });
+        (bind, s)
     }
 }
 

@@ -198,7 +198,7 @@ impl Mesh {
                 Vector3::new(le - 0.3 * c, -0.5 * t, z),
             ]
         };
-        b.loft(&[fin_section(-3.4, -5.0, -0.5, 0.12), fin_section(-4.5, -5.1, -2.0, 0.07)], |_, _| WHITE);
+        b.loft(&[fin_section(-3.4, -5.0, -0.5, 0.12), fin_section(-4.5, -5.0, -2.0, 0.07)], |_, _| WHITE);
         // Fixed tricycle gear: legs and tyres.
         for side in [-1.0, 1.0] {
             let foot = Vector3::new(-0.1, side * 1.2, 1.15);
@@ -289,6 +289,11 @@ impl Mesh {
         }
         self.span_m *= sy;
         self.length_m *= sx;
+    }
+
+    /// Radius of the sphere about the body origin holding the mesh, m.
+    pub fn radius_m(&self) -> f64 {
+        self.hull_points.iter().map(|p| p.norm()).fold(0.0, f64::max)
     }
 
     /// Axis-aligned bounds of the mesh, body frame.

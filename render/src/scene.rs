@@ -26,7 +26,7 @@ impl CloudContrast {
     pub fn shading(self) -> (f32, f32, f32) {
         match self {
             Self::Clear => (0.0, 1.0, 1.0),
-            Self::Low => (0.45, 0.86, 0.80),
+            Self::Low => (0.30, 0.78, 0.72),
             Self::Medium => (0.85, 0.97, 0.62),
             Self::High => (1.0, 1.0, 0.20),
         }
@@ -117,13 +117,13 @@ impl SceneConfig {
         if !(0.0..=1.0).contains(&c.coverage) {
             return Err(format!("clouds.coverage: {} is outside 0..1", c.coverage));
         }
-        if !(c.base_agl_m > 0.0) {
+        if c.base_agl_m.is_nan() || c.base_agl_m <= 0.0 {
             return Err(format!("clouds.base_agl_m: {} must be positive", c.base_agl_m));
         }
         if !(-10.0..=90.0).contains(&self.sun_elevation_deg) {
             return Err(format!("sun_elevation_deg: {} is outside -10..90", self.sun_elevation_deg));
         }
-        if !(self.visibility_m >= 100.0) {
+        if self.visibility_m.is_nan() || self.visibility_m < 100.0 {
             return Err(format!("visibility_m: {} must be at least 100", self.visibility_m));
         }
         if !(self.terrain_texel_m > 0.01 && self.terrain_texel_m <= 100.0) {

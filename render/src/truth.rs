@@ -65,6 +65,8 @@ pub struct IntruderFrameTruth {
     pub haze: f64,
     /// In view, not behind the ground, not fully behind cloud.
     pub visible: bool,
+    /// Samples per pixel and axis its tile was drawn with (0: not drawn).
+    pub supersample: u32,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -159,6 +161,7 @@ pub fn place(camera: &Camera, pose: &CameraPose, intr: &IntruderPose, mesh: &Mes
 }
 
 /// The truth for one intruder; `cloud_transmittance` comes from the scene.
+#[allow(clippy::too_many_arguments)] // each is one independent input of the truth
 pub fn intruder_truth(
     camera: &Camera,
     pose: &CameraPose,
@@ -193,5 +196,6 @@ pub fn intruder_truth(
         cloud_transmittance,
         haze: 1.0 - (-extinction_per_m * range).exp(),
         visible: in_view && !occluded && cloud_transmittance > 0.02,
+        supersample: 0,
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod clock;
 pub mod error;
+pub mod frames;
 pub mod intruder;
 pub mod metrics;
 pub mod own_aircraft;

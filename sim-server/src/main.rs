@@ -3,6 +3,8 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use signal_hook::consts::{SIGINT, SIGTERM};
+use sim_server::frames::{FrameRequest, FrameSchedule, FrameSink};
+use sim_server::scenario::FramesTo;
 use sim_server::{RunOptions, Scenario};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -49,6 +51,27 @@ enum Command {
         /// Print summary.json instead of the human summary.
         #[arg(long)]
         json: bool,
+        /// Render camera frames at this rate (simulation time), overriding `[render] frames_hz`.
+        #[arg(long)]
+        frames_hz: Option<f64>,
+        /// Where those frames go: `png` (OUT/frames/<camera>/NNNNNN.png + truth.jsonl) or
+        /// `mcap` (into telemetry.mcap) [default: the scenario's `[render] frames_to`].
+        #[arg(long)]
+        frames_to: Option<String>,
+    },
+    /// Render every camera of the scenario's rig at one instant of the closed loop:
+    /// FILE.png and FILE.json (ground truth), or FILE-<camera>.png/json for a rig.
+    Render {
+        scenario: PathBuf,
+        /// Simulation time of the frame, s (the loop runs up to it).
+        #[arg(long, default_value_t = 0.0)]
+        time: f64,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Overrides the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Parse and validate scenario files without running them.
     Check {
@@ -86,10 +109,51 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Run { scenario, out, seed, fc, realtime, strict, json } => {
+        Command::Render { scenario, time, out, seed } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
-            let parsed = Scenario::parse(&text, &scenario)?;
+            let mut parsed = Scenario::parse(&text, &scenario)?;
+            if !(time.is_finite() && (0.0..=24.0 * 3600.0).contains(&time)) {
+                anyhow::bail!("--time {time}: must be 0…86400 s");
+            }
+            parsed.duration_s = time;
+            // The loop's own telemetry is not the product here: a scratch folder, removed after.
+            let scratch = std::env::temp_dir().join(format!("saa-render-{}", std::process::id()));
+            let opts = RunOptions {
+                out_dir: scratch.clone(),
+                seed,
+                frames: Some(FrameRequest { schedule: FrameSchedule::At { t_s: time }, sink: FrameSink::Single(out) }),
+                ..RunOptions::default()
+            };
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let result = runtime.block_on(sim_server::run(&scenario, &text, &parsed, &opts));
+            std::fs::remove_dir_all(&scratch).ok();
+            let summary = result?;
+            if let Some(f) = &summary.frames {
+                println!("adapter      {}", f.adapter);
+                for w in &f.written_to {
+                    println!("wrote        {w}");
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Run { scenario, out, seed, fc, realtime, strict, json, frames_hz, frames_to } => {
+            let text =
+                std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
+            let mut parsed = Scenario::parse(&text, &scenario)?;
+            if let Some(hz) = frames_hz {
+                if !(hz.is_finite() && (0.0..=1000.0).contains(&hz)) {
+                    anyhow::bail!("--frames-hz {hz}: must be 0…1000");
+                }
+                parsed.render.frames_hz = hz;
+            }
+            if let Some(to) = frames_to {
+                parsed.render.frames_to = match to.as_str() {
+                    "png" => FramesTo::Png,
+                    "mcap" => FramesTo::Mcap,
+                    other => anyhow::bail!("--frames-to {other}: must be png or mcap"),
+                };
+            }
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
             // Ctrl-C stops the run cleanly (telemetry closed, summary written); a
             // second Ctrl-C kills the process.
@@ -106,6 +170,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 progress: std::io::stderr().is_terminal() && !json,
                 jsbsim_root: None,
                 stop: Some(stop),
+                frames: None,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

@@ -12,6 +12,7 @@
 
 use crate::clock::Clock;
 use crate::error::{Result, SimError};
+use crate::frames::{FrameRecorder, FrameRequest};
 use crate::intruder::Intruder;
 use crate::metrics::{Separation, SeparationSample};
 use crate::own_aircraft::{OwnAircraft, OwnTruth};
@@ -47,6 +48,8 @@ pub struct RunOptions {
     /// Set (e.g. by a Ctrl-C handler) to stop the run early: telemetry and
     /// summary are still written, with `interrupted: true`.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Frames to render; default: the scenario's `[render] frames_hz` (none when 0).
+    pub frames: Option<FrameRequest>,
 }
 
 #[derive(Serialize)]
@@ -221,6 +224,18 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     link_meta.insert("flight_controller".into(), fc_spec.to_string());
     link_meta.insert("mode".into(), (if lockstep { "lockstep" } else { "realtime" }).into());
     log.metadata_unhashed("saa-hil.link", link_meta)?;
+    let frame_request = opts.frames.clone().or_else(|| FrameRequest::from_scenario(scenario, &opts.out_dir));
+    let mut recorder = match frame_request {
+        Some(req) => {
+            let ground_down_m = origin.alt_m - scenario.scene.ground_alt_m;
+            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req)?;
+            let mut m = BTreeMap::new();
+            m.insert("adapter".into(), rec.adapter());
+            log.metadata_unhashed("saa-hil.render", m)?;
+            Some(rec)
+        }
+        None => None,
+    };
     let mut imu = Imu::new(sensors.imu.clone(), seed);
     let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
     let mut baro = Barometer::new(sensors.baro.clone(), seed);
@@ -283,6 +298,11 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             if !intruders.is_empty() {
                 log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
+            }
+            if let Some(rec) = &mut recorder
+                && rec.due(t_s, tick >= end_tick)
+            {
+                rec.record(t, &truth, &intruder_truths, &mut log)?;
             }
         }
 
@@ -404,6 +424,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     #[allow(clippy::disallowed_methods)]
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
+    let frames = recorder.map(FrameRecorder::finish).transpose()?;
 
     let simulated_s = clock.time(tick.min(end_tick)).seconds();
     let overall = |f: fn(&Separation) -> (f64, f64)| {
@@ -435,6 +456,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     }
 
     let summary = Summary {
+        frames,
         scenario: scenario.name.clone(),
         scenario_file: scenario_path.display().to_string(),
         seed,

@@ -79,6 +79,8 @@ pub struct Summary {
     pub link: hil_bridge::session::LinkReport,
     /// The in-process emulator's own counts (`--fc loopback`).
     pub emulator: Option<hil_bridge::emulator::EmulatorReport>,
+    /// Camera frames rendered during the run (none unless asked for).
+    pub frames: Option<crate::frames::FramesReport>,
 }
 
 fn opt_m(v: Option<f64>) -> String {

@@ -115,6 +115,27 @@ impl Telemetry {
         Ok(())
     }
 
+    /// Writes a JSON message that is not part of the fingerprint (camera
+    /// images: their pixels depend on the graphics adapter).
+    pub fn write_unhashed<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
+        let channel_id = match self.channels.get(topic) {
+            Some(id) => *id,
+            None => {
+                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+                self.channels.insert(topic, id);
+                id
+            }
+        };
+        let bytes = serde_json::to_vec(message).map_err(|e| SimError::Telemetry(e.to_string()))?;
+        let seq = self.sequence.entry(channel_id).or_insert(0);
+        *seq += 1;
+        let log_time = t.nanos();
+        let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
+        self.writer.write_to_known_channel(&header, &bytes).map_err(mcap_err)?;
+        self.messages += 1;
+        Ok(())
+    }
+
     /// The hash of everything written so far (without closing the file).
     pub fn sha256_so_far(&self) -> String {
         hex(&self.hasher.clone().finalize())

@@ -39,6 +39,10 @@ fn fs(@builtin(position) frag: vec4f) -> @location(0) vec4f {
     let tau = u.params.z;
     rgb *= tau;
     let a = acc.a * tau;
+    if u.params.w > 1.5 {
+        // Coverage mode (tests): the resolved coverage itself, over black.
+        return vec4f(acc.a, acc.a, acc.a, acc.a);
+    }
     if u.params.w > 0.5 {
         let l = dot(rgb, vec3f(0.299, 0.587, 0.114));
         return vec4f(l, l, l, a);

@@ -79,6 +79,45 @@ pub struct Scenario {
     pub criteria: SeparationCriteria,
     #[serde(default)]
     pub pass: PassCriteria,
+    /// The camera rig (default: the thesis's five-camera Orca rig).
+    #[serde(default)]
+    pub camera: render::RigConfig,
+    /// Sun, sky, clouds, terrain.
+    #[serde(default)]
+    pub scene: render::SceneConfig,
+    #[serde(default)]
+    pub render: RenderConfig,
+}
+
+/// Where frames rendered during `run` go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FramesTo {
+    /// PNG sequence and ground-truth JSON lines under `OUT/frames/`.
+    #[default]
+    Png,
+    /// Into telemetry.mcap (PNG in foxglove.CompressedImage JSON), truth beside it.
+    Mcap,
+}
+
+/// `[render]`: frames during `run` (off by default), the intruder model and
+/// sensor effects.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderConfig {
+    /// Frames per second of simulation time rendered during `run` (0: none).
+    #[serde(default)]
+    pub frames_hz: f64,
+    #[serde(default)]
+    pub frames_to: FramesTo,
+    /// Intruder mesh: a Wavefront OBJ file (relative to the scenario file);
+    /// default: the built-in Cessna 172-class model.
+    #[serde(default)]
+    pub model: Option<PathBuf>,
+    #[serde(default)]
+    pub model_axes: render::ModelAxes,
+    #[serde(default)]
+    pub sensor: render::SensorEffects,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -516,6 +555,23 @@ impl Scenario {
         }
         if self.own.model.is_empty() || self.own.model.contains(['/', '\\']) {
             return bad("own.model", "must be a JSBSim aircraft name such as saa_uav or c172x".into());
+        }
+        let prefixed = |table: &str, m: String| {
+            let (field, message) = m.split_once(": ").unwrap_or(("", m.as_str()));
+            let field = if field.is_empty() { table.to_owned() } else { format!("{table}.{field}") };
+            Err((field, message.to_owned()))
+        };
+        if let Err(m) = self.camera.cameras() {
+            return prefixed("camera", m);
+        }
+        if let Err(m) = self.scene.validate() {
+            return prefixed("scene", m);
+        }
+        if let Err(m) = self.render.sensor.validate() {
+            return prefixed("render.sensor", m);
+        }
+        if !(self.render.frames_hz.is_finite() && (0.0..=1000.0).contains(&self.render.frames_hz)) {
+            return bad("render.frames_hz", format!("must be 0…1000, got {}", self.render.frames_hz));
         }
         for (i, intr) in self.intruders.iter().enumerate() {
             let f = |name: &str| format!("intruder[{i}].{name}");
