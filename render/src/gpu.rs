@@ -48,6 +48,8 @@ pub struct Renderer {
     scene: SceneConfig,
     cloud_noise: MipChain,
     ground_down_m: f64,
+    /// Texture offset (north, east), m, from the scene seed.
+    offset_m: [f64; 2],
     targets: HashMap<(u32, u32, ColorMode), Target>,
     coverage_only: bool,
 }
@@ -306,6 +308,15 @@ impl Renderer {
         });
 
         let seed = scene.seed.unwrap_or(seed);
+        let period = scene.terrain_texel_m * TERRAIN_SIZE as f64;
+        let unit = |k: u64| {
+            // splitmix64: two well-mixed fractions of the seed.
+            let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15u64.wrapping_mul(k));
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let offset_m = [(0.2 + 0.6 * unit(1)) * period, (0.2 + 0.6 * unit(2)) * period];
         let terrain = textures::terrain(seed);
         let cloud_noise = textures::clouds(seed);
         let terrain_view = upload(&device, &queue, &terrain, "terrain");
@@ -343,6 +354,7 @@ impl Renderer {
             scene: scene.clone(),
             cloud_noise,
             ground_down_m,
+            offset_m,
             targets: HashMap::new(),
             coverage_only: false,
         })
@@ -391,7 +403,7 @@ impl Renderer {
             return 0.0;
         }
         let period = CLOUD_TEXEL_M * CLOUD_SIZE as f64;
-        let (u, v) = (east_m / period, north_m / period);
+        let (u, v) = ((east_m + self.offset_m[1]) / period, (north_m + self.offset_m[0]) / period);
         let n0 = textures::sample_wrapped(&self.cloud_noise, u, v);
         let n1 = textures::sample_wrapped(&self.cloud_noise, u * 5.3, v * 5.3);
         let n = n0 + 0.10 * (n1 - 0.5);
@@ -530,7 +542,8 @@ impl Renderer {
         let k = &cam.intrinsics;
         let period = scene.terrain_texel_m * TERRAIN_SIZE as f64;
         let frac = |x: f64, p: f64| x.rem_euclid(p) / p;
-        let (n, e) = (pose.position_ned_m.x, pose.position_ned_m.y);
+        // Seeded offsets keep the texture tiles' seams away from the scenario origin.
+        let (n, e) = (pose.position_ned_m.x + self.offset_m[0], pose.position_ned_m.y + self.offset_m[1]);
         let cloud_period = CLOUD_TEXEL_M * CLOUD_SIZE as f64;
         let (a_max, c_lit, c_dark) = scene.clouds.contrast.shading();
         let bg_uniform = uniform(

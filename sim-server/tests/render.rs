@@ -99,7 +99,8 @@ fn frames_during_run_go_to_png_sequences_or_the_telemetry() {
 #[test]
 fn bad_camera_and_scene_settings_name_the_file_line_and_field() {
     let tmp = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
+    let base = std::fs::read_to_string(repo().join("scenarios/overtaking.toml")).unwrap();
+    let base = base.split("\n# Clear sky.").next().unwrap();
     for (extra, field) in [
         ("\n[camera]\n[[camera.custom]]\nname = \"x\"\nwidth = 640\nheight = 480\n", "camera.custom[0].hfov_deg"),
         ("\n[scene.clouds]\ncoverage = 1.5\n", "scene.clouds.coverage"),
