@@ -8,6 +8,8 @@ use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let frames: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(60);
+    // `--no-intruder`: the background alone (what the sky, clouds and terrain cost).
+    let no_intruder = std::env::args().any(|a| a == "--no-intruder");
     let scene = SceneConfig {
         clouds: CloudConfig { contrast: CloudContrast::Medium, ..Default::default() },
         ..Default::default()
@@ -43,7 +45,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 wingspan_m: 11.0,
             };
             let start = Instant::now();
-            let out = r.render(&cams, &own, &[intr], t)?;
+            let intruders = if no_intruder { vec![] } else { vec![intr] };
+            let out = r.render(&cams, &own, &intruders, t)?;
             let dt = start.elapsed().as_secs_f64();
             std::hint::black_box(out);
             if i >= 3 {

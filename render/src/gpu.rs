@@ -13,8 +13,10 @@ use wgpu::util::DeviceExt;
 
 /// Most supersampling per axis of an intruder tile.
 pub const MAX_SUPERSAMPLE: u32 = 64;
+/// Least supersampling per axis (close-ups, where the budget runs out).
+pub const MIN_SUPERSAMPLE: u32 = 4;
 /// Texels an intruder tile may use (bounds the cost of a close-up).
-const MAX_TILE_TEXELS: u32 = 1 << 21;
+const MAX_TILE_TEXELS: u32 = 1 << 19;
 const NEAR_M: f64 = 0.25;
 /// Triangles per horizon fan (`RING` in background.wgsl).
 const HORIZON_RING: u32 = 256;
@@ -52,6 +54,8 @@ pub struct Renderer {
     offset_m: [f64; 2],
     targets: HashMap<(u32, u32, ColorMode), Target>,
     coverage_only: bool,
+    /// Intruder tile textures (colour, depth) by (width, height, slot).
+    tiles: HashMap<(u32, u32, usize), (wgpu::TextureView, wgpu::TextureView)>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -357,6 +361,7 @@ impl Renderer {
             offset_m,
             targets: HashMap::new(),
             coverage_only: false,
+            tiles: HashMap::new(),
         })
     }
 
@@ -572,8 +577,8 @@ impl Renderer {
         );
         let clouds_on = a_max > 0.0 && scene.clouds.coverage > 0.0;
         let hc = scene.clouds.base_agl_m - h_agl;
-        let sky_pipe = &self.bg[usize::from(clouds_on && hc > 0.0)][usize::from(!gray)];
-        let ground_pipe = &self.bg[2 + usize::from(clouds_on && hc < 0.0)][usize::from(!gray)];
+        let sky_variant = usize::from(clouds_on && hc > 0.0);
+        let ground_variant = 2 + usize::from(clouds_on && hc < 0.0);
         let bg_bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout: &self.bg_layout,
@@ -615,8 +620,9 @@ impl Renderer {
         }
         draws.sort_by(|a, b| b.4.total_cmp(&a.4));
         let mut tiles = Vec::with_capacity(draws.len());
-        for (index, placement, haze, tau, _) in &draws {
-            let (bind, s) = self.encode_tile(encoder, cam, &pose, placement, *haze, *tau, horizon_rgb, sun_rgb, gray);
+        for (slot, (index, placement, haze, tau, _)) in draws.iter().enumerate() {
+            let (bind, s) =
+                self.encode_tile(slot, encoder, cam, &pose, placement, *haze, *tau, horizon_rgb, sun_rgb, gray);
             truths[*index].supersample = s;
             tiles.push(bind);
         }
@@ -638,9 +644,9 @@ impl Renderer {
             });
             if !self.coverage_only {
                 pass.set_bind_group(0, &bg_bind, &[]);
-                pass.set_pipeline(sky_pipe);
+                pass.set_pipeline(&self.bg[sky_variant][usize::from(!gray)]);
                 pass.draw(0..3 * HORIZON_RING, 0..1);
-                pass.set_pipeline(ground_pipe);
+                pass.set_pipeline(&self.bg[ground_variant][usize::from(!gray)]);
                 pass.draw(0..3 * HORIZON_RING, 0..1);
             }
             pass.set_pipeline(&self.comp[usize::from(!gray)]);
@@ -670,7 +676,8 @@ impl Renderer {
     /// composite pass's bind group for it.
     #[allow(clippy::too_many_arguments)]
     fn encode_tile(
-        &self,
+        &mut self,
+        slot: usize,
         encoder: &mut wgpu::CommandEncoder,
         cam: &Camera,
         pose: &crate::camera::CameraPose,
@@ -693,29 +700,39 @@ impl Renderer {
             None => (0.0, 0.0, w, h),
         };
         let (tw, th) = ((x1 - x0).max(1.0) as u32, (y1 - y0).max(1.0) as u32);
-        let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw * th)).sqrt().floor() as u32).clamp(1, MAX_SUPERSAMPLE);
+        // Samples per pixel and axis: a texel budget (small, distant targets get
+        // up to 64×64, thin wings and struts included), never under 4×4.
+        let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw * th)).sqrt().floor() as u32)
+            .clamp(MIN_SUPERSAMPLE, MAX_SUPERSAMPLE);
         let limit = self.device.limits().max_texture_dimension_2d;
         let s = s.min((limit / tw.max(th)).max(1));
-        let size = wgpu::Extent3d { width: tw * s, height: th * s, depth_or_array_layers: 1 };
-        let make = |format, usage| {
-            self.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("intruder tile"),
-                size,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let color = make(
-            wgpu::TextureFormat::Rgba8Unorm,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-        );
-        let depth = make(wgpu::TextureFormat::Depth32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let color_view = color.create_view(&Default::default());
-        let depth_view = depth.create_view(&Default::default());
+        // Tile textures persist across frames, sized in 64-texel steps (one set
+        // per intruder drawn): allocating them per frame costs more than drawing.
+        let (used_w, used_h) = (tw * s, th * s);
+        let bucket = (used_w.div_ceil(64) * 64, used_h.div_ceil(64) * 64, slot);
+        let device = &self.device;
+        let tile = self.tiles.entry(bucket).or_insert_with(|| {
+            let size = wgpu::Extent3d { width: bucket.0, height: bucket.1, depth_or_array_layers: 1 };
+            let make = |format, usage| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("intruder tile"),
+                    size,
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage,
+                    view_formats: &[],
+                })
+            };
+            let color = make(
+                wgpu::TextureFormat::Rgba8Unorm,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            );
+            let depth = make(wgpu::TextureFormat::Depth32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
+            (color.create_view(&Default::default()), depth.create_view(&Default::default()))
+        });
+        let (color_view, depth_view) = (tile.0.clone(), tile.1.clone());
 
         let r = placement.cam_from_body;
         let p = placement.position_cam_m;
@@ -767,6 +784,7 @@ impl Renderer {
                 }),
                 ..Default::default()
             });
+            pass.set_viewport(0.0, 0.0, used_w as f32, used_h as f32, 0.0, 1.0);
             pass.set_pipeline(&self.intr);
             pass.set_bind_group(0, &bind, &[]);
             pass.set_vertex_buffer(0, self.vertices.slice(..));
