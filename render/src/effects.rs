@@ -111,28 +111,24 @@ fn blur(img: &mut [f32], w: usize, h: usize, ch: usize, sigma: f32) {
     let sum: f32 = k.iter().sum();
     k.iter_mut().for_each(|v| *v /= sum);
     let mut tmp = vec![0f32; img.len()];
-    let clampi = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
+    // Separable: along rows (stride ch), then along columns (stride w·ch), edges clamped.
+    convolve(img, &mut tmp, w, h, ch, &k, true);
+    convolve(&tmp, img, w, h, ch, &k, false);
+}
+
+fn convolve(src: &[f32], dst: &mut [f32], w: usize, h: usize, ch: usize, k: &[f32], along_x: bool) {
+    let r = (k.len() / 2) as i64;
+    let (n, step) = if along_x { (w, ch) } else { (h, w * ch) };
     for y in 0..h {
         for x in 0..w {
+            let at = if along_x { x } else { y } as i64;
             for c in 0..ch {
-                let mut acc = 0.0;
-                for (i, kv) in k.iter().enumerate() {
-                    let xx = clampi(x as i64 + i as i64 - r, w);
-                    acc += kv * img[(y * w + xx) * ch + c];
-                }
-                tmp[(y * w + x) * ch + c] = acc;
-            }
-        }
-    }
-    for y in 0..h {
-        for x in 0..w {
-            for c in 0..ch {
-                let mut acc = 0.0;
-                for (i, kv) in k.iter().enumerate() {
-                    let yy = clampi(y as i64 + i as i64 - r, h);
-                    acc += kv * tmp[(yy * w + x) * ch + c];
-                }
-                img[(y * w + x) * ch + c] = acc;
+                let base = (y * w + x) * ch + c - at as usize * step;
+                dst[(y * w + x) * ch + c] = k
+                    .iter()
+                    .enumerate()
+                    .map(|(i, kv)| kv * src[base + (at + i as i64 - r).clamp(0, n as i64 - 1) as usize * step])
+                    .sum();
             }
         }
     }
@@ -166,6 +162,21 @@ fn jpeg_roundtrip(pixels: &mut [u8], width: u32, height: u32, color: ColorMode, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn blur_spreads_a_point_symmetrically_and_keeps_its_energy() {
+        let (w, h) = (21, 15);
+        let mut img = vec![0f32; w * h];
+        img[7 * w + 10] = 1.0;
+        blur(&mut img, w, h, 1, 1.0);
+        let sum: f32 = img.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-5, "{sum}");
+        assert!((img[7 * w + 9] - img[7 * w + 11]).abs() < 1e-7);
+        assert!((img[6 * w + 10] - img[8 * w + 10]).abs() < 1e-7);
+        assert!((img[6 * w + 10] - img[7 * w + 9]).abs() < 1e-7, "rows and columns blur alike");
+        // 1-D Gaussian weights: centre e^0, neighbour e^-1/2 (relative).
+        assert!((img[7 * w + 11] / img[7 * w + 10] - (-0.5f32).exp()).abs() < 1e-5);
+    }
 
     #[test]
     fn effects_are_seeded_and_change_the_image() {

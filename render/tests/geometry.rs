@@ -66,6 +66,7 @@ fn silhouette_extremes_match_the_projected_truth_within_half_a_pixel() {
     let mut cases = 0;
     let mut worst_tol: f64 = 0.0;
     let mut worst_err: f64 = 0.0;
+    let mut worst_fine: f64 = 0.0;
     for preset in [Preset::Cam752, Preset::Hd1080, Preset::Fg2200] {
         let cam = preset.cameras(ColorMode::Gray).remove(0);
         for &range in &[50.0, 150.0, 400.0, 1000.0, 3000.0] {
@@ -89,6 +90,9 @@ fn silhouette_extremes_match_the_projected_truth_within_half_a_pixel() {
                     worst_tol = worst_tol.max(tol);
                     for k in 0..4 {
                         worst_err = worst_err.max((ext[k] - bb[k]).abs());
+                        if t.supersample >= 32 {
+                            worst_fine = worst_fine.max((ext[k] - bb[k]).abs());
+                        }
 
                         assert!(
                             (ext[k] - bb[k]).abs() <= tol,
@@ -115,7 +119,8 @@ fn silhouette_extremes_match_the_projected_truth_within_half_a_pixel() {
     }
     assert_eq!(cases, 3 * 5 * 3 * 5);
     eprintln!(
-        "{cases} placements; worst extreme-pixel offset {worst_err:.3} px (largest tolerance used {worst_tol:.3} px)"
+        "{cases} placements; worst extreme-pixel offset {worst_err:.3} px (largest tolerance used {worst_tol:.3} px); \
+         {worst_fine:.3} px where drawn at 32x or more"
     );
 }
 

@@ -151,7 +151,16 @@ impl Summary {
                 c.fault_dropped, c.fault_corrupted, c.fault_duplicated, c.fault_delayed
             );
         }
-        s += "detection    not in the loop yet (no rendering/vision)\n";
+        if let Some(f) = &self.frames {
+            s += &format!(
+                "frames       {} × {} camera(s) on {} → {}\n",
+                f.frames,
+                f.cameras.len(),
+                f.adapter,
+                f.written_to.join(", ")
+            );
+        }
+        s += "detection    not in the loop yet (no vision)\n";
         s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
         s += &format!("sha256       {}\n", self.telemetry_sha256);
         s += &format!("verdict      {verdict}");

@@ -89,16 +89,19 @@ impl Telemetry {
             .map_err(mcap_err)
     }
 
+    /// The channel of a topic, made on first use.
+    fn channel(&mut self, topic: &'static str) -> Result<u16> {
+        if let Some(id) = self.channels.get(topic) {
+            return Ok(*id);
+        }
+        let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        self.channels.insert(topic, id);
+        Ok(id)
+    }
+
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
     pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
-        let channel_id = match self.channels.get(topic) {
-            Some(id) => *id,
-            None => {
-                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
-                self.channels.insert(topic, id);
-                id
-            }
-        };
+        let channel_id = self.channel(topic)?;
         self.scratch.clear();
         serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
         let log_time = t.nanos();
@@ -118,14 +121,7 @@ impl Telemetry {
     /// Writes a JSON message that is not part of the fingerprint (camera
     /// images: their pixels depend on the graphics adapter).
     pub fn write_unhashed<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
-        let channel_id = match self.channels.get(topic) {
-            Some(id) => *id,
-            None => {
-                let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
-                self.channels.insert(topic, id);
-                id
-            }
-        };
+        let channel_id = self.channel(topic)?;
         let bytes = serde_json::to_vec(message).map_err(|e| SimError::Telemetry(e.to_string()))?;
         let seq = self.sequence.entry(channel_id).or_insert(0);
         *seq += 1;
