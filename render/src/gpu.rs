@@ -39,7 +39,6 @@ pub struct Renderer {
     bg: [[wgpu::RenderPipeline; 2]; 4],
     bg_layout: wgpu::BindGroupLayout,
     intr: wgpu::RenderPipeline,
-    comp: [wgpu::RenderPipeline; 2],
     terrain_view: wgpu::TextureView,
     terrain_gray_view: wgpu::TextureView,
     cloud_view: wgpu::TextureView,
@@ -55,7 +54,9 @@ pub struct Renderer {
     targets: HashMap<(u32, u32, ColorMode), Target>,
     coverage_only: bool,
     /// Intruder tile textures (colour, depth) by (width, height, slot).
-    tiles: HashMap<(u32, u32, usize), (wgpu::TextureView, wgpu::TextureView)>,
+    tiles: HashMap<(u32, u32, usize), (wgpu::TextureView, wgpu::TextureView, wgpu::Texture)>,
+    /// Readback buffers of the tiles of one submission, by order of encoding.
+    tile_buffers: Vec<Option<wgpu::Buffer>>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -164,39 +165,10 @@ impl Renderer {
         };
         let bg_mod = module(include_str!("shaders/background.wgsl"), "background");
         let intr_mod = module(include_str!("shaders/intruder.wgsl"), "intruder");
-        let comp_mod = module(include_str!("shaders/composite.wgsl"), "composite");
 
-        let pipeline = |m: &wgpu::ShaderModule,
-                        format: wgpu::TextureFormat,
-                        blend: Option<wgpu::BlendState>,
-                        topology: wgpu::PrimitiveTopology| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: None,
-                layout: None,
-                vertex: wgpu::VertexState {
-                    module: m,
-                    entry_point: Some("vs"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState { topology, ..Default::default() },
-                depth_stencil: None,
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: m,
-                    entry_point: Some("fs"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let premultiplied = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
         let gray = format_of(ColorMode::Gray);
         let rgb = format_of(ColorMode::Rgb);
         let tri = wgpu::PrimitiveTopology::TriangleList;
-        let strip = wgpu::PrimitiveTopology::TriangleStrip;
         // One explicit layout: the background variants use different subsets of it.
         let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
             binding,
@@ -274,7 +246,6 @@ impl Renderer {
             ("vs_ground", "fs_ground_clouds"),
         ]
         .map(|(vs, fs)| [bg_variant(vs, fs, gray), bg_variant(vs, fs, rgb)]);
-        let comp = [pipeline(&comp_mod, gray, premultiplied, strip), pipeline(&comp_mod, rgb, premultiplied, strip)];
         let intr = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("intruder"),
             layout: None,
@@ -347,7 +318,6 @@ impl Renderer {
             bg,
             bg_layout,
             intr,
-            comp,
             terrain_view,
             terrain_gray_view,
             cloud_view,
@@ -362,6 +332,7 @@ impl Renderer {
             targets: HashMap::new(),
             coverage_only: false,
             tiles: HashMap::new(),
+            tile_buffers: Vec::new(),
         })
     }
 
@@ -459,12 +430,15 @@ impl Renderer {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = self.device.create_command_encoder(&Default::default());
         let mut truths = Vec::with_capacity(cameras.len());
+        let mut tiles: Vec<Vec<TileDraw>> = Vec::with_capacity(cameras.len());
+        let mut next_buffer = 0;
         for cam in cameras {
             if cam.width == 0 || cam.height == 0 {
                 return Err(RenderError::Config(format!("camera {}: empty image", cam.name)));
             }
-            let truth = self.encode_camera(&mut encoder, cam, own, intruders, t_s);
+            let (truth, cam_tiles) = self.encode_camera(&mut encoder, cam, own, intruders, t_s, &mut next_buffer);
             truths.push(truth);
+            tiles.push(cam_tiles);
         }
         let mut keys = Vec::with_capacity(cameras.len());
         for cam in cameras {
@@ -499,16 +473,21 @@ impl Renderer {
         for k in &keys {
             self.targets[k].buffer.slice(..).map_async(wgpu::MapMode::Read, |_| {});
         }
+        for tile in tiles.iter().flatten() {
+            self.tiles_buffer(tile.buffer).slice(..tile.bytes).map_async(wgpu::MapMode::Read, |_| {});
+        }
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Device(e.to_string()));
         }
         let mut frames = Vec::with_capacity(cameras.len());
-        for ((cam, truth), k) in cameras.iter().zip(truths).zip(&keys) {
+        for (((cam, truth), k), cam_tiles) in cameras.iter().zip(truths).zip(&keys).zip(&tiles) {
             let t = &self.targets[k];
             let ch = cam.color.channels();
             let mut pixels = Vec::with_capacity((cam.width * cam.height) as usize * ch);
-            {
+            if self.coverage_only {
+                pixels.resize((cam.width * cam.height) as usize * ch, 0);
+            } else {
                 let view = t.buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
                 for row in view.chunks_exact(t.padded_row as usize).take(cam.height as usize) {
                     match cam.color {
@@ -522,6 +501,17 @@ impl Renderer {
                 }
             }
             t.buffer.unmap();
+            for tile in cam_tiles {
+                let buffer = self.tiles_buffer(tile.buffer);
+                {
+                    let view = buffer
+                        .slice(..tile.bytes)
+                        .get_mapped_range()
+                        .map_err(|e| RenderError::Readback(e.to_string()))?;
+                    composite(&mut pixels, cam, tile, &view, self.coverage_only);
+                }
+                buffer.unmap();
+            }
             frames.push(Frame { width: cam.width, height: cam.height, color: cam.color, pixels, truth });
         }
         Ok(frames)
@@ -534,7 +524,8 @@ impl Renderer {
         own: &BodyPose,
         intruders: &[IntruderPose],
         t_s: f64,
-    ) -> FrameTruth {
+        next_buffer: &mut usize,
+    ) -> (FrameTruth, Vec<TileDraw>) {
         self.target(cam.width, cam.height, cam.color);
         let pose = cam.pose(own);
         let h_agl = self.ground_down_m - pose.position_ned_m.z;
@@ -621,10 +612,11 @@ impl Renderer {
         draws.sort_by(|a, b| b.4.total_cmp(&a.4));
         let mut tiles = Vec::with_capacity(draws.len());
         for (slot, (index, placement, haze, tau, _)) in draws.iter().enumerate() {
-            let (bind, s) =
-                self.encode_tile(slot, encoder, cam, &pose, placement, *haze, *tau, horizon_rgb, sun_rgb, gray);
-            truths[*index].supersample = s;
-            tiles.push(bind);
+            let tile =
+                self.encode_tile(slot, *next_buffer, encoder, cam, &pose, placement, *haze, *tau, horizon_rgb, sun_rgb);
+            *next_buffer += 1;
+            truths[*index].supersample = tile.s;
+            tiles.push(tile);
         }
 
         let target = &self.targets[&(cam.width, cam.height, cam.color)];
@@ -649,14 +641,9 @@ impl Renderer {
                 pass.set_pipeline(&self.bg[ground_variant][usize::from(!gray)]);
                 pass.draw(0..3 * HORIZON_RING, 0..1);
             }
-            pass.set_pipeline(&self.comp[usize::from(!gray)]);
-            for bind in &tiles {
-                pass.set_bind_group(0, bind, &[]);
-                pass.draw(0..4, 0..1);
-            }
         }
 
-        FrameTruth {
+        let truth = FrameTruth {
             camera: cam.name.clone(),
             t_s,
             width: cam.width,
@@ -669,7 +656,8 @@ impl Renderer {
             height_agl_m: h_agl,
             horizon: truth::horizon(cam, &pose, h_agl),
             intruders: truths,
-        }
+        };
+        (truth, tiles)
     }
 
     /// Draws one intruder into its own supersampled tile; returns the
@@ -678,6 +666,7 @@ impl Renderer {
     fn encode_tile(
         &mut self,
         slot: usize,
+        buffer: usize,
         encoder: &mut wgpu::CommandEncoder,
         cam: &Camera,
         pose: &crate::camera::CameraPose,
@@ -686,8 +675,7 @@ impl Renderer {
         tau: f64,
         haze_rgb: [f32; 3],
         sun_rgb: [f32; 3],
-        gray: bool,
-    ) -> (wgpu::BindGroup, u32) {
+    ) -> TileDraw {
         // The tile: the projected bounds, one pixel of margin, clipped to the image.
         let (w, h) = (f64::from(cam.width), f64::from(cam.height));
         let (x0, y0, x1, y1) = match placement.bbox_px {
@@ -727,12 +715,12 @@ impl Renderer {
             };
             let color = make(
                 wgpu::TextureFormat::Rgba8Unorm,
-                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             );
             let depth = make(wgpu::TextureFormat::Depth32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
-            (color.create_view(&Default::default()), depth.create_view(&Default::default()))
+            (color.create_view(&Default::default()), depth.create_view(&Default::default()), color)
         });
-        let (color_view, depth_view) = (tile.0.clone(), tile.1.clone());
+        let (color_view, depth_view, color_texture) = (tile.0.clone(), tile.1.clone(), tile.2.clone());
 
         let r = placement.cam_from_body;
         let p = placement.position_cam_m;
@@ -790,39 +778,122 @@ impl Renderer {
             pass.set_vertex_buffer(0, self.vertices.slice(..));
             pass.draw(0..self.vertex_count, 0..1);
         }
-        let cu = uniform(
-            &self.device,
-            &[
-                [x0 as f32, y0 as f32, tw as f32, th as f32],
-                [
-                    s as f32,
-                    haze as f32,
-                    tau as f32,
-                    if self.coverage_only {
-                        2.0
-                    } else if gray {
-                        1.0
-                    } else {
-                        0.0
-                    },
-                ],
-                rgb4(haze_rgb, 0.0),
-                [cam.width as f32, cam.height as f32, 0.0, 0.0],
-            ],
+        // The tile's texels come back with the frame; the CPU resolves them
+        // (box filter), hazes, dims and blends them into the image.
+        let padded_row = (used_w * 4).div_ceil(256) * 256;
+        let bytes = u64::from(padded_row) * u64::from(used_h);
+        if self.tile_buffers.len() <= buffer {
+            self.tile_buffers.resize_with(buffer + 1, || None);
+        }
+        let fits = self.tile_buffers[buffer].as_ref().is_some_and(|b| b.size() >= bytes);
+        if !fits {
+            self.tile_buffers[buffer] = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("intruder tile readback"),
+                size: bytes.next_power_of_two().max(4096),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let target = self.tiles_buffer(buffer);
+        encoder.copy_texture_to_buffer(
+            color_texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: target,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded_row),
+                    rows_per_image: None,
+                },
+            },
+            wgpu::Extent3d { width: used_w, height: used_h, depth_or_array_layers: 1 },
         );
-        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &self.comp[usize::from(!gray)].get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: cu.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&color_view) },
-            ],
-        });
-        (bind, s)
+        TileDraw {
+            x0: x0 as u32,
+            y0: y0 as u32,
+            tw,
+            th,
+            s,
+            haze: haze as f32,
+            tau: tau as f32,
+            haze_rgb,
+            buffer,
+            bytes,
+            padded_row: padded_row as usize,
+        }
+    }
+
+    fn tiles_buffer(&self, index: usize) -> &wgpu::Buffer {
+        self.tile_buffers[index].as_ref().unwrap_or_else(|| unreachable!("tile buffer {index} is made before use"))
     }
 }
 
 /// Direct sunlight on a horizontal surface relative to a high sun.
 fn sun_rgb_light(sun_elevation_deg: f64) -> f32 {
     (0.45 + 0.75 * sun_elevation_deg.max(0.0).to_radians().sin()) as f32
+}
+
+/// One intruder tile to resolve on the CPU after readback.
+struct TileDraw {
+    /// The tile's window of the image (pixels) and its supersampling.
+    x0: u32,
+    y0: u32,
+    tw: u32,
+    th: u32,
+    s: u32,
+    haze: f32,
+    tau: f32,
+    haze_rgb: [f32; 3],
+    buffer: usize,
+    bytes: u64,
+    padded_row: usize,
+}
+
+/// Resolves a tile into the image: the box filter over each pixel's s×s
+/// texels gives its exact coverage (to 1/s²) and premultiplied colour; haze
+/// by range, the cloud in front, then "over" the background. Coverage mode
+/// writes the coverage itself.
+fn composite(pixels: &mut [u8], cam: &Camera, tile: &TileDraw, texels: &[u8], coverage_only: bool) {
+    let s = tile.s as usize;
+    let n = (s * s) as f32 * 255.0;
+    let ch = cam.color.channels();
+    let w = cam.width as usize;
+    for j in 0..tile.th as usize {
+        for i in 0..tile.tw as usize {
+            let mut acc = [0u32; 4];
+            for row in 0..s {
+                let start = (j * s + row) * tile.padded_row + i * s * 4;
+                for px in texels[start..start + s * 4].chunks_exact(4) {
+                    for c in 0..4 {
+                        acc[c] += u32::from(px[c]);
+                    }
+                }
+            }
+            let a = acc[3] as f32 / n;
+            if a == 0.0 {
+                continue;
+            }
+            let at = ((tile.y0 as usize + j) * w + tile.x0 as usize + i) * ch;
+            if coverage_only {
+                pixels[at..at + ch].fill((a * 255.0 + 0.5) as u8);
+                continue;
+            }
+            let k = tile.haze;
+            let rgb = [0, 1, 2].map(|c| (acc[c] as f32 / n * (1.0 - k) + tile.haze_rgb[c] * k * a) * tile.tau);
+            let cover = a * tile.tau;
+            let blend = |src: f32, dst: u8| {
+                ((src + f32::from(dst) / 255.0 * (1.0 - cover)) * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+            };
+            match cam.color {
+                ColorMode::Gray => {
+                    let l = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2];
+                    pixels[at] = blend(l, pixels[at]);
+                }
+                ColorMode::Rgb => {
+                    for c in 0..3 {
+                        pixels[at + c] = blend(rgb[c], pixels[at + c]);
+                    }
+                }
+            }
+        }
+    }
 }

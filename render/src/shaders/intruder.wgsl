@@ -1,5 +1,5 @@
 // An intruder drawn into its own supersampled tile: s×s texels per sensor
-// pixel over the tile's window of the image, resolved by `composite.wgsl`.
+// pixel over the tile's window of the image, read back and resolved on the CPU (gpu.rs `composite`).
 
 struct Intr {
     // cam_from_model rows, translation (m, camera frame) in w.
