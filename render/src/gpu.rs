@@ -1,5 +1,6 @@
 //! The wgpu renderer: background pass, per-intruder supersampled tiles,
-//! composite, readback. Headless; any adapter (a GPU, Mesa lavapipe, llvmpipe).
+//! readback, and the tiles' resolve on the CPU. Headless; any adapter (a
+//! GPU, Mesa lavapipe, llvmpipe).
 
 use crate::camera::{BodyPose, Camera, ColorMode};
 use crate::mesh::{Mesh, Vertex};
@@ -660,8 +661,8 @@ impl Renderer {
         (truth, tiles)
     }
 
-    /// Draws one intruder into its own supersampled tile; returns the
-    /// composite pass's bind group for it.
+    /// Draws one intruder into its own supersampled tile and queues the
+    /// tile's readback; returns what the CPU resolve needs.
     #[allow(clippy::too_many_arguments)]
     fn encode_tile(
         &mut self,
