@@ -273,3 +273,25 @@ fn horizon_truth_matches_the_rendered_sky_ground_boundary() {
         assert!(above > below + 0.05, "column {x}: sky {above:.2} should be brighter than the ground {below:.2}");
     }
 }
+
+#[test]
+fn the_aircraft_is_both_darker_and_brighter_than_the_sky_behind_it() {
+    // Thesis 3.5: the aircraft is made of darker and brighter pixels than the
+    // background, which is why the detector thresholds both ways.
+    let mut r = renderer();
+    let cam = Preset::Hd1080.cameras(ColorMode::Gray).remove(0);
+    let own = level_own();
+    let background = r.render(std::slice::from_ref(&cam), &own, &[], 0.0).unwrap().remove(0);
+    for (range, yaw_deg) in [(200.0, 0.0), (200.0, 60.0), (600.0, -30.0), (1000.0, 90.0)] {
+        let intr = place(&cam, 900.0, 480.0, range, 0.0, f64::to_radians(yaw_deg));
+        let frame = r.render(std::slice::from_ref(&cam), &own, &[intr], 0.0).unwrap().remove(0);
+        let (mut darker, mut brighter) = (0i32, 0i32);
+        for (&p, &b) in frame.pixels.iter().zip(&background.pixels) {
+            let d = i32::from(p) - i32::from(b);
+            darker = darker.min(d);
+            brighter = brighter.max(d);
+        }
+        eprintln!("{range} m, yaw {yaw_deg}°: darkest {darker}, brightest {brighter} grey levels against the sky");
+        assert!(darker <= -10 && brighter >= 5, "{range} m yaw {yaw_deg}: darker {darker}, brighter {brighter}");
+    }
+}
