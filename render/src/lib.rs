@@ -57,13 +57,29 @@ pub struct Frame {
 }
 
 impl Frame {
-    /// Writes the image as PNG.
-    pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
+    /// The image as PNG bytes (fast compression: frame sequences are written
+    /// at simulation rates).
+    pub fn png_bytes(&self) -> Result<Vec<u8>, RenderError> {
+        use image::ImageEncoder;
         let kind = match self.color {
             ColorMode::Gray => image::ExtendedColorType::L8,
             ColorMode::Rgb => image::ExtendedColorType::Rgb8,
         };
-        image::save_buffer_with_format(path, &self.pixels, self.width, self.height, kind, image::ImageFormat::Png)
+        let mut out = Vec::with_capacity(self.pixels.len() / 2);
+        image::codecs::png::PngEncoder::new_with_quality(
+            &mut out,
+            image::codecs::png::CompressionType::Fast,
+            image::codecs::png::FilterType::Adaptive,
+        )
+        .write_image(&self.pixels, self.width, self.height, kind)
+        .map_err(|e| RenderError::Write { path: "PNG".into(), message: e.to_string() })?;
+        Ok(out)
+    }
+
+    /// Writes the image as PNG.
+    pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
+        let bytes = self.png_bytes()?;
+        std::fs::write(path, bytes)
             .map_err(|e| RenderError::Write { path: path.display().to_string(), message: e.to_string() })
     }
 

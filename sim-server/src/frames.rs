@@ -208,7 +208,7 @@ impl FrameRecorder {
             }
             FrameSink::Telemetry => {
                 for (f, topic) in frames.iter().zip(&self.topics) {
-                    let png = png_bytes(f)?;
+                    let png = f.png_bytes().map_err(|e| SimError::Setup(e.to_string()))?;
                     let msg = CompressedImage {
                         timestamp: Stamp { sec: t.nanos() / 1_000_000_000, nsec: (t.nanos() % 1_000_000_000) as u32 },
                         frame_id: &f.truth.camera,
@@ -263,15 +263,4 @@ fn save(f: &Frame, path: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.to_owned(), source })?;
     }
     f.save_png(path).map_err(|e| SimError::Setup(e.to_string()))
-}
-
-fn png_bytes(f: &Frame) -> Result<Vec<u8>> {
-    let kind = match f.color {
-        render::ColorMode::Gray => image::ExtendedColorType::L8,
-        render::ColorMode::Rgb => image::ExtendedColorType::Rgb8,
-    };
-    let mut out = Vec::new();
-    image::ImageEncoder::write_image(image::codecs::png::PngEncoder::new(&mut out), &f.pixels, f.width, f.height, kind)
-        .map_err(|e| SimError::Setup(format!("png: {e}")))?;
-    Ok(out)
 }
