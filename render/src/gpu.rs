@@ -52,7 +52,9 @@ pub struct Renderer {
     ground_down_m: f64,
     /// Texture offset (north, east), m, from the scene seed.
     offset_m: [f64; 2],
-    targets: HashMap<(u32, u32, ColorMode), Target>,
+    /// Frame targets by (width, height, colour, camera index in the call):
+    /// every camera of a rig renders in the same submission.
+    targets: HashMap<(u32, u32, ColorMode, usize), Target>,
     coverage_only: bool,
     /// Intruder tile textures (colour, depth) by (width, height, slot).
     tiles: HashMap<(u32, u32, usize), (wgpu::TextureView, wgpu::TextureView, wgpu::Texture)>,
@@ -346,9 +348,9 @@ impl Renderer {
         &self.mesh
     }
 
-    fn target(&mut self, w: u32, h: u32, color: ColorMode) -> &Target {
+    fn target(&mut self, w: u32, h: u32, color: ColorMode, index: usize) -> &Target {
         let device = &self.device;
-        self.targets.entry((w, h, color)).or_insert_with(|| {
+        self.targets.entry((w, h, color, index)).or_insert_with(|| {
             let texture = device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("frame"),
                 size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -433,18 +435,19 @@ impl Renderer {
         let mut truths = Vec::with_capacity(cameras.len());
         let mut tiles: Vec<Vec<TileDraw>> = Vec::with_capacity(cameras.len());
         let mut next_buffer = 0;
-        for cam in cameras {
+        for (index, cam) in cameras.iter().enumerate() {
             if cam.width == 0 || cam.height == 0 {
                 return Err(RenderError::Config(format!("camera {}: empty image", cam.name)));
             }
-            let (truth, cam_tiles) = self.encode_camera(&mut encoder, cam, own, intruders, t_s, &mut next_buffer);
+            let (truth, cam_tiles) =
+                self.encode_camera(&mut encoder, cam, index, own, intruders, t_s, &mut next_buffer);
             truths.push(truth);
             tiles.push(cam_tiles);
         }
         let mut keys = Vec::with_capacity(cameras.len());
-        for cam in cameras {
-            let key = (cam.width, cam.height, cam.color);
-            let t = self.target(cam.width, cam.height, cam.color);
+        for (index, cam) in cameras.iter().enumerate() {
+            let key = (cam.width, cam.height, cam.color, index);
+            let t = self.target(cam.width, cam.height, cam.color, index);
             encoder.copy_texture_to_buffer(
                 t.texture.as_image_copy(),
                 wgpu::TexelCopyBufferInfo {
@@ -458,17 +461,6 @@ impl Renderer {
                 wgpu::Extent3d { width: cam.width, height: cam.height, depth_or_array_layers: 1 },
             );
             keys.push(key);
-        }
-        // Two cameras of one size and format share a target: render them in turns.
-        let mut seen = std::collections::HashSet::new();
-        if keys.iter().any(|k| !seen.insert(*k)) {
-            drop(encoder);
-            let _ = pollster::block_on(scope.pop());
-            let mut frames = Vec::with_capacity(cameras.len());
-            for cam in cameras {
-                frames.extend(self.render(std::slice::from_ref(cam), own, intruders, t_s)?);
-            }
-            return Ok(frames);
         }
         self.queue.submit([encoder.finish()]);
         for k in &keys {
@@ -522,12 +514,13 @@ impl Renderer {
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         cam: &Camera,
+        index: usize,
         own: &BodyPose,
         intruders: &[IntruderPose],
         t_s: f64,
         next_buffer: &mut usize,
     ) -> (FrameTruth, Vec<TileDraw>) {
-        self.target(cam.width, cam.height, cam.color);
+        self.target(cam.width, cam.height, cam.color, index);
         let pose = cam.pose(own);
         let h_agl = self.ground_down_m - pose.position_ned_m.z;
         let gray = cam.color == ColorMode::Gray;
@@ -620,7 +613,7 @@ impl Renderer {
             tiles.push(tile);
         }
 
-        let target = &self.targets[&(cam.width, cam.height, cam.color)];
+        let target = &self.targets[&(cam.width, cam.height, cam.color, index)];
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("frame"),
