@@ -510,6 +510,7 @@ impl Renderer {
         Ok(frames)
     }
 
+    #[allow(clippy::too_many_arguments)] // the camera, its slot, the instant, and the call's tile counter
     fn encode_camera(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
