@@ -140,15 +140,18 @@ fn planform_span_px(cov: &Frame) -> f64 {
 #[test]
 fn fov_recovered_by_the_eq_3_9_calibration_matches_the_configured_fov() {
     let mut r = renderer();
+    let mut measured = 0;
     for preset in [Preset::Cam752, Preset::Hd1080, Preset::Fg2200] {
         let cam = preset.cameras(ColorMode::Gray).remove(0);
         let (hfov, _) = cam.fov_rad();
         let w = f64::from(cam.width);
-        for &range in &[100.0, 300.0, 1000.0, 3000.0] {
-            // A sub-pixel edge estimate needs the tip chord several pixels tall.
+        for &range in &[100.0, 300.0] {
+            // A sub-pixel edge estimate needs the tip chord several pixels tall
+            // (the 752×480 camera: only at 100 m).
             if 1.12 * cam.intrinsics.fy / range < 4.0 {
                 continue;
             }
+            measured += 1;
             // Nose up, belly toward the camera: the planform, wing across the image.
             let pose = cam.pose(&level_own());
             let ahead = pose.cam_from_ned.transpose() * cam.ray_cam(cam.intrinsics.cx, cam.intrinsics.cy);
@@ -178,6 +181,7 @@ fn fov_recovered_by_the_eq_3_9_calibration_matches_the_configured_fov() {
             assert!(err.abs() < 0.005, "{preset:?} at {range} m: FOV off by {:.3} %", 100.0 * err);
         }
     }
+    assert_eq!(measured, 5, "752×480 at 100 m, 1920×1080 and 2200×1100 at 100 and 300 m");
 }
 
 /// Sum of (background − frame) over the image: the intruder's integrated
