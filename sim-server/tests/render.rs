@@ -106,6 +106,7 @@ fn bad_camera_and_scene_settings_name_the_file_line_and_field() {
         ("\n[scene.clouds]\ncoverage = 1.5\n", "scene.clouds.coverage"),
         ("\n[render.sensor]\njpeg_quality = 101\n", "render.sensor.jpeg_quality"),
         ("\n[camera]\npreset = \"gopro\"\n", "preset"),
+        ("\n[render]\nmodel = \"no-such-plane.obj\"\n", "render.model"),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, format!("{base}{extra}")).unwrap();
