@@ -16,8 +16,10 @@ use wgpu::util::DeviceExt;
 pub const MAX_SUPERSAMPLE: u32 = 64;
 /// Least supersampling per axis (close-ups, where the budget runs out).
 pub const MIN_SUPERSAMPLE: u32 = 4;
-/// Texels an intruder tile may use (bounds the cost of a close-up).
-const MAX_TILE_TEXELS: u32 = 1 << 19;
+/// Samples (s² per pixel of the tile window) an intruder tile may use.
+const MAX_TILE_TEXELS: u32 = 1 << 16;
+/// Rotation of an intruder tile's sample grid against the pixel grid, rad (atan ½).
+const TILE_GRID_RAD: f64 = 0.463_647_609_000_806_1;
 const NEAR_M: f64 = 0.25;
 /// Triangles per horizon fan (`RING` in background.wgsl).
 const HORIZON_RING: u32 = 256;
@@ -684,14 +686,28 @@ impl Renderer {
         };
         let (tw, th) = ((x1 - x0).max(1.0) as u32, (y1 - y0).max(1.0) as u32);
         // Samples per pixel and axis: a texel budget (small, distant targets get
-        // up to 64×64, thin wings and struts included), never under 4×4.
+        // up to 64×64), never under 4×4.
         let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw * th)).sqrt().floor() as u32)
             .clamp(MIN_SUPERSAMPLE, MAX_SUPERSAMPLE);
         let limit = self.device.limits().max_texture_dimension_2d;
         let s = s.min((limit / tw.max(th)).max(1));
         // Tile textures persist across frames, sized in 64-texel steps (one set
         // per intruder drawn): allocating them per frame costs more than drawing.
-        let (used_w, used_h) = (tw * s, th * s);
+        // The samples form a grid rotated by TILE_GRID_RAD against the pixels:
+        // a thin straight part (a wing edge-on, a strut) then crosses sample
+        // rows at an angle and its coverage grows smoothly with its width,
+        // where an aligned grid steps by whole rows. The texture holds the
+        // rotated grid over the whole tile window.
+        let (sin, cos) = TILE_GRID_RAD.sin_cos();
+        let (twf, thf, sf) = (f64::from(tw), f64::from(th), f64::from(s));
+        let used_w = (sf * (twf * cos + thf * sin)).ceil() as u32 + 2;
+        let used_h = (sf * (twf * sin + thf * cos)).ceil() as u32 + 2;
+        // Grid centre ↔ window centre (pixel edges at ±0.5 around OpenCV centres).
+        let (ou, ov) = (x0 - 0.5 + twf / 2.0, y0 - 0.5 + thf / 2.0);
+        let (a0, b0) = (f64::from(used_w) / 2.0, f64::from(used_h) / 2.0);
+        // Homogeneous image (U, V, z) → texel (A, B): s R(−θ) ((U, V) − o z) + (a0, b0) z.
+        let map_a = [sf * cos, sf * sin, -sf * (cos * ou + sin * ov) + a0];
+        let map_b = [-sf * sin, sf * cos, -sf * (-sin * ou + cos * ov) + b0];
         let bucket = (used_w.div_ceil(64) * 64, used_h.div_ceil(64) * 64, slot);
         let device = &self.device;
         let tile = self.tiles.entry(bucket).or_insert_with(|| {
@@ -736,8 +752,10 @@ impl Renderer {
                 v4(r.row(0).transpose(), p.x),
                 v4(r.row(1).transpose(), p.y),
                 v4(r.row(2).transpose(), p.z),
-                [k.fx as f32, k.fy as f32, (k.cx - x0 + 0.5) as f32, (k.cy - y0 + 0.5) as f32],
-                [tw as f32, th as f32, near as f32, far as f32],
+                [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32],
+                [map_a[0] as f32, map_a[1] as f32, map_a[2] as f32, used_w as f32],
+                [map_b[0] as f32, map_b[1] as f32, map_b[2] as f32, used_h as f32],
+                [near as f32, far as f32, 0.0, 0.0],
                 v4(sun_cam, 0.38),
                 v4(up_cam, direct),
                 rgb4(sun_rgb, 0.0),
@@ -808,6 +826,9 @@ impl Renderer {
             tw,
             th,
             s,
+            grid_w: used_w,
+            grid_h: used_h,
+            origin: [ou, ov],
             haze: haze as f32,
             tau: tau as f32,
             haze_rgb,
@@ -835,6 +856,10 @@ struct TileDraw {
     tw: u32,
     th: u32,
     s: u32,
+    /// The rotated sample grid: its texture size and the window centre it is centred on.
+    grid_w: u32,
+    grid_h: u32,
+    origin: [f64; 2],
     haze: f32,
     tau: f32,
     haze_rgb: [f32; 3],
@@ -848,32 +873,52 @@ struct TileDraw {
 /// by range, the cloud in front, then "over" the background. Coverage mode
 /// writes the coverage itself.
 fn composite(pixels: &mut [u8], cam: &Camera, tile: &TileDraw, texels: &[u8], coverage_only: bool) {
-    let s = tile.s as usize;
-    let n = (s * s) as f32 * 255.0;
     let ch = cam.color.channels();
     let w = cam.width as usize;
-    for j in 0..tile.th as usize {
-        for i in 0..tile.tw as usize {
-            let mut acc = [0u32; 4];
-            for row in 0..s {
-                let start = (j * s + row) * tile.padded_row + i * s * 4;
-                for px in texels[start..start + s * 4].chunks_exact(4) {
-                    for c in 0..4 {
-                        acc[c] += u32::from(px[c]);
-                    }
-                }
-            }
-            let a = acc[3] as f32 / n;
-            if a == 0.0 {
+    let (tw, th) = (tile.tw as usize, tile.th as usize);
+    // Each sample (texel centre) goes to the pixel it lies in; a pixel's value
+    // is the mean of its samples (about s² of them, counted, not assumed).
+    let mut acc = vec![[0u32; 5]; tw * th];
+    let (sin, cos) = TILE_GRID_RAD.sin_cos();
+    let inv_s = 1.0 / f64::from(tile.s);
+    let (a0, b0) = (f64::from(tile.grid_w) / 2.0, f64::from(tile.grid_h) / 2.0);
+    let (left, top) = (f64::from(tile.x0) - 0.5, f64::from(tile.y0) - 0.5);
+    for b in 0..tile.grid_h as usize {
+        let db = (b as f64 + 0.5 - b0) * inv_s;
+        let row = &texels[b * tile.padded_row..b * tile.padded_row + tile.grid_w as usize * 4];
+        for (a, px) in row.chunks_exact(4).enumerate() {
+            let da = (a as f64 + 0.5 - a0) * inv_s;
+            let u = tile.origin[0] + cos * da - sin * db - left;
+            let v = tile.origin[1] + sin * da + cos * db - top;
+            if u < 0.0 || v < 0.0 {
                 continue;
             }
+            let (i, j) = (u as usize, v as usize);
+            if i >= tw || j >= th {
+                continue;
+            }
+            let cell = &mut acc[j * tw + i];
+            for c in 0..4 {
+                cell[c] += u32::from(px[c]);
+            }
+            cell[4] += 1;
+        }
+    }
+    for j in 0..th {
+        for i in 0..tw {
+            let cell = acc[j * tw + i];
+            if cell[3] == 0 || cell[4] == 0 {
+                continue;
+            }
+            let n = cell[4] as f32 * 255.0;
+            let a = cell[3] as f32 / n;
             let at = ((tile.y0 as usize + j) * w + tile.x0 as usize + i) * ch;
             if coverage_only {
                 pixels[at..at + ch].fill((a * 255.0 + 0.5) as u8);
                 continue;
             }
             let k = tile.haze;
-            let rgb = [0, 1, 2].map(|c| (acc[c] as f32 / n * (1.0 - k) + tile.haze_rgb[c] * k * a) * tile.tau);
+            let rgb = [0, 1, 2].map(|c| (cell[c] as f32 / n * (1.0 - k) + tile.haze_rgb[c] * k * a) * tile.tau);
             let cover = a * tile.tau;
             let blend = |src: f32, dst: u8| {
                 ((src + f32::from(dst) / 255.0 * (1.0 - cover)) * 255.0 + 0.5).clamp(0.0, 255.0) as u8

@@ -6,7 +6,7 @@
 //! intruder mesh, and renders all cameras of a rig for one own pose in one
 //! submission. The background (sky, haze, clouds, terrain, spherical-earth
 //! horizon) is one analytic full-screen pass; each intruder is drawn into its
-//! own supersampled tile (up to 64×64 samples per pixel, within a fixed texel budget) and resolved with a box
+//! own supersampled tile (up to 64×64 samples per pixel on a rotated grid, within a fixed texel budget) and resolved with a box
 //! filter, so a 1–3 px aircraft has its exact partial coverage and does not
 //! flicker.
 

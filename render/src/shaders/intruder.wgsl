@@ -1,13 +1,18 @@
-// An intruder drawn into its own supersampled tile: s×s texels per sensor
-// pixel over the tile's window of the image, read back and resolved on the CPU (gpu.rs `composite`).
+// An intruder drawn into its own supersampled tile: a grid of s×s samples
+// per sensor pixel, rotated against the pixels, over the tile's window of the
+// image; read back and resolved on the CPU (gpu.rs `composite`).
 
 struct Intr {
     // cam_from_model rows, translation (m, camera frame) in w.
     m0: vec4f, m1: vec4f, m2: vec4f,
-    // fx, fy, cx - x0 + 0.5, cy - y0 + 0.5 (tile-local pixels).
+    // fx, fy, cx, cy (image pixels, OpenCV centres).
     proj: vec4f,
-    // Tile width and height in pixels, near and far plane, m.
-    tile: vec4f,
+    // Homogeneous image point (U, V, z) → tile texel A (xyz), and the tile's width (w) …
+    map_a: vec4f,
+    // … → texel B, and the tile's height: the rotated sample grid.
+    map_b: vec4f,
+    // Near and far plane, m.
+    depth: vec4f,
     // Sun direction in the camera frame; ambient light.
     sun_cam: vec4f,
     // Up direction in the camera frame; direct light.
@@ -27,12 +32,13 @@ struct VsOut {
 @vertex
 fn vs(@location(0) pos: vec3f, @location(1) normal: vec3f, @location(2) albedo: f32) -> VsOut {
     let p = vec3f(dot(u.m0.xyz, pos) + u.m0.w, dot(u.m1.xyz, pos) + u.m1.w, dot(u.m2.xyz, pos) + u.m2.w);
-    let ul = u.proj.x * p.x + u.proj.z * p.z;
-    let vl = u.proj.y * p.y + u.proj.w * p.z;
-    let near = u.tile.z;
-    let far = u.tile.w;
+    let uv = vec3f(u.proj.x * p.x + u.proj.z * p.z, u.proj.y * p.y + u.proj.w * p.z, p.z);
+    let a = dot(u.map_a.xyz, uv);
+    let b = dot(u.map_b.xyz, uv);
+    let near = u.depth.x;
+    let far = u.depth.y;
     var out: VsOut;
-    out.clip = vec4f(2.0 * ul / u.tile.x - p.z, p.z - 2.0 * vl / u.tile.y, far * (p.z - near) / (far - near), p.z);
+    out.clip = vec4f(2.0 * a / u.map_a.w - p.z, p.z - 2.0 * b / u.map_b.w, far * (p.z - near) / (far - near), p.z);
     out.normal_cam = vec3f(dot(u.m0.xyz, normal), dot(u.m1.xyz, normal), dot(u.m2.xyz, normal));
     out.albedo = albedo;
     return out;
