@@ -60,6 +60,64 @@ pub struct LinkEvent {
     pub event: String,
 }
 
+/// What a step's loss check decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Loss {
+    /// The autopilot answers: use its commands.
+    Fine,
+    /// Lost (now or still): apply the failsafe this step.
+    Failsafe,
+    /// Just lost, and the failsafe is to abort the run.
+    Abort,
+}
+
+/// The lost / answering-again bookkeeping of the MAVLink and DroneCAN
+/// adapters: the time-out and failsafe-step counts and the event timeline.
+#[derive(Debug, Default)]
+pub(crate) struct LossWatch {
+    pub lost: bool,
+    pub timeouts: u64,
+    pub failsafe_steps: u64,
+    pub events: Vec<LinkEvent>,
+}
+
+impl LossWatch {
+    pub fn note(&mut self, t_s: f64, event: String) {
+        tracing::warn!(target: "hil", "t = {t_s:.3} s: {event}");
+        self.events.push(LinkEvent { t_s, event });
+    }
+
+    /// One step: `lose` when this step's silence counts as a loss, `answered`
+    /// when the autopilot answered; `why` and `back` word the events.
+    pub fn check(
+        &mut self,
+        t_s: f64,
+        answered: bool,
+        lose: bool,
+        failsafe: Failsafe,
+        why: impl FnOnce() -> String,
+        back: &str,
+    ) -> Loss {
+        if lose && !self.lost {
+            self.lost = true;
+            self.timeouts += 1;
+            self.note(t_s, format!("{}: failsafe {failsafe:?}", why()));
+            if failsafe == Failsafe::Abort {
+                return Loss::Abort;
+            }
+        } else if answered && self.lost {
+            self.lost = false;
+            self.note(t_s, back.into());
+        }
+        if self.lost {
+            self.failsafe_steps += 1;
+            Loss::Failsafe
+        } else {
+            Loss::Fine
+        }
+    }
+}
+
 /// Link health for `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct LinkReport {

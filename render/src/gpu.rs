@@ -49,6 +49,8 @@ pub struct Renderer {
     vertices: wgpu::Buffer,
     vertex_count: u32,
     mesh: Mesh,
+    /// The mesh's bounding radius (once, not per tile).
+    mesh_radius_m: f64,
     scene: SceneConfig,
     cloud_noise: MipChain,
     ground_down_m: f64,
@@ -329,6 +331,7 @@ impl Renderer {
             sampler,
             vertex_count: mesh.vertices.len() as u32,
             vertices,
+            mesh_radius_m: mesh.radius_m(),
             mesh,
             scene: scene.clone(),
             cloud_noise,
@@ -742,7 +745,7 @@ impl Renderer {
         // 32-bit depth buffer resolves only ~1 m at 2 km, and its surfaces
         // would fight (the far-target flicker the thesis's FlightGear had not).
         // (In depth along the optical axis, not range: off-axis they differ.)
-        let radius = self.mesh.radius_m();
+        let radius = self.mesh_radius_m;
         let near = (p.z - radius - 1.0).max(NEAR_M);
         let far = p.z.max(NEAR_M) + radius + 1.0;
         let direct = 0.8 * f64::from(sun_rgb_light(self.scene.sun_elevation_deg));

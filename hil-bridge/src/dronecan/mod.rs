@@ -12,7 +12,7 @@ pub mod transfer;
 pub mod types;
 
 use crate::framing::can::CanFrame;
-use crate::session::{Failsafe, LinkEvent, LinkReport, SessionConfig};
+use crate::session::{Failsafe, LinkReport, Loss, LossWatch, SessionConfig};
 use crate::slcan;
 use saa_types::{ActuatorCommand, BaroSample, GpsFix, ImuSample, MagSample, PitotSample};
 use serde::{Deserialize, Serialize};
@@ -273,11 +273,10 @@ pub struct DroneCanSession {
     kinds_since_imu: std::collections::BTreeSet<u16>,
     /// The first foreign node heard (the autopilot, presumably).
     peer_node: Option<u8>,
-    lost: bool,
+    watch: LossWatch,
     last_answer: Instant,
     rtts_us: Vec<f64>,
-    counts: (u64, u64, u64, u64), // steps, timeouts, failsafe steps, commands
-    events: Vec<LinkEvent>,
+    counts: (u64, u64), // steps, commands
 }
 
 impl DroneCanSession {
@@ -297,11 +296,10 @@ impl DroneCanSession {
             kinds_seen: Default::default(),
             kinds_since_imu: Default::default(),
             peer_node: None,
-            lost: false,
+            watch: LossWatch::default(),
             last_answer: Instant::now(),
             rtts_us: Vec::new(),
-            counts: (0, 0, 0, 0),
-            events: Vec::new(),
+            counts: (0, 0),
         }
     }
 
@@ -463,7 +461,7 @@ impl DroneCanSession {
             _ => false,
         };
         if changed {
-            self.counts.3 += 1;
+            self.counts.1 += 1;
             self.kinds_seen.insert(t.data_type_id);
             self.kinds_since_imu.insert(t.data_type_id);
             self.commanded_since_imu = self.kinds_since_imu.is_superset(&self.kinds_seen);
@@ -472,11 +470,6 @@ impl DroneCanSession {
                 self.rtts_us.push(sent.elapsed().as_secs_f64() * 1e6);
             }
         }
-    }
-
-    fn note(&mut self, t_s: f64, event: String) {
-        tracing::warn!(target: "hil", "t = {t_s:.3} s: {event}");
-        self.events.push(LinkEvent { t_s, event });
     }
 
     /// One controller step. Synchronous mode (lockstep, the default without
@@ -489,7 +482,7 @@ impl DroneCanSession {
             self.take(&f);
         }
         if self.session.lockstep && !self.commanded_since_imu {
-            let budget = if self.lost { self.session.retry } else { self.session.timeout };
+            let budget = if self.watch.lost { self.session.retry } else { self.session.timeout };
             let until = Instant::now() + budget;
             while !self.commanded_since_imu {
                 match tokio::time::timeout_at(until, self.port.recv()).await {
@@ -501,20 +494,16 @@ impl DroneCanSession {
         }
         let silent = self.last_answer.elapsed();
         let answered = if self.session.lockstep { self.commanded_since_imu } else { silent < self.session.timeout };
-        if !answered && !self.lost {
-            self.lost = true;
-            self.counts.1 += 1;
-            self.note(t_s, format!("no DroneCAN command for {silent:?}: failsafe {:?}", self.session.failsafe));
-            if self.session.failsafe == Failsafe::Abort {
+        let failsafe = self.session.failsafe;
+        let why = || format!("no DroneCAN command for {silent:?}");
+        match self.watch.check(t_s, answered, !answered, failsafe, why, "autopilot commanding again") {
+            Loss::Abort => {
                 return Err(DroneCanError::Lost { spec: self.port.name().into(), t_s, timeout: self.session.timeout });
             }
-        } else if answered && self.lost {
-            self.lost = false;
-            self.note(t_s, "autopilot commanding again".into());
-        }
-        if self.lost {
-            self.counts.2 += 1;
-            return Ok((if self.session.failsafe == Failsafe::Neutral { self.trim } else { self.last }, true));
+            Loss::Failsafe => {
+                return Ok((if failsafe == Failsafe::Neutral { self.trim } else { self.last }, true));
+            }
+            Loss::Fine => {}
         }
         Ok((self.last, false))
     }
@@ -531,9 +520,9 @@ impl DroneCanSession {
             self.port.tx_frames.load(Relaxed),
             self.port.rx_frames.load(Relaxed),
             self.rx.stats.errors,
-            self.counts.3,
             self.counts.1,
-            if self.lost { ", AUTOPILOT LOST (failsafe)" } else { "" }
+            self.watch.timeouts,
+            if self.watch.lost { ", AUTOPILOT LOST (failsafe)" } else { "" }
         )
     }
 
@@ -552,13 +541,13 @@ impl DroneCanSession {
             },
             steps: self.counts.0,
             retries: 0,
-            timeouts: self.counts.1,
-            failsafe_steps: self.counts.2,
+            timeouts: self.watch.timeouts,
+            failsafe_steps: self.watch.failsafe_steps,
             stale_actuators: 0,
             rtt_median_us,
             rtt_p99_us,
             rtt_max_us,
-            events: self.events.clone(),
+            events: self.watch.events.clone(),
         }
     }
 }

@@ -14,7 +14,7 @@
 
 pub mod frame;
 
-use crate::session::{Failsafe, LinkEvent, LinkReport, SessionConfig};
+use crate::session::{Failsafe, LinkReport, Loss, LossWatch, SessionConfig};
 use frame::{FrameParser, FrameStats, Received};
 use mavlink::MavHeader;
 use mavlink::dialects::common::{
@@ -306,7 +306,7 @@ pub struct MavSession {
     trim: ActuatorCommand,
     last: ActuatorCommand,
     lockstep_seen: bool,
-    lost: bool,
+    watch: LossWatch,
     last_answer: Instant,
     pending_sensor_sent: Option<Instant>,
     answered_since_sensor: bool,
@@ -316,8 +316,7 @@ pub struct MavSession {
     fresh: HilSensorUpdatedFlags,
     last_position: Option<(f64, f64)>,
     rtts_us: Vec<f64>,
-    counts: (u64, u64, u64, u64), // steps, timeouts, failsafe steps, hil_sensor sent
-    events: Vec<LinkEvent>,
+    counts: (u64, u64), // steps, HIL_SENSOR sent
     boot: Instant,
 }
 
@@ -360,7 +359,7 @@ impl MavSession {
             trim,
             last: trim,
             lockstep_seen: false,
-            lost: false,
+            watch: LossWatch::default(),
             last_answer: Instant::now(),
             pending_sensor_sent: None,
             answered_since_sensor: true,
@@ -370,8 +369,7 @@ impl MavSession {
             fresh: HilSensorUpdatedFlags::empty(),
             last_position: None,
             rtts_us: Vec::new(),
-            counts: (0, 0, 0, 0),
-            events: Vec::new(),
+            counts: (0, 0),
             boot: Instant::now(),
         })
     }
@@ -429,7 +427,7 @@ impl MavSession {
             fields_updated: fields,
         });
         if self.link.send(&msg).await {
-            self.counts.3 += 1;
+            self.counts.1 += 1;
             self.pending_sensor_sent = Some(Instant::now());
             self.answered_since_sensor = false;
         }
@@ -535,11 +533,6 @@ impl MavSession {
         self.link.send(&msg).await;
     }
 
-    fn note(&mut self, t_s: f64, event: String) {
-        tracing::warn!(target: "hil", "t = {t_s:.3} s: {event}");
-        self.events.push(LinkEvent { t_s, event });
-    }
-
     fn take(&mut self, r: &Received) -> bool {
         if let MavMessage::HIL_ACTUATOR_CONTROLS(a) = &r.message {
             self.last = self.mixer.apply(&a.controls);
@@ -561,9 +554,9 @@ impl MavSession {
         while let Some(r) = self.link.try_recv() {
             self.take(&r);
         }
-        let wait = self.cfg.lockstep && (self.lockstep_seen || self.counts.3 <= 1) && !self.answered_since_sensor;
+        let wait = self.cfg.lockstep && (self.lockstep_seen || self.counts.1 <= 1) && !self.answered_since_sensor;
         if wait {
-            let budget = if self.lost { self.cfg.retry } else { self.cfg.timeout };
+            let budget = if self.watch.lost { self.cfg.retry } else { self.cfg.timeout };
             let until = Instant::now() + budget;
             loop {
                 match tokio::time::timeout_at(until, self.link.recv()).await {
@@ -579,24 +572,15 @@ impl MavSession {
         }
         let silent = self.last_answer.elapsed();
         let answered = self.answered_since_sensor || !wait && silent < self.cfg.timeout;
-        if !answered && !self.lost && (wait || silent >= self.cfg.timeout) {
-            self.lost = true;
-            self.counts.1 += 1;
-            self.note(t_s, format!("no HIL_ACTUATOR_CONTROLS for {silent:?}: failsafe {:?}", self.cfg.failsafe));
-            if self.cfg.failsafe == Failsafe::Abort {
+        let failsafe = self.cfg.failsafe;
+        let lose = !answered && (wait || silent >= self.cfg.timeout);
+        let why = || format!("no HIL_ACTUATOR_CONTROLS for {silent:?}");
+        match self.watch.check(t_s, answered, lose, failsafe, why, "autopilot answering again") {
+            Loss::Abort => {
                 return Err(MavError::Lost { spec: self.link.name().into(), t_s, timeout: self.cfg.timeout });
             }
-        } else if answered && self.lost {
-            self.lost = false;
-            self.note(t_s, "autopilot answering again".into());
-        }
-        if self.lost {
-            self.counts.2 += 1;
-            let cmd = match self.cfg.failsafe {
-                Failsafe::Neutral => self.trim,
-                _ => self.last,
-            };
-            return Ok((cmd, true));
+            Loss::Failsafe => return Ok((if failsafe == Failsafe::Neutral { self.trim } else { self.last }, true)),
+            Loss::Fine => {}
         }
         Ok((self.last, false))
     }
@@ -609,8 +593,8 @@ impl MavSession {
             c.tx_frames,
             c.parser.frames_ok,
             c.parser.crc_errors,
-            self.counts.1,
-            if self.lost { ", AUTOPILOT LOST (failsafe)" } else { "" }
+            self.watch.timeouts,
+            if self.watch.lost { ", AUTOPILOT LOST (failsafe)" } else { "" }
         )
     }
 
@@ -632,13 +616,13 @@ impl MavSession {
             },
             steps: self.counts.0,
             retries: 0,
-            timeouts: self.counts.1,
-            failsafe_steps: self.counts.2,
+            timeouts: self.watch.timeouts,
+            failsafe_steps: self.watch.failsafe_steps,
             stale_actuators: 0,
             rtt_median_us,
             rtt_p99_us,
             rtt_max_us,
-            events: self.events.clone(),
+            events: self.watch.events.clone(),
         }
     }
 
