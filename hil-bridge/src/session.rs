@@ -491,3 +491,25 @@ impl Session {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loss_watch_counts_a_loss_once_applies_the_failsafe_and_notes_the_recovery() {
+        let mut w = LossWatch::default();
+        let why = || "no answer".to_owned();
+        assert_eq!(w.check(0.0, true, false, Failsafe::Hold, why, "back"), Loss::Fine);
+        assert_eq!(w.check(1.0, false, true, Failsafe::Hold, why, "back"), Loss::Failsafe);
+        assert_eq!(w.check(2.0, false, true, Failsafe::Hold, why, "back"), Loss::Failsafe);
+        assert_eq!(w.check(3.0, true, false, Failsafe::Hold, why, "back"), Loss::Fine);
+        assert_eq!((w.timeouts, w.failsafe_steps, w.lost), (1, 2, false));
+        let events: Vec<_> = w.events.iter().map(|e| (e.t_s, e.event.as_str())).collect();
+        assert_eq!(events, [(1.0, "no answer: failsafe Hold"), (3.0, "back")]);
+        // Silence that does not count as a loss yet changes nothing.
+        assert_eq!(w.check(4.0, false, false, Failsafe::Hold, why, "back"), Loss::Fine);
+        assert_eq!(w.check(5.0, false, true, Failsafe::Abort, why, "back"), Loss::Abort);
+        assert_eq!(w.timeouts, 2);
+    }
+}
