@@ -1,6 +1,18 @@
 //! The thesis's image processing: detection, segmentation and tracking of
 //! intruders (3.5, 3.6), bearing and subtended angle (3.3), wingtips and the
-//! relative direction angle (chapter 4), camera rotation estimation (chapter 5).
+//! relative direction angle (chapter 4).
 //!
-//! Not implemented yet — the vision issues fill this crate. `saa-sim run`
-//! reports detection fields as null until then.
+//! No dependency on the renderer: frames come in as 8-bit grayscale images,
+//! cameras as pinhole intrinsics and rotations, so the same code runs on
+//! rendered frames, image files and a real camera's video.
+
+pub mod alpha;
+pub mod components;
+pub mod filter;
+pub mod image;
+pub mod segment;
+
+pub use alpha::{AlphaAverage, Unobservable, relative_direction_angle};
+pub use filter::Polarity;
+pub use image::{GrayImage, Rect};
+pub use segment::{Detection, Detector, DetectorConfig, SearchPlan};

@@ -1,0 +1,315 @@
+//! Pre-filter (eq 3.10) and the space-variant adaptive threshold (thesis 3.5,
+//! 3.6.1), in fixed point so that one 2200×1100 frame takes a few ms on one core.
+
+use crate::image::{GrayImage, Rect};
+
+/// The normalised 3-tap Gaussian of eq 3.10 (the 3×3 kernel is its outer
+/// product) in 1/256 units: `[a, b, a]` with `2a + b = 256`.
+pub fn gaussian_taps(sigma: f64) -> [u32; 3] {
+    let s = sigma.max(1e-3);
+    let e = (-1.0 / (2.0 * s * s)).exp();
+    let a = (256.0 * e / (1.0 + 2.0 * e)).round() as u32;
+    [a, 256 - 2 * a, a]
+}
+
+/// 3×3 Gaussian low-pass (eq 3.10) with σ, borders reflected (OpenCV's
+/// BORDER_REFLECT_101, so the output matches `cv2.GaussianBlur` within one level).
+pub fn gaussian3(src: &GrayImage, sigma: f64, dst: &mut GrayImage) {
+    let (w, h) = (src.width, src.height);
+    if dst.width != w || dst.height != h {
+        *dst = GrayImage::new(w, h);
+    }
+    if w == 0 || h == 0 {
+        return;
+    }
+    let [a, b, _] = gaussian_taps(sigma);
+    let mut vert = vec![0u32; w + 2];
+    for y in 0..h {
+        let up = if y == 0 { (h > 1) as usize } else { y - 1 };
+        let down = if y + 1 == h { y.saturating_sub(1) } else { y + 1 };
+        let (ru, rc, rd) = (src.row(up), src.row(y), src.row(down));
+        for x in 0..w {
+            vert[x + 1] = a * (u32::from(ru[x]) + u32::from(rd[x])) + b * u32::from(rc[x]);
+        }
+        vert[0] = vert[if w > 1 { 2 } else { 1 }];
+        vert[w + 1] = vert[if w > 1 { w - 1 } else { 1 }];
+        let out = &mut dst.data[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let v = a * (vert[x] + vert[x + 2]) + b * vert[x + 1];
+            *o = ((v + (1 << 15)) >> 16) as u8;
+        }
+    }
+}
+
+/// Which side of the local mean counts as an object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Polarity {
+    /// Darker than the local mean by more than the offset.
+    Dark,
+    /// Brighter than the local mean by more than the offset.
+    Bright,
+    /// Either.
+    Both,
+}
+
+/// One horizontal run of set pixels `[x0, x1)` on row `y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    pub y: u32,
+    pub x0: u32,
+    pub x1: u32,
+}
+
+/// Reusable buffers of the adaptive threshold.
+#[derive(Debug, Default, Clone)]
+pub struct ThresholdScratch {
+    colsum: Vec<u32>,
+    padded: Vec<u32>,
+    sums: Vec<u32>,
+    mask: Vec<u8>,
+}
+
+/// Space-variant adaptive threshold: a pixel is set when it differs from the
+/// mean of the `window × window` box around it (borders replicated, as
+/// OpenCV's `adaptiveThreshold`) by more than `offset` on the `polarity` side.
+/// Only `area` is scanned; the box still sees the pixels around it. The set
+/// pixels come out as runs, row by row, appended to `runs`.
+pub fn adaptive_threshold_runs(
+    img: &GrayImage,
+    area: Rect,
+    window: usize,
+    offset: u8,
+    polarity: Polarity,
+    scratch: &mut ThresholdScratch,
+    runs: &mut Vec<Run>,
+) {
+    let area = area.clip(img.width, img.height);
+    if area.is_empty() {
+        return;
+    }
+    let (w, h) = (img.width, img.height);
+    let r = window.max(1) / 2;
+    let k = 2 * r + 1;
+    let box_area = (k * k) as u32;
+    let c = u32::from(offset) * box_area;
+    // Columns the horizontal box reads: the area plus r each side (replicated).
+    let cx0 = area.x0.saturating_sub(r);
+    let cx1 = (area.x1 + r).min(w);
+    let ncols = cx1 - cx0;
+    scratch.colsum.clear();
+    scratch.colsum.resize(ncols, 0);
+    let aw = area.width();
+    scratch.padded.resize(aw + 2 * r, 0);
+    scratch.sums.resize(aw, 0);
+    scratch.mask.resize(aw, 0);
+    let clamp_row = |y: isize| y.clamp(0, h as isize - 1) as usize;
+    // Column sums over rows y0 - r ..= y0 + r (replicated at the edges).
+    for dy in -(r as isize)..=(r as isize) {
+        let row = &img.row(clamp_row(area.y0 as isize + dy))[cx0..cx1];
+        for (s, &p) in scratch.colsum.iter_mut().zip(row) {
+            *s += u32::from(p);
+        }
+    }
+    for y in area.y0..area.y1 {
+        if y > area.y0 {
+            let leave = &img.row(clamp_row(y as isize - r as isize - 1))[cx0..cx1];
+            let enter = &img.row(clamp_row(y as isize + r as isize))[cx0..cx1];
+            for ((s, &l), &e) in scratch.colsum.iter_mut().zip(leave).zip(enter) {
+                *s = *s + u32::from(e) - u32::from(l);
+            }
+        }
+        // Horizontal box over the column sums, replicated past the image edge.
+        let padded = &mut scratch.padded;
+        for (i, p) in padded.iter_mut().enumerate() {
+            let x = (area.x0 as isize + i as isize - r as isize).clamp(0, w as isize - 1) as usize;
+            *p = scratch.colsum[x - cx0];
+        }
+        let mut s: u32 = padded[..k].iter().sum();
+        for x in 0..aw {
+            scratch.sums[x] = s;
+            if x + k < padded.len() {
+                s = s + padded[x + k] - padded[x];
+            }
+        }
+        let px = &img.row(y)[area.x0..area.x1];
+        let sums = &scratch.sums;
+        let mask = &mut scratch.mask;
+        match polarity {
+            Polarity::Dark => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    *m = u8::from(u32::from(p) * box_area + c < s);
+                }
+            }
+            Polarity::Bright => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    *m = u8::from(u32::from(p) * box_area > s + c);
+                }
+            }
+            Polarity::Both => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    let v = u32::from(p) * box_area;
+                    *m = u8::from(v + c < s) | u8::from(v > s + c);
+                }
+            }
+        }
+        push_runs(mask, y as u32, area.x0 as u32, runs);
+    }
+}
+
+/// Appends the runs of non-zero bytes of one mask row (skipping empty stretches 8 bytes at a time).
+fn push_runs(mask: &[u8], y: u32, x_offset: u32, runs: &mut Vec<Run>) {
+    let n = mask.len();
+    let mut x = 0;
+    while x < n {
+        if x + 8 <= n {
+            let word = u64::from_ne_bytes(mask[x..x + 8].try_into().unwrap_or([0; 8]));
+            if word == 0 {
+                x += 8;
+                continue;
+            }
+        }
+        if mask[x] == 0 {
+            x += 1;
+            continue;
+        }
+        let start = x;
+        while x < n && mask[x] != 0 {
+            x += 1;
+        }
+        runs.push(Run { y, x0: start as u32 + x_offset, x1: x as u32 + x_offset });
+    }
+}
+
+/// Box mean of a small image (borders replicated), for the ROI thresholds.
+pub fn box_mean(img: &GrayImage, window: usize) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
+    let r = (window.max(1) / 2) as isize;
+    let k = (2 * r + 1) as f32;
+    let mut tmp = vec![0f32; w * h];
+    for y in 0..h {
+        let row = img.row(y);
+        for x in 0..w {
+            let mut s = 0u32;
+            for dx in -r..=r {
+                s += u32::from(row[(x as isize + dx).clamp(0, w as isize - 1) as usize]);
+            }
+            tmp[y * w + x] = s as f32;
+        }
+    }
+    let mut out = vec![0f32; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = 0f32;
+            for dy in -r..=r {
+                s += tmp[(y as isize + dy).clamp(0, h as isize - 1) as usize * w + x];
+            }
+            out[y * w + x] = s / (k * k);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn naive_mean(img: &GrayImage, x: usize, y: usize, r: isize) -> f64 {
+        let mut s = 0.0;
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let xx = (x as isize + dx).clamp(0, img.width as isize - 1) as usize;
+                let yy = (y as isize + dy).clamp(0, img.height as isize - 1) as usize;
+                s += f64::from(img.get(xx, yy));
+            }
+        }
+        s / ((2 * r + 1) * (2 * r + 1)) as f64
+    }
+
+    fn noise_image(w: usize, h: usize, seed: u32) -> GrayImage {
+        let mut s = seed;
+        let data = (0..w * h)
+            .map(|_| {
+                s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (s >> 24) as u8
+            })
+            .collect();
+        GrayImage::from_vec(w, h, data).unwrap_or_else(|| GrayImage::new(w, h))
+    }
+
+    #[test]
+    fn taps_follow_eq_3_10() {
+        let [a, b, c] = gaussian_taps(0.8);
+        assert_eq!(a, c);
+        assert_eq!(a * 2 + b, 256);
+        let e = (-1.0f64 / (2.0 * 0.64)).exp();
+        assert!((f64::from(a) / 256.0 - e / (1.0 + 2.0 * e)).abs() < 0.5 / 256.0);
+    }
+
+    #[test]
+    fn gaussian_keeps_flat_images_and_matches_the_direct_sum() {
+        let img = noise_image(37, 23, 7);
+        let mut out = GrayImage::new(0, 0);
+        gaussian3(&img, 1.0, &mut out);
+        let [a, b, _] = gaussian_taps(1.0);
+        let t = [a, b, a];
+        let refl = |i: isize, n: usize| -> usize {
+            if i < 0 {
+                1
+            } else if i as usize >= n {
+                n - 2
+            } else {
+                i as usize
+            }
+        };
+        for y in 0..23 {
+            for x in 0..37 {
+                let mut s = 0u32;
+                for dy in 0..3 {
+                    for dx in 0..3 {
+                        let xx = refl(x as isize + dx as isize - 1, 37);
+                        let yy = refl(y as isize + dy as isize - 1, 23);
+                        s += t[dx] * t[dy] * u32::from(img.get(xx, yy));
+                    }
+                }
+                assert_eq!(out.get(x, y), ((s + (1 << 15)) >> 16) as u8, "at {x},{y}");
+            }
+        }
+        let flat = GrayImage::from_vec(5, 4, vec![77; 20]).unwrap_or_else(|| GrayImage::new(5, 4));
+        gaussian3(&flat, 0.8, &mut out);
+        assert!(out.data.iter().all(|&v| v == 77));
+    }
+
+    #[test]
+    fn threshold_runs_match_a_naive_box_mean_inside_any_area() {
+        let img = noise_image(50, 31, 3);
+        for (area, window, offset, pol) in [
+            (img.rect(), 7, 20u8, Polarity::Dark),
+            (Rect { x0: 5, y0: 3, x1: 40, y1: 29 }, 5, 10, Polarity::Bright),
+            (Rect { x0: 0, y0: 10, x1: 13, y1: 31 }, 15, 30, Polarity::Both),
+        ] {
+            let mut runs = Vec::new();
+            adaptive_threshold_runs(&img, area, window, offset, pol, &mut ThresholdScratch::default(), &mut runs);
+            let mut set = vec![false; 50 * 31];
+            for r in &runs {
+                for x in r.x0..r.x1 {
+                    set[r.y as usize * 50 + x as usize] = true;
+                }
+            }
+            for y in 0..31 {
+                for x in 0..50 {
+                    let m = naive_mean(&img, x, y, (window / 2) as isize);
+                    let p = f64::from(img.get(x, y));
+                    let o = f64::from(offset);
+                    let want = area.contains(x, y)
+                        && match pol {
+                            Polarity::Dark => p < m - o,
+                            Polarity::Bright => p > m + o,
+                            Polarity::Both => p < m - o || p > m + o,
+                        };
+                    assert_eq!(set[y * 50 + x], want, "{x},{y} window {window}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,367 @@
+//! Detection and segmentation (thesis Fig 3.9 / 3.16): pre-filter, adaptive
+//! threshold over the frame or foveal windows, centroids of the objects, ROI
+//! windows, dark and bright thresholds inside each ROI, OR, closing,
+//! reconstruction seeded by the binary ROI, and the silhouette's measures.
+
+use crate::components::{Component, label_runs};
+use crate::filter::{Polarity, Run, ThresholdScratch, adaptive_threshold_runs, box_mean, gaussian3};
+use crate::image::{GrayImage, Rect};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the detection chain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectorConfig {
+    /// σ of the 3×3 Gaussian pre-filter (eq 3.10), px.
+    pub sigma_px: f64,
+    /// Side of the adaptive threshold's box, px (odd).
+    pub window_px: usize,
+    /// Full-frame threshold: grey levels away from the local mean.
+    pub offset: u8,
+    /// Which side of the local mean the full-frame threshold keeps.
+    pub polarity: Polarity,
+    /// ROI dark/bright thresholds: grey levels away from the ROI's local mean.
+    pub roi_offset: u8,
+    /// Margin around the previous wingspan that sizes the ROI (thesis: 20 px).
+    pub roi_margin_px: usize,
+    /// Objects larger than this (either side, px) are background structure.
+    pub max_size_px: u32,
+    /// At most this many objects per frame are segmented (largest first).
+    pub max_candidates: usize,
+    /// Eq 4.10 refinement radius, px.
+    pub refine_radius_px: usize,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        Self {
+            sigma_px: 0.8,
+            window_px: 15,
+            offset: 6,
+            polarity: Polarity::Both,
+            roi_offset: 3,
+            roi_margin_px: 20,
+            max_size_px: 400,
+            max_candidates: 48,
+            refine_radius_px: 1,
+        }
+    }
+}
+
+/// One segmented object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Detection {
+    /// Contrast-weighted centroid of the silhouette, px (pixel centres at integers).
+    pub centroid_px: [f64; 2],
+    /// Binary centroid of the silhouette, px.
+    pub binary_centroid_px: [f64; 2],
+    /// Inclusive bounds of the silhouette (x_min, y_min, x_max, y_max), px.
+    pub bbox_px: [u32; 4],
+    pub pixels: u32,
+    /// Left and right wingtip after the eq 4.10 refinement, px.
+    pub wingtips_px: [[f64; 2]; 2],
+    /// Sub-pixel distance between the wingtips' outer edges, px.
+    pub span_px: f64,
+    /// Mean absolute difference from the background, grey levels.
+    pub contrast: f64,
+    /// Darker or brighter than the background, by the summed contrast.
+    pub polarity: Polarity,
+    /// The ROI window it was segmented in.
+    pub roi: Rect,
+}
+
+/// The detector's state and buffers; one per camera.
+#[derive(Debug, Clone, Default)]
+pub struct Detector {
+    pub config: DetectorConfig,
+    filtered: GrayImage,
+    scratch: ThresholdScratch,
+    runs: Vec<Run>,
+}
+
+/// Hints for one frame: where to look and what is known.
+#[derive(Debug, Clone, Default)]
+pub struct SearchPlan {
+    /// Areas for the first threshold; empty = the full frame.
+    pub areas: Vec<Rect>,
+    /// Previous wingspans, px, near a position: the ROI is sized from them.
+    pub span_hints: Vec<([f64; 2], f64)>,
+}
+
+impl Detector {
+    pub fn new(config: DetectorConfig) -> Self {
+        Self { config, ..Self::default() }
+    }
+
+    /// The pre-filtered image of the last frame.
+    pub fn filtered(&self) -> &GrayImage {
+        &self.filtered
+    }
+
+    /// Detects and segments the objects of one frame. `keep` sees each
+    /// thresholded object's centroid and may reject it (e.g. below the horizon).
+    pub fn detect(&mut self, img: &GrayImage, plan: &SearchPlan, keep: impl Fn([f64; 2]) -> bool) -> Vec<Detection> {
+        gaussian3(img, self.config.sigma_px, &mut self.filtered);
+        let areas = if plan.areas.is_empty() { vec![img.rect()] } else { merge_overlapping(&plan.areas) };
+        let mut candidates: Vec<(Component, Vec<Run>)> = Vec::new();
+        for area in areas {
+            self.runs.clear();
+            adaptive_threshold_runs(
+                &self.filtered,
+                area,
+                self.config.window_px,
+                self.config.offset,
+                self.config.polarity,
+                &mut self.scratch,
+                &mut self.runs,
+            );
+            for c in label_runs(&self.runs) {
+                if c.width() > self.config.max_size_px || c.height() > self.config.max_size_px || !keep(c.centroid_px)
+                {
+                    continue;
+                }
+                let runs = c.runs.iter().map(|&i| self.runs[i as usize]).collect();
+                candidates.push((c, runs));
+            }
+        }
+        candidates.sort_by(|a, b| b.0.pixels.cmp(&a.0.pixels).then(a.0.y_min.cmp(&b.0.y_min)));
+        candidates.truncate(self.config.max_candidates);
+        let mut out: Vec<Detection> = Vec::new();
+        for (c, runs) in &candidates {
+            let span_hint = plan
+                .span_hints
+                .iter()
+                .filter(|(p, _)| (p[0] - c.centroid_px[0]).hypot(p[1] - c.centroid_px[1]) < 30.0)
+                .map(|h| h.1)
+                .fold(0.0f64, f64::max);
+            let size = f64::from(c.width().max(c.height())).max(span_hint);
+            let half = size / 2.0 + self.config.roi_margin_px as f64;
+            let roi = Rect::around(c.centroid_px[0], c.centroid_px[1], half, half, img.width, img.height);
+            let Some(d) = segment_roi(img, &self.filtered, roi, runs, &self.config) else { continue };
+            // Two objects of the first threshold may reconstruct to one silhouette.
+            if out.iter().any(|o| same_object(o, &d)) {
+                continue;
+            }
+            out.push(d);
+        }
+        out
+    }
+}
+
+fn same_object(a: &Detection, b: &Detection) -> bool {
+    let inside = |p: [f64; 2], bb: [u32; 4]| {
+        p[0] >= f64::from(bb[0]) - 0.5
+            && p[0] <= f64::from(bb[2]) + 0.5
+            && p[1] >= f64::from(bb[1]) - 0.5
+            && p[1] <= f64::from(bb[3]) + 0.5
+    };
+    inside(a.centroid_px, b.bbox_px) || inside(b.centroid_px, a.bbox_px)
+}
+
+/// Overlapping windows become their bounding rectangle (runs must not repeat).
+fn merge_overlapping(areas: &[Rect]) -> Vec<Rect> {
+    let mut out: Vec<Rect> = Vec::new();
+    for &a in areas.iter().filter(|a| !a.is_empty()) {
+        let mut cur = a;
+        loop {
+            let hit = out.iter().position(|o| o.x0 < cur.x1 && cur.x0 < o.x1 && o.y0 < cur.y1 && cur.y0 < o.y1);
+            match hit {
+                Some(i) => {
+                    let o = out.swap_remove(i);
+                    cur = Rect { x0: o.x0.min(cur.x0), y0: o.y0.min(cur.y0), x1: o.x1.max(cur.x1), y1: o.y1.max(cur.y1) };
+                }
+                None => break,
+            }
+        }
+        out.push(cur);
+    }
+    out.sort_by_key(|r| (r.y0, r.x0));
+    out
+}
+
+/// 3×3 binary dilation (`grow`) or erosion (`!grow`; outside counts as set).
+fn morph3(mask: &[bool], w: usize, h: usize, grow: bool) -> Vec<bool> {
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut any = false;
+            let mut all = true;
+            for dy in -1isize..=1 {
+                for dx in -1isize..=1 {
+                    let (xx, yy) = (x as isize + dx, y as isize + dy);
+                    let v = if xx < 0 || yy < 0 || xx >= w as isize || yy >= h as isize {
+                        !grow
+                    } else {
+                        mask[yy as usize * w + xx as usize]
+                    };
+                    any |= v;
+                    all &= v;
+                }
+            }
+            out[y * w + x] = if grow { any } else { all };
+        }
+    }
+    out
+}
+
+/// The ROI chain on one object; `None` when nothing survives.
+fn segment_roi(
+    raw: &GrayImage,
+    filtered: &GrayImage,
+    roi: Rect,
+    object_runs: &[Run],
+    cfg: &DetectorConfig,
+) -> Option<Detection> {
+    let (w, h) = (roi.width(), roi.height());
+    if w == 0 || h == 0 {
+        return None;
+    }
+    let gray = filtered.crop(roi);
+    let mean = box_mean(&gray, cfg.window_px);
+    let off = f32::from(cfg.roi_offset);
+    // Darker and brighter pixels (the thesis thresholds the inverse image for the
+    // bright ones: the same as the other side of the local mean), OR-ed.
+    let or: Vec<bool> =
+        gray.data.iter().zip(&mean).map(|(&g, &m)| f32::from(g) < m - off || f32::from(g) > m + off).collect();
+    let closed = morph3(&morph3(&or, w, h, true), w, h, false);
+    // The binary ROI of this object seeds the reconstruction.
+    let mut marker = vec![false; w * h];
+    for r in object_runs {
+        let y = r.y as usize;
+        if y < roi.y0 || y >= roi.y1 {
+            continue;
+        }
+        for x in (r.x0 as usize).max(roi.x0)..(r.x1 as usize).min(roi.x1) {
+            marker[(y - roi.y0) * w + (x - roi.x0)] = true;
+        }
+    }
+    let allowed: Vec<bool> = closed.iter().zip(&marker).map(|(&c, &m)| c || m).collect();
+    let silhouette = reconstruct(&marker, &allowed, w, h);
+    let pixels = silhouette.iter().filter(|&&s| s).count() as u32;
+    if pixels == 0 {
+        return None;
+    }
+    // Background: the median of the ROI's raw pixels away from the silhouette.
+    let near = morph3(&morph3(&silhouette, w, h, true), w, h, true);
+    let mut bg: Vec<u8> = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            if !near[y * w + x] {
+                bg.push(raw.get(roi.x0 + x, roi.y0 + y));
+            }
+        }
+    }
+    let background = if bg.is_empty() {
+        f64::from(gray.data.iter().map(|&v| u32::from(v)).sum::<u32>()) / (w * h) as f64
+    } else {
+        let mid = bg.len() / 2;
+        f64::from(*bg.select_nth_unstable(mid).1)
+    };
+    // Contrast weights on the silhouette and its one-pixel ring (partial coverage).
+    let ring = morph3(&silhouette, w, h, true);
+    let mut weight = vec![0f64; w * h];
+    let (mut sw, mut swx, mut swy, mut signed) = (0.0, 0.0, 0.0, 0.0);
+    let (mut bx, mut by) = (0.0, 0.0);
+    let (mut x_min, mut y_min, mut x_max, mut y_max) = (usize::MAX, usize::MAX, 0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if silhouette[i] {
+                bx += x as f64;
+                by += y as f64;
+                x_min = x_min.min(x);
+                x_max = x_max.max(x);
+                y_min = y_min.min(y);
+                y_max = y_max.max(y);
+            }
+            if ring[i] {
+                let d = f64::from(raw.get(roi.x0 + x, roi.y0 + y)) - background;
+                weight[i] = d.abs();
+                signed += d;
+                sw += d.abs();
+                swx += d.abs() * x as f64;
+                swy += d.abs() * y as f64;
+            }
+        }
+    }
+    let n = f64::from(pixels);
+    let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
+    let centroid =
+        if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
+    let (tips, span) = wingtips(&silhouette, &weight, w, [x_min, x_max], cfg.refine_radius_px);
+    let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
+    Some(Detection {
+        centroid_px: centroid,
+        binary_centroid_px: binary_centroid,
+        bbox_px: [(roi.x0 + x_min) as u32, (roi.y0 + y_min) as u32, (roi.x0 + x_max) as u32, (roi.y0 + y_max) as u32],
+        pixels,
+        wingtips_px: [shift(tips[0]), shift(tips[1])],
+        span_px: span,
+        contrast: sw / f64::from(ring.iter().filter(|&&r| r).count() as u32).max(1.0),
+        polarity: if signed < 0.0 { Polarity::Dark } else { Polarity::Bright },
+        roi,
+    })
+}
+
+/// Binary reconstruction by dilation of `marker` under `mask` (8-connected):
+/// the mask's objects that contain a marker pixel.
+pub fn reconstruct(marker: &[bool], mask: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut out = vec![false; w * h];
+    let mut stack: Vec<usize> = marker.iter().enumerate().filter(|(i, m)| **m && mask[*i]).map(|(i, _)| i).collect();
+    for &i in &stack {
+        out[i] = true;
+    }
+    while let Some(i) = stack.pop() {
+        let (x, y) = ((i % w) as isize, (i / w) as isize);
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                let (xx, yy) = (x + dx, y + dy);
+                if xx < 0 || yy < 0 || xx >= w as isize || yy >= h as isize {
+                    continue;
+                }
+                let j = yy as usize * w + xx as usize;
+                if mask[j] && !out[j] {
+                    out[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Wingtips (thesis 4.2, 3): the silhouette's extreme columns, each tip's row
+/// refined by the grey-level weighted mean of eq 4.10 over ±`radius` rows;
+/// the outer edges placed sub-pixel by the tip column's share of the wing's
+/// contrast. Returns the tips (ROI coordinates) and the span between the edges.
+fn wingtips(silhouette: &[bool], weight: &[f64], w: usize, x_range: [usize; 2], radius: usize) -> ([[f64; 2]; 2], f64) {
+    let h = silhouette.len() / w;
+    let column = |x: usize| -> (f64, f64) {
+        // Σ weight and the weighted row over the column's silhouette pixels ± radius.
+        let rows: Vec<usize> = (0..h).filter(|&y| silhouette[y * w + x]).collect();
+        let (lo, hi) = (rows.first().copied().unwrap_or(0), rows.last().copied().unwrap_or(0));
+        let (lo, hi) = (lo.saturating_sub(radius), (hi + radius).min(h - 1));
+        let (mut s, mut sy) = (0.0, 0.0);
+        for y in lo..=hi {
+            s += weight[y * w + x];
+            sy += weight[y * w + x] * y as f64;
+        }
+        let mid = rows.iter().sum::<usize>() as f64 / rows.len().max(1) as f64;
+        (s, if s > 0.0 { sy / s } else { mid })
+    };
+    let [x0, x1] = x_range;
+    let (s0, y0) = column(x0);
+    let (s1, y1) = column(x1);
+    // The wing's contrast per column: the median over the inner columns.
+    let mut inner: Vec<f64> = (x0 + 1..x1).map(|x| column(x).0).collect();
+    let reference = if inner.is_empty() {
+        s0.max(s1)
+    } else {
+        let mid = inner.len() / 2;
+        *inner.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    let cover = |s: f64| if reference > 0.0 { (s / reference).clamp(0.0, 1.0) } else { 1.0 };
+    let left = x0 as f64 + 0.5 - cover(s0);
+    let right = x1 as f64 - 0.5 + cover(s1);
+    ([[left, y0], [right, y1]], (right - left).max(0.0))
+}
