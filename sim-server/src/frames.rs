@@ -81,8 +81,12 @@ pub struct FrameRecorder {
     cameras: Vec<Camera>,
     effects: render::SensorEffects,
     seed: u64,
-    request: FrameRequest,
+    /// Frames to write; `None` when frames are rendered only for the vision pipeline.
+    request: Option<FrameRequest>,
     next: u64,
+    /// Frames for the vision pipeline: their period and the next one's index.
+    vision_period_s: Option<f64>,
+    next_vision: u64,
     frames: u64,
     truth_log: Option<std::io::BufWriter<std::fs::File>>,
     topics: Vec<&'static str>,
@@ -116,14 +120,15 @@ impl FrameRecorder {
         scenario_path: &Path,
         seed: u64,
         ground_down_m: f64,
-        request: FrameRequest,
+        request: Option<FrameRequest>,
+        vision_period_s: Option<f64>,
     ) -> Result<Self> {
         let cameras = s.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
         let mesh = intruder_mesh(s, scenario_path).map_err(|m| SimError::Setup(format!("render.model: {m}")))?;
         let renderer = Renderer::new(&s.scene, seed, mesh, ground_down_m)
             .map_err(|e| SimError::Setup(format!("renderer: {e}")))?;
         let mut truth_log = None;
-        if let FrameSink::Sequence(dir) = &request.sink {
+        if let Some(FrameRequest { sink: FrameSink::Sequence(dir), .. }) = &request {
             for c in &cameras {
                 let d = dir.join(&c.name);
                 std::fs::create_dir_all(&d).map_err(|source| SimError::Io { path: d.clone(), source })?;
@@ -142,6 +147,8 @@ impl FrameRecorder {
             seed,
             request,
             next: 0,
+            vision_period_s,
+            next_vision: 0,
             frames: 0,
             truth_log,
             topics,
@@ -153,22 +160,31 @@ impl FrameRecorder {
         self.renderer.adapter_name()
     }
 
-    /// Whether a frame is due at `t_s` (an FDM tick); `last` marks the run's final tick.
-    pub fn due(&self, t_s: f64, last: bool) -> bool {
-        match self.request.schedule {
-            FrameSchedule::Every { period_s } => t_s + 1e-9 >= self.next as f64 * period_s,
-            FrameSchedule::At { t_s: at } => self.frames == 0 && (t_s + 1e-9 >= at || last),
-        }
+    pub fn cameras(&self) -> &[Camera] {
+        &self.cameras
     }
 
-    /// Renders every camera for this instant and writes the frames.
+    /// Whether a frame is due at `t_s` (an FDM tick) for writing and for the
+    /// vision pipeline; `last` marks the run's final tick.
+    pub fn due(&self, t_s: f64, last: bool) -> (bool, bool) {
+        let write = self.request.as_ref().is_some_and(|r| match r.schedule {
+            FrameSchedule::Every { period_s } => t_s + 1e-9 >= self.next as f64 * period_s,
+            FrameSchedule::At { t_s: at } => self.next == 0 && (t_s + 1e-9 >= at || last),
+        });
+        let vision = self.vision_period_s.is_some_and(|p| t_s + 1e-9 >= self.next_vision as f64 * p);
+        (write, vision)
+    }
+
+    /// Renders every camera for this instant, writes the frames when `write`,
+    /// and returns them.
     pub fn record(
         &mut self,
         t: saa_types::SimTime,
         own: &OwnTruth,
         intruders: &[IntruderTruth],
+        (write, vision): (bool, bool),
         log: &mut crate::telemetry::Telemetry,
-    ) -> Result<()> {
+    ) -> Result<Vec<Frame>> {
         let t_s = t.seconds();
         let pose = BodyPose::from_euler(Vector3::from(own.pos_ned_m), own.euler_rad);
         let poses: Vec<IntruderPose> = intruders
@@ -187,12 +203,16 @@ impl FrameRecorder {
         for (k, f) in frames.iter_mut().enumerate() {
             self.effects.apply(&mut f.pixels, f.width, f.height, f.color, self.seed, (self.frames << 8) | k as u64);
         }
+        if vision {
+            self.next_vision += 1;
+        }
+        let Some(request) = self.request.as_ref().filter(|_| write) else { return Ok(frames) };
         let n = self.frames;
         self.frames += 1;
         self.next += 1;
         let truths: Vec<&render::FrameTruth> = frames.iter().map(|f| &f.truth).collect();
         log.write("/camera/truth", t, &truths)?;
-        match &self.request.sink {
+        match &request.sink {
             FrameSink::Sequence(dir) => {
                 for f in &frames {
                     let p = dir.join(&f.truth.camera).join(format!("{n:06}.png"));
@@ -236,19 +256,23 @@ impl FrameRecorder {
                 }
             }
         }
-        Ok(())
+        Ok(frames)
     }
 
-    pub fn finish(mut self) -> Result<FramesReport> {
+    /// What was written; `None` when frames went only to the vision pipeline.
+    pub fn finish(mut self) -> Result<Option<FramesReport>> {
+        if self.request.is_none() {
+            return Ok(None);
+        }
         if let Some(w) = &mut self.truth_log {
             w.flush().map_err(|source| SimError::Io { path: PathBuf::from("frames/truth.jsonl"), source })?;
         }
-        Ok(FramesReport {
+        Ok(Some(FramesReport {
             adapter: self.renderer.adapter_name(),
             cameras: self.cameras.iter().map(|c| c.name.clone()).collect(),
             frames: self.frames,
             written_to: self.written,
-        })
+        }))
     }
 }
 

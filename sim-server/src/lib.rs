@@ -4,6 +4,7 @@
 //! The `saa-sim` binary (src/main.rs) is its command line.
 
 pub mod clock;
+pub mod detect;
 pub mod error;
 pub mod frames;
 pub mod intruder;
@@ -15,6 +16,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod summary;
 pub mod telemetry;
+pub mod vision;
 
 pub use error::{Result, SimError};
 pub use runner::{RunOptions, run};

@@ -58,6 +58,14 @@ enum Command {
         /// `mcap` (into telemetry.mcap) [default: the scenario's `[render] frames_to`].
         #[arg(long)]
         frames_to: Option<String>,
+        /// Do not run the vision pipeline (nor render the frames it needs).
+        #[arg(long)]
+        no_vision: bool,
+    },
+    /// The vision chain on image files.
+    Vision {
+        #[command(subcommand)]
+        command: VisionCommand,
     },
     /// Render every camera of the scenario's rig at one instant of the closed loop:
     /// FILE.png and FILE.json (ground truth), or FILE-<camera>.png/json for a rig.
@@ -85,6 +93,33 @@ enum Command {
     },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
+}
+
+#[derive(Subcommand, Debug)]
+enum VisionCommand {
+    /// Detect and segment aircraft in images (PNG, JPEG): one JSON line per
+    /// detection with its centroid, box, pixels, subtended angle, wingtips and α.
+    /// α assumes a level camera. Without intrinsics: a 60° horizontal field of view.
+    Detect {
+        /// Horizontal field of view, degrees (square pixels, centred principal point).
+        #[arg(long, conflicts_with_all = ["preset", "fx"])]
+        hfov_deg: Option<f64>,
+        /// A camera preset's intrinsics: orca, cam752, hd1080, fg2200.
+        #[arg(long, conflicts_with = "fx")]
+        preset: Option<String>,
+        /// Focal lengths and principal point, px (OpenCV convention).
+        #[arg(long, requires_all = ["fy", "cx", "cy"])]
+        fx: Option<f64>,
+        #[arg(long)]
+        fy: Option<f64>,
+        #[arg(long)]
+        cx: Option<f64>,
+        #[arg(long)]
+        cy: Option<f64>,
+        /// Images to process.
+        #[arg(required = true)]
+        images: Vec<PathBuf>,
+    },
 }
 
 fn init_logging(filter: Option<&str>) {
@@ -123,6 +158,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 out_dir: scratch.clone(),
                 seed,
                 frames: Some(FrameRequest { schedule: FrameSchedule::At { t_s: time }, sink: FrameSink::Single(out) }),
+                no_vision: true,
                 ..RunOptions::default()
             };
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -137,7 +173,19 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scenario, out, seed, fc, realtime, strict, json, frames_hz, frames_to } => {
+        Command::Vision { command: VisionCommand::Detect { hfov_deg, preset, fx, fy, cx, cy, images } } => {
+            use sim_server::detect::Intrinsics;
+            let intrinsics = match (hfov_deg, preset, fx, fy, cx, cy) {
+                (_, _, Some(fx), Some(fy), Some(cx), Some(cy)) => Intrinsics::Given { fx, fy, cx, cy },
+                (_, Some(p), ..) => Intrinsics::Preset(p),
+                (Some(h), ..) => Intrinsics::Hfov(h),
+                _ => Intrinsics::Hfov(60.0),
+            };
+            let mut out = std::io::stdout().lock();
+            sim_server::detect::detect_files(&images, &intrinsics, &mut out)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Run { scenario, out, seed, fc, realtime, strict, json, frames_hz, frames_to, no_vision } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
             let mut parsed = Scenario::parse(&text, &scenario)?;
@@ -171,6 +219,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 jsbsim_root: None,
                 stop: Some(stop),
                 frames: None,
+                no_vision,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

@@ -20,6 +20,7 @@ use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
+use crate::vision::{OwnEstimator, VisionRun};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
@@ -50,6 +51,8 @@ pub struct RunOptions {
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     /// Frames to render; default: the scenario's `[render] frames_hz` (none when 0).
     pub frames: Option<FrameRequest>,
+    /// Skip the vision pipeline (and the frames it needs) whatever `[vision]` says.
+    pub no_vision: bool,
 }
 
 #[derive(Serialize)]
@@ -225,10 +228,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     link_meta.insert("mode".into(), (if lockstep { "lockstep" } else { "realtime" }).into());
     log.metadata_unhashed("saa-hil.link", link_meta)?;
     let frame_request = opts.frames.clone().or_else(|| FrameRequest::from_scenario(scenario, &opts.out_dir));
-    let mut recorder = match frame_request {
-        Some(req) => {
+    let vision_on = scenario.vision.enabled && !opts.no_vision;
+    let vision_period_s = vision_on.then(|| 1.0 / scenario.vision.rate_hz);
+    let mut recorder = match (frame_request, vision_period_s) {
+        (None, None) => None,
+        (req, vision_period_s) => {
             let ground_down_m = origin.alt_m - scenario.scene.ground_alt_m;
-            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req).map_err(|e| match e {
+            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req, vision_period_s).map_err(|e| match e {
                 SimError::Setup(m) if m.starts_with("render.model: ") => {
                     located("render.model", m["render.model: ".len()..].to_owned())
                 }
@@ -239,8 +245,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             log.metadata_unhashed("saa-hil.render", m)?;
             Some(rec)
         }
-        None => None,
     };
+    let intruder_names: Vec<String> = intruders.iter().map(|i| i.name.clone()).collect();
+    let mut vision_run = match (&recorder, vision_on) {
+        (Some(rec), true) => Some(VisionRun::new(rec.cameras(), &scenario.vision, &intruder_names)),
+        _ => None,
+    };
+    let mut own_estimate = OwnEstimator::new(fc.autopilot.mag_field_ned_ut);
     let mut imu = Imu::new(sensors.imu.clone(), seed);
     let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
     let mut baro = Barometer::new(sensors.baro.clone(), seed);
@@ -304,34 +315,42 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
             }
-            if let Some(rec) = &mut recorder
-                && rec.due(t_s, tick >= end_tick)
-            {
-                rec.record(t, &truth, &intruder_truths, &mut log)?;
+            if let Some(rec) = &mut recorder {
+                let due = rec.due(t_s, tick >= end_tick);
+                if due.0 || due.1 {
+                    let frames = rec.record(t, &truth, &intruder_truths, due, &mut log)?;
+                    if let (true, Some(v)) = (due.1, &mut vision_run) {
+                        v.process(t, &frames, &own_estimate, scenario.scene.ground_alt_m, &intruder_truths, &mut log)?;
+                    }
+                }
             }
         }
 
         if groups[0].due(tick) {
             let s = imu.sample(t_s, &truth);
             log.write("/sensors/imu", t, &s)?;
+            own_estimate.imu(&s);
             controller.imu(&s).await;
             counts.imu_samples += 1;
         }
         if groups[1].due(tick) {
             let s = mag.sample(t_s, &truth);
             log.write("/sensors/mag", t, &s)?;
+            own_estimate.mag(&s);
             controller.mag(&s).await;
             counts.mag_samples += 1;
         }
         if groups[2].due(tick) {
             let s = baro.sample(t_s, &truth);
             log.write("/sensors/baro", t, &s)?;
+            own_estimate.baro(&s);
             controller.baro(&s).await;
             counts.baro_samples += 1;
         }
         if groups[3].due(tick) {
             let s = pitot.sample(t_s, &truth);
             log.write("/sensors/pitot", t, &s)?;
+            own_estimate.pitot(&s);
             controller.pitot(&s).await;
             counts.pitot_samples += 1;
         }
@@ -429,7 +448,15 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     #[allow(clippy::disallowed_methods)]
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
-    let frames = recorder.map(FrameRecorder::finish).transpose()?;
+    let frames = recorder.map(FrameRecorder::finish).transpose()?.flatten();
+    let vision = vision_run.map(VisionRun::finish);
+    // The first confirmed track on any intruder.
+    let first_confirmed = vision.as_ref().and_then(|v| {
+        v.intruders
+            .iter()
+            .filter_map(|i| Some((i.first_confirmed_t_s?, i.first_confirmed_range_m?)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    });
 
     let simulated_s = clock.time(tick.min(end_tick)).seconds();
     let overall = |f: fn(&Separation) -> (f64, f64)| {
@@ -486,8 +513,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         min_separation_vertical_t_s: minv.map(|m| m.1),
         nmac,
         well_clear_lost,
-        first_detection_t_s: None,
-        first_detection_range_m: None,
+        first_detection_t_s: first_confirmed.map(|f| f.0),
+        first_detection_range_m: first_confirmed.map(|f| f.1),
+        vision,
         avoidance_start_t_s: None,
         estimator_range_error_m: None,
         estimator_bearing_error_deg: None,

@@ -63,6 +63,8 @@ pub struct Summary {
     /// Filled once vision runs in the loop (detection issue); null until then.
     pub first_detection_t_s: Option<f64>,
     pub first_detection_range_m: Option<f64>,
+    /// The vision pipeline's counts and its scoring against the truth; absent when it did not run.
+    pub vision: Option<crate::vision::VisionReport>,
     /// Filled once avoidance runs in the loop (estimation/avoidance issue).
     pub avoidance_start_t_s: Option<f64>,
     pub estimator_range_error_m: Option<ErrorStats>,

@@ -186,25 +186,24 @@ pub fn box_mean(img: &GrayImage, window: usize) -> Vec<f32> {
     let (w, h) = (img.width, img.height);
     let r = (window.max(1) / 2) as isize;
     let k = (2 * r + 1) as f32;
-    let mut tmp = vec![0f32; w * h];
+    // Row box sums, then column box sums, with replicated borders.
+    let mut tmp = vec![0u32; w * h];
     for y in 0..h {
         let row = img.row(y);
-        for x in 0..w {
-            let mut s = 0u32;
-            for dx in -r..=r {
-                s += u32::from(row[(x as isize + dx).clamp(0, w as isize - 1) as usize]);
-            }
-            tmp[y * w + x] = s as f32;
+        let at = |x: isize| u32::from(row[x.clamp(0, w as isize - 1) as usize]);
+        let mut s: u32 = (-r..=r).map(at).sum();
+        for x in 0..w as isize {
+            tmp[y * w + x as usize] = s;
+            s = s + at(x + r + 1) - at(x - r);
         }
     }
     let mut out = vec![0f32; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let mut s = 0f32;
-            for dy in -r..=r {
-                s += tmp[(y as isize + dy).clamp(0, h as isize - 1) as usize * w + x];
-            }
-            out[y * w + x] = s / (k * k);
+    for x in 0..w {
+        let at = |y: isize| tmp[y.clamp(0, h as isize - 1) as usize * w + x];
+        let mut s: u32 = (-r..=r).map(at).sum();
+        for y in 0..h as isize {
+            out[y as usize * w + x] = s as f32 / (k * k);
+            s = s + at(y + r + 1) - at(y - r);
         }
     }
     out
@@ -235,6 +234,17 @@ mod tests {
             })
             .collect();
         GrayImage::from_vec(w, h, data).unwrap_or_else(|| GrayImage::new(w, h))
+    }
+
+    #[test]
+    fn box_mean_matches_the_naive_mean() {
+        let img = noise_image(19, 12, 5);
+        let m = box_mean(&img, 7);
+        for y in 0..12 {
+            for x in 0..19 {
+                assert!((f64::from(m[y * 19 + x]) - naive_mean(&img, x, y, 3)).abs() < 1e-3);
+            }
+        }
     }
 
     #[test]

@@ -42,7 +42,7 @@ impl Default for DetectorConfig {
             roi_offset: 3,
             roi_margin_px: 20,
             max_size_px: 400,
-            max_candidates: 48,
+            max_candidates: 100000,
             refine_radius_px: 1,
         }
     }
@@ -241,25 +241,69 @@ fn segment_roi(
     if pixels == 0 {
         return None;
     }
-    // Background: the median of the ROI's raw pixels away from the silhouette.
+    // The ROI holds the wingspan plus a margin: a silhouette that reaches its
+    // border is background structure (terrain, cloud edge) grown by the
+    // reconstruction, not an aircraft. The image's own edges do not count.
+    let touches = |x: usize, y: usize| {
+        (x == 0 && roi.x0 > 0)
+            || (y == 0 && roi.y0 > 0)
+            || (x + 1 == w && roi.x1 < raw.width)
+            || (y + 1 == h && roi.y1 < raw.height)
+    };
+    if (0..h).any(|y| (0..w).any(|x| silhouette[y * w + x] && touches(x, y))) {
+        return None;
+    }
+    // Background: per column, interpolated between the nearest pixels above
+    // and below that are clear of the silhouette (sky gradients, haze bands);
+    // the noise from the MAD of the same prediction on background pixels.
     let near = morph3(&morph3(&silhouette, w, h, true), w, h, true);
-    let mut bg: Vec<u8> = Vec::with_capacity(w * h);
-    for y in 0..h {
-        for x in 0..w {
+    let px = |x: usize, y: usize| f64::from(raw.get(roi.x0 + x, roi.y0 + y));
+    let mut bg_map = vec![0f64; w * h];
+    for x in 0..w {
+        let mut above: Option<usize> = None;
+        let mut below_of = vec![None; h];
+        let mut next = None;
+        for y in (0..h).rev() {
+            below_of[y] = next;
             if !near[y * w + x] {
-                bg.push(raw.get(roi.x0 + x, roi.y0 + y));
+                next = Some(y);
+            }
+        }
+        for y in 0..h {
+            let i = y * w + x;
+            bg_map[i] = if !near[i] {
+                px(x, y)
+            } else {
+                match (above, below_of[y]) {
+                    (Some(a), Some(b)) => px(x, a) + (px(x, b) - px(x, a)) * (y - a) as f64 / (b - a) as f64,
+                    (Some(a), None) => px(x, a),
+                    (None, Some(b)) => px(x, b),
+                    (None, None) => px(x, y),
+                }
+            };
+            if !near[i] {
+                above = Some(y);
             }
         }
     }
-    let background = if bg.is_empty() {
-        f64::from(gray.data.iter().map(|&v| u32::from(v)).sum::<u32>()) / (w * h) as f64
+    let mut residuals: Vec<f64> = Vec::with_capacity(w * h);
+    for y in 2..h.saturating_sub(2) {
+        for x in 0..w {
+            if !near[y * w + x] && !near[(y - 2) * w + x] && !near[(y + 2) * w + x] {
+                residuals.push((px(x, y) - (px(x, y - 2) + px(x, y + 2)) / 2.0).abs());
+            }
+        }
+    }
+    let noise_sigma = if residuals.is_empty() {
+        1.0
     } else {
-        let mid = bg.len() / 2;
-        f64::from(*bg.select_nth_unstable(mid).1)
+        let mid = residuals.len() / 2;
+        1.4826 * *residuals.select_nth_unstable_by(mid, f64::total_cmp).1 / 1.5f64.sqrt()
     };
-    // Contrast weights on the silhouette and its one-pixel ring (partial coverage).
+    let background = |x: usize, y: usize| bg_map[y * w + x];
+    let contrast: Vec<f64> = (0..w * h).map(|i| (px(i % w, i / w) - bg_map[i]).abs()).collect();
+    // Centroid weights: the silhouette and its one-pixel ring (partial coverage).
     let ring = morph3(&silhouette, w, h, true);
-    let mut weight = vec![0f64; w * h];
     let (mut sw, mut swx, mut swy, mut signed) = (0.0, 0.0, 0.0, 0.0);
     let (mut bx, mut by) = (0.0, 0.0);
     let (mut x_min, mut y_min, mut x_max, mut y_max) = (usize::MAX, usize::MAX, 0, 0);
@@ -275,8 +319,7 @@ fn segment_roi(
                 y_max = y_max.max(y);
             }
             if ring[i] {
-                let d = f64::from(raw.get(roi.x0 + x, roi.y0 + y)) - background;
-                weight[i] = d.abs();
+                let d = f64::from(raw.get(roi.x0 + x, roi.y0 + y)) - background(x, y);
                 signed += d;
                 sw += d.abs();
                 swx += d.abs() * x as f64;
@@ -288,7 +331,7 @@ fn segment_roi(
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
     let centroid =
         if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
-    let (tips, span) = wingtips(&silhouette, &weight, w, [x_min, x_max], cfg.refine_radius_px);
+    let (tips, span) = wingtips(&silhouette, &contrast, w, [x_min, x_max], noise_sigma, cfg.refine_radius_px);
     let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
     Some(Detection {
         centroid_px: centroid,
@@ -330,38 +373,55 @@ pub fn reconstruct(marker: &[bool], mask: &[bool], w: usize, h: usize) -> Vec<bo
     out
 }
 
-/// Wingtips (thesis 4.2, 3): the silhouette's extreme columns, each tip's row
-/// refined by the grey-level weighted mean of eq 4.10 over ±`radius` rows;
-/// the outer edges placed sub-pixel by the tip column's share of the wing's
-/// contrast. Returns the tips (ROI coordinates) and the span between the edges.
-fn wingtips(silhouette: &[bool], weight: &[f64], w: usize, x_range: [usize; 2], radius: usize) -> ([[f64; 2]; 2], f64) {
+/// Wingtips (thesis 4.2, 3): the silhouette's extreme columns; then, in the
+/// spirit of eq 4.10's refinement by the grey values, each tip is followed
+/// outward along its rows while the raw contrast stays above the noise (thin
+/// wing ends the thresholds lose), its outer edge placed sub-pixel by the
+/// last column's share of the next inner column's contrast, and its row set to
+/// the grey-level weighted mean of eq 4.10 over the tip column ± `radius`.
+/// Returns the tips (ROI coordinates) and the span between the outer edges.
+fn wingtips(
+    silhouette: &[bool],
+    contrast: &[f64],
+    w: usize,
+    x_range: [usize; 2],
+    noise_sigma: f64,
+    radius: usize,
+) -> ([[f64; 2]; 2], f64) {
     let h = silhouette.len() / w;
-    let column = |x: usize| -> (f64, f64) {
-        // Σ weight and the weighted row over the column's silhouette pixels ± radius.
+    let band_of = |x: usize| -> (usize, usize) {
         let rows: Vec<usize> = (0..h).filter(|&y| silhouette[y * w + x]).collect();
         let (lo, hi) = (rows.first().copied().unwrap_or(0), rows.last().copied().unwrap_or(0));
-        let (lo, hi) = (lo.saturating_sub(radius), (hi + radius).min(h - 1));
-        let (mut s, mut sy) = (0.0, 0.0);
-        for y in lo..=hi {
-            s += weight[y * w + x];
-            sy += weight[y * w + x] * y as f64;
-        }
-        let mid = rows.iter().sum::<usize>() as f64 / rows.len().max(1) as f64;
-        (s, if s > 0.0 { sy / s } else { mid })
+        (lo.saturating_sub(radius), (hi + radius).min(h - 1))
     };
+    let col = |x: usize, (lo, hi): (usize, usize)| (lo..=hi).map(|y| contrast[y * w + x]).sum::<f64>();
     let [x0, x1] = x_range;
-    let (s0, y0) = column(x0);
-    let (s1, y1) = column(x1);
-    // The wing's contrast per column: the median over the inner columns.
-    let mut inner: Vec<f64> = (x0 + 1..x1).map(|x| column(x).0).collect();
-    let reference = if inner.is_empty() {
-        s0.max(s1)
-    } else {
-        let mid = inner.len() / 2;
-        *inner.select_nth_unstable_by(mid, f64::total_cmp).1
+    let reach = x1 - x0 + 1;
+    let tip = |start: usize, outward: isize| -> [f64; 2] {
+        let band = band_of(start);
+        let n = (band.1 - band.0 + 1) as f64;
+        let threshold = 2.5 * noise_sigma * n.sqrt() + 1.0;
+        let mut end = start;
+        for step in 1..=reach {
+            let x = start as isize + outward * step as isize;
+            if x < 0 || x >= w as isize || col(x as usize, band) <= threshold {
+                break;
+            }
+            end = x as usize;
+        }
+        let inner = end as isize - outward;
+        let reference = if inner >= 0 && (inner as usize) < w { col(inner as usize, band) } else { 0.0 };
+        let cover = if reference > 0.0 { (col(end, band) / reference).clamp(0.0, 1.0) } else { 1.0 };
+        let edge = end as f64 + outward as f64 * (cover - 0.5);
+        // Eq 4.10 on the row of the tip column.
+        let (mut s, mut sy) = (0.0, 0.0);
+        for y in band.0..=band.1 {
+            s += contrast[y * w + end];
+            sy += contrast[y * w + end] * y as f64;
+        }
+        [edge, if s > 0.0 { sy / s } else { (band.0 + band.1) as f64 / 2.0 }]
     };
-    let cover = |s: f64| if reference > 0.0 { (s / reference).clamp(0.0, 1.0) } else { 1.0 };
-    let left = x0 as f64 + 0.5 - cover(s0);
-    let right = x1 as f64 - 0.5 + cover(s1);
-    ([[left, y0], [right, y1]], (right - left).max(0.0))
+    let left = tip(x0, -1);
+    let right = tip(x1, 1);
+    ([left, right], (right[0] - left[0]).max(0.0))
 }

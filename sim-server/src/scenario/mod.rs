@@ -87,6 +87,9 @@ pub struct Scenario {
     pub scene: render::SceneConfig,
     #[serde(default)]
     pub render: RenderConfig,
+    /// The detection and tracking chain on the rendered frames.
+    #[serde(default)]
+    pub vision: crate::vision::VisionConfig,
 }
 
 /// Where frames rendered during `run` go.
@@ -569,6 +572,9 @@ impl Scenario {
         }
         if let Err(m) = self.render.sensor.validate() {
             return prefixed("render.sensor", m);
+        }
+        if let Some((field, message)) = self.vision.check() {
+            return bad(&field, message);
         }
         if !(self.render.frames_hz.is_finite() && (0.0..=1000.0).contains(&self.render.frames_hz)) {
             return bad("render.frames_hz", format!("must be 0…1000, got {}", self.render.frames_hz));

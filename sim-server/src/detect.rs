@@ -1,0 +1,101 @@
+//! `saa-sim vision detect`: the detection chain on image files.
+
+use crate::error::{Result, SimError};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use vision::{Detector, GrayImage, PinholeCamera, SearchPlan};
+
+/// Where the camera model comes from.
+#[derive(Debug, Clone)]
+pub enum Intrinsics {
+    Hfov(f64),
+    Preset(String),
+    Given { fx: f64, fy: f64, cx: f64, cy: f64 },
+}
+
+impl Intrinsics {
+    /// The pinhole model for an image of this size.
+    pub fn camera(&self, width: u32, height: u32) -> Result<PinholeCamera> {
+        match self {
+            Intrinsics::Hfov(deg) => {
+                if !(deg.is_finite() && *deg > 0.0 && *deg < 180.0) {
+                    return Err(SimError::Setup(format!("--hfov-deg {deg}: must be in (0, 180)")));
+                }
+                Ok(PinholeCamera::from_hfov(width, height, deg.to_radians()))
+            }
+            Intrinsics::Preset(name) => {
+                let preset: render::Preset = serde_json::from_value(serde_json::Value::String(name.clone()))
+                    .map_err(|_| SimError::Setup(format!("--preset {name}: not one of orca, cam752, hd1080, fg2200")))?;
+                let cams = preset.cameras(render::ColorMode::Gray);
+                let c = cams.iter().find(|c| c.width == width && c.height == height).ok_or_else(|| {
+                    let sizes: Vec<String> = cams.iter().map(|c| format!("{}×{}", c.width, c.height)).collect();
+                    SimError::Setup(format!("--preset {name} is {}, the image is {width}×{height}", sizes[0]))
+                })?;
+                let k = &c.intrinsics;
+                Ok(PinholeCamera { width, height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy })
+            }
+            Intrinsics::Given { fx, fy, cx, cy } => {
+                if ![fx, fy].iter().all(|f| f.is_finite() && **f > 0.0) || ![cx, cy].iter().all(|c| c.is_finite()) {
+                    return Err(SimError::Setup("--fx/--fy must be positive, --cx/--cy finite".into()));
+                }
+                Ok(PinholeCamera { width, height, fx: *fx, fy: *fy, cx: *cx, cy: *cy })
+            }
+        }
+    }
+}
+
+#[derive(serde::Serialize)]
+struct Line<'a> {
+    file: &'a str,
+    centroid_px: [f64; 2],
+    bbox_px: [u32; 4],
+    pixels: u32,
+    subtended_angle_rad: f64,
+    wingtips_px: [[f64; 2]; 2],
+    alpha_deg: Option<f64>,
+    alpha_unobservable: Option<vision::Unobservable>,
+    span_px: f64,
+    contrast: f64,
+    polarity: vision::Polarity,
+    u_cam: [f64; 3],
+}
+
+/// Reads an image as 8-bit gray; an error names the file.
+pub fn load_gray(path: &Path) -> Result<GrayImage> {
+    let img = image::open(path)
+        .map_err(|e| SimError::Setup(format!("{}: cannot read the image: {e}", path.display())))?
+        .into_luma8();
+    let (w, h) = img.dimensions();
+    GrayImage::from_vec(w as usize, h as usize, img.into_raw())
+        .ok_or_else(|| SimError::Setup(format!("{}: unexpected pixel buffer", path.display())))
+}
+
+/// Runs the detector on each image and writes one JSON line per detection.
+pub fn detect_files(images: &[PathBuf], intrinsics: &Intrinsics, out: &mut impl Write) -> Result<()> {
+    let mut detector = Detector::default();
+    for path in images {
+        let img = load_gray(path)?;
+        let cam = intrinsics.camera(img.width as u32, img.height as u32)?;
+        let name = path.display().to_string();
+        for d in detector.detect(&img, &SearchPlan::default(), |_| true) {
+            let m = vision::measure(&d, &cam, None, 1.0);
+            let line = Line {
+                file: &name,
+                centroid_px: d.centroid_px,
+                bbox_px: d.bbox_px,
+                pixels: d.pixels,
+                subtended_angle_rad: m.subtended_angle_rad,
+                wingtips_px: d.wingtips_px,
+                alpha_deg: m.alpha_rad.map(f64::to_degrees),
+                alpha_unobservable: m.alpha_unobservable,
+                span_px: d.span_px,
+                contrast: d.contrast,
+                polarity: d.polarity,
+                u_cam: m.u_cam,
+            };
+            let text = serde_json::to_string(&line).map_err(|e| SimError::Setup(e.to_string()))?;
+            writeln!(out, "{text}").map_err(|source| SimError::Io { path: PathBuf::from("stdout"), source })?;
+        }
+    }
+    Ok(())
+}

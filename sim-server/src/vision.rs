@@ -1,0 +1,350 @@
+//! The vision pipeline in a run: rendered frames of every camera go through
+//! `vision::CameraPipeline` with the own attitude the pipeline itself
+//! estimates from the IMU, magnetometer, pitot and barometer (an AHRS on the
+//! SAA computer; the GPS/IMU/camera EKF will replace it). Truth is used only
+//! afterwards, to score detections in the summary.
+
+use crate::intruder::IntruderTruth;
+use autopilot::AttitudeFilter;
+use nalgebra::{Matrix3, Vector3};
+use render::{Camera, Frame};
+use saa_types::atmosphere::{calibrated_airspeed_mps, pressure_altitude_m};
+use saa_types::{BaroSample, ImuSample, MagSample, PitotSample};
+use serde::{Deserialize, Serialize};
+use vision::{CameraPipeline, FrameResult, GrayImage, PinholeCamera, PipelineConfig};
+
+/// `[vision]` in a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionConfig {
+    /// Run the detection chain on rendered frames during `run`.
+    pub enabled: bool,
+    /// Camera frames per second of simulation time fed to the pipeline.
+    pub rate_hz: f64,
+    pub ground_filter: bool,
+    pub horizon_margin_deg: f64,
+    pub foveal: bool,
+    pub full_frame_every: u32,
+    pub alpha_average_frames: usize,
+    pub alpha_min_height_px: f64,
+    pub detector: vision::DetectorConfig,
+    pub tracker: vision::TrackerConfig,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        let p = PipelineConfig::default();
+        Self {
+            enabled: true,
+            rate_hz: 10.0,
+            ground_filter: p.ground_filter,
+            horizon_margin_deg: p.horizon_margin_deg,
+            foveal: p.foveal,
+            full_frame_every: p.full_frame_every,
+            alpha_average_frames: p.alpha_average_frames,
+            alpha_min_height_px: p.alpha_min_height_px,
+            detector: p.detector,
+            tracker: p.tracker,
+        }
+    }
+}
+
+impl VisionConfig {
+    pub fn pipeline(&self) -> PipelineConfig {
+        PipelineConfig {
+            detector: self.detector.clone(),
+            tracker: self.tracker.clone(),
+            ground_filter: self.ground_filter,
+            horizon_margin_deg: self.horizon_margin_deg,
+            foveal: self.foveal,
+            full_frame_every: self.full_frame_every,
+            alpha_average_frames: self.alpha_average_frames,
+            alpha_min_height_px: self.alpha_min_height_px,
+        }
+    }
+
+    /// The first invalid field and why.
+    pub fn check(&self) -> Option<(String, String)> {
+        let bad = |f: &str, m: String| Some((format!("vision.{f}"), m));
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
+            return bad("rate_hz", format!("must be in (0, 1000], got {}", self.rate_hz));
+        }
+        let w = self.detector.window_px;
+        if !(3..=255).contains(&w) || w % 2 == 0 {
+            return bad("detector.window_px", format!("must be odd, 3…255, got {w}"));
+        }
+        if !(self.detector.sigma_px.is_finite() && self.detector.sigma_px > 0.0) {
+            return bad("detector.sigma_px", format!("must be positive, got {}", self.detector.sigma_px));
+        }
+        if !(self.tracker.gate_px.is_finite() && self.tracker.gate_px > 0.0) {
+            return bad("tracker.gate_px", format!("must be positive, got {}", self.tracker.gate_px));
+        }
+        if self.tracker.max_tracks == 0 {
+            return bad("tracker.max_tracks", "must be at least 1".into());
+        }
+        None
+    }
+}
+
+/// The SAA computer's own-state estimate from the raw sensors.
+#[derive(Debug)]
+pub struct OwnEstimator {
+    attitude: AttitudeFilter,
+    last_imu_t_s: Option<f64>,
+    last_mag: Option<Vector3<f64>>,
+    airspeed_mps: f64,
+    pub baro_alt_m: Option<f64>,
+}
+
+impl OwnEstimator {
+    pub fn new(mag_field_ned_ut: [f64; 3]) -> Self {
+        Self {
+            attitude: AttitudeFilter::new(Vector3::from(mag_field_ned_ut)),
+            last_imu_t_s: None,
+            last_mag: None,
+            airspeed_mps: 0.0,
+            baro_alt_m: None,
+        }
+    }
+
+    pub fn imu(&mut self, s: &ImuSample) {
+        let (g, a) = (Vector3::from(s.gyro_body_radps), Vector3::from(s.accel_body_mps2));
+        if !self.attitude.is_initialised() {
+            if let Some(m) = self.last_mag {
+                self.attitude.initialise(a, m);
+            }
+        } else if let Some(t0) = self.last_imu_t_s {
+            self.attitude.update(s.t_s - t0, g, a, self.last_mag.take(), self.airspeed_mps);
+        }
+        self.last_imu_t_s = Some(s.t_s);
+    }
+
+    pub fn mag(&mut self, s: &MagSample) {
+        self.last_mag = Some(Vector3::from(s.field_body_ut));
+    }
+
+    pub fn pitot(&mut self, s: &PitotSample) {
+        self.airspeed_mps = calibrated_airspeed_mps(s.differential_pa);
+    }
+
+    pub fn baro(&mut self, s: &BaroSample) {
+        self.baro_alt_m = Some(pressure_altitude_m(s.static_pa));
+    }
+
+    /// NED ← body, once the filter has initialised.
+    pub fn ned_from_body(&self) -> Option<Matrix3<f64>> {
+        self.attitude.is_initialised().then(|| self.attitude.ned_from_body().to_rotation_matrix().into_inner())
+    }
+}
+
+/// Per-intruder scoring against the truth (after the fact).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IntruderVision {
+    pub name: String,
+    /// First frame with a confirmed track on it: time, true range, camera.
+    pub first_confirmed_t_s: Option<f64>,
+    pub first_confirmed_range_m: Option<f64>,
+    pub first_confirmed_camera: Option<String>,
+    /// First frame with any detection on it.
+    pub first_detected_t_s: Option<f64>,
+    pub first_detected_range_m: Option<f64>,
+    /// Detections matched to this intruder, and their errors against the truth.
+    pub matched_detections: u64,
+    pub centroid_error_px_median: Option<f64>,
+    pub centroid_error_px_max: Option<f64>,
+    /// |φ − φ_true| / φ_true for matches ≥ 5 px across.
+    pub subtended_angle_rel_error_median: Option<f64>,
+}
+
+/// The `vision` block of `summary.json`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct VisionReport {
+    pub cameras: Vec<String>,
+    pub frames: u64,
+    pub detections: u64,
+    /// Distinct tracks that were ever confirmed.
+    pub confirmed_tracks: u64,
+    /// Confirmed tracks never on an intruder (clutter, ground, clouds).
+    pub false_confirmed_tracks: u64,
+    pub intruders: Vec<IntruderVision>,
+    /// Wall time of the pipeline per camera frame, median, ms.
+    pub ms_per_frame_median: Option<f64>,
+}
+
+#[derive(Debug, Default)]
+struct Scoring {
+    centroid_err: Vec<f64>,
+    phi_err: Vec<f64>,
+}
+
+/// Every camera's pipeline of a run, and the scoring.
+#[derive(Debug)]
+pub struct VisionRun {
+    pipelines: Vec<(String, CameraPipeline, Matrix3<f64>)>,
+    report: VisionReport,
+    scoring: Vec<Scoring>,
+    /// Track (camera index, id) → ever confirmed, ever on an intruder.
+    tracks: std::collections::BTreeMap<(usize, u32), (bool, bool)>,
+    times_ms: Vec<f64>,
+    topics: Vec<&'static str>,
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    Some(*v.select_nth_unstable_by(mid, f64::total_cmp).1)
+}
+
+/// One camera frame's result, for the telemetry.
+#[derive(Serialize)]
+struct VisionLog<'a> {
+    camera: &'a str,
+    #[serde(flatten)]
+    result: &'a FrameResult,
+}
+
+impl VisionRun {
+    pub fn new(cameras: &[Camera], cfg: &VisionConfig, intruder_names: &[String]) -> Self {
+        let pipelines = cameras
+            .iter()
+            .map(|c| {
+                let k = &c.intrinsics;
+                let pin = PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+                (c.name.clone(), CameraPipeline::new(pin, cfg.pipeline()), c.cam_from_body().transpose())
+            })
+            .collect();
+        let topics =
+            cameras.iter().map(|c| &*Box::leak(format!("/vision/{}", c.name).into_boxed_str())).collect();
+        Self {
+            pipelines,
+            report: VisionReport {
+                cameras: cameras.iter().map(|c| c.name.clone()).collect(),
+                intruders: intruder_names
+                    .iter()
+                    .map(|n| IntruderVision { name: n.clone(), ..IntruderVision::default() })
+                    .collect(),
+                ..VisionReport::default()
+            },
+            scoring: intruder_names.iter().map(|_| Scoring::default()).collect(),
+            tracks: Default::default(),
+            times_ms: Vec::new(),
+            topics,
+        }
+    }
+
+    /// Runs every camera's frame through its pipeline; logs and scores the results.
+    pub fn process(
+        &mut self,
+        t: saa_types::SimTime,
+        frames: &[Frame],
+        own: &OwnEstimator,
+        ground_alt_m: f64,
+        intruders: &[IntruderTruth],
+        log: &mut crate::telemetry::Telemetry,
+    ) -> crate::error::Result<()> {
+        let t_s = t.seconds();
+        let ned_from_body = own.ned_from_body();
+        let height = own.baro_alt_m.map(|a| a - ground_alt_m);
+        for (k, frame) in frames.iter().enumerate() {
+            let Some((name, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
+            let img = match frame.color {
+                render::ColorMode::Gray => GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels.clone()),
+                render::ColorMode::Rgb => GrayImage::from_rgb(frame.width as usize, frame.height as usize, &frame.pixels),
+            };
+            let Some(img) = img else { continue };
+            let own_est = match (ned_from_body, height) {
+                (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
+                _ => None,
+            };
+            #[allow(clippy::disallowed_methods)] // wall time of the pipeline for the report only
+            let started = std::time::Instant::now();
+            let result = pipe.process(&img, t_s, own_est.as_ref());
+            self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            // Image bytes depend on the adapter, and so does what is seen in
+            // them: like the images, the results stay out of the fingerprint.
+            log.write_unhashed(self.topics[k], t, &VisionLog { camera: name, result: &result })?;
+            self.report.frames += 1;
+            self.report.detections += result.detections.len() as u64;
+            score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, &frame.truth, &result, intruders);
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> VisionReport {
+        for (iv, s) in self.report.intruders.iter_mut().zip(&mut self.scoring) {
+            iv.centroid_error_px_median = median(&mut s.centroid_err);
+            iv.centroid_error_px_max = s.centroid_err.iter().copied().reduce(f64::max);
+            iv.subtended_angle_rel_error_median = median(&mut s.phi_err);
+        }
+        self.report.confirmed_tracks = self.tracks.values().filter(|(c, _)| *c).count() as u64;
+        self.report.false_confirmed_tracks = self.tracks.values().filter(|(c, on)| *c && !*on).count() as u64;
+        self.report.ms_per_frame_median = median(&mut self.times_ms);
+        self.report
+    }
+}
+
+/// Matches detections and tracks to the truth of this frame.
+#[allow(clippy::too_many_arguments)] // one scoring pass over the run's bookkeeping
+fn score(
+    report: &mut VisionReport,
+    scoring: &mut [Scoring],
+    tracks: &mut std::collections::BTreeMap<(usize, u32), (bool, bool)>,
+    cam_index: usize,
+    cam_name: &str,
+    truth: &render::FrameTruth,
+    result: &FrameResult,
+    intruders: &[IntruderTruth],
+) {
+    // A detection is on an intruder when the intruder's projection lies within
+    // its box grown by 2 px (a 2 px target's box is its whole extent).
+    let on = |bbox: [f64; 4], it: &render::truth::IntruderFrameTruth| {
+        it.visible
+            && it.centroid_px.is_some_and(|c| {
+                c[0] >= bbox[0] - 2.0 && c[0] <= bbox[2] + 2.0 && c[1] >= bbox[1] - 2.0 && c[1] <= bbox[3] + 2.0
+            })
+    };
+    let range_of = |name: &str| truth.intruders.iter().find(|i| i.name == name).map(|i| i.range_m);
+    for d in &result.detections {
+        let b = d.detection.bbox_px.map(f64::from);
+        for (k, it) in truth.intruders.iter().enumerate() {
+            let Some(idx) = intruders.iter().position(|i| i.name == it.name) else { continue };
+            if !on(b, it) || k >= truth.intruders.len() {
+                continue;
+            }
+            let iv = &mut report.intruders[idx];
+            iv.matched_detections += 1;
+            if iv.first_detected_t_s.is_none() {
+                iv.first_detected_t_s = Some(result.t_s);
+                iv.first_detected_range_m = Some(it.range_m);
+            }
+            if let Some(c) = it.centroid_px {
+                let e = (d.detection.centroid_px[0] - c[0]).hypot(d.detection.centroid_px[1] - c[1]);
+                scoring[idx].centroid_err.push(e);
+            }
+            if it.subtended_angle_rad > 0.0 && d.detection.span_px >= 5.0 {
+                let rel = (d.measurement.subtended_angle_rad - it.subtended_angle_rad).abs() / it.subtended_angle_rad;
+                scoring[idx].phi_err.push(rel);
+            }
+        }
+    }
+    for t in &result.tracks {
+        let entry = tracks.entry((cam_index, t.id)).or_insert((false, false));
+        entry.0 |= t.confirmed;
+        let [x, y] = t.position_px;
+        let [w, h] = t.size_px;
+        let bbox = [x - w / 2.0, y - h / 2.0, x + w / 2.0, y + h / 2.0];
+        for it in truth.intruders.iter().filter(|it| on(bbox, it)) {
+            entry.1 = true;
+            if t.confirmed
+                && let Some(iv) = report.intruders.iter_mut().find(|iv| iv.name == it.name)
+                && iv.first_confirmed_t_s.is_none()
+            {
+                iv.first_confirmed_t_s = Some(result.t_s);
+                iv.first_confirmed_range_m = range_of(&it.name);
+                iv.first_confirmed_camera = Some(cam_name.to_owned());
+            }
+        }
+    }
+}
