@@ -30,6 +30,8 @@ pub struct DetectorConfig {
     pub max_candidates: usize,
     /// Eq 4.10 refinement radius, px.
     pub refine_radius_px: usize,
+    /// Silhouettes softer than this are background structure (see `Detection::sharpness`).
+    pub min_sharpness: f64,
 }
 
 impl Default for DetectorConfig {
@@ -44,6 +46,7 @@ impl Default for DetectorConfig {
             max_size_px: 400,
             max_candidates: 100000,
             refine_radius_px: 1,
+            min_sharpness: 0.0,
         }
     }
 }
@@ -64,6 +67,14 @@ pub struct Detection {
     pub span_px: f64,
     /// Mean absolute difference from the background, grey levels.
     pub contrast: f64,
+    /// Largest absolute difference from the background on the silhouette, grey levels.
+    pub peak_contrast: f64,
+    /// The background's noise around it (robust σ), grey levels.
+    pub noise_sigma: f64,
+    /// Steepest step between neighbouring pixels on the silhouette over its
+    /// peak contrast: ≈ 1 for an aircraft's hard edges, well below for soft
+    /// cloud structure.
+    pub sharpness: f64,
     /// Darker or brighter than the background, by the summed contrast.
     pub polarity: Polarity,
     /// The ROI window it was segmented in.
@@ -327,6 +338,26 @@ fn segment_roi(
             }
         }
     }
+    let peak_contrast = (0..w * h).filter(|&i| silhouette[i]).map(|i| contrast[i]).fold(0.0, f64::max);
+    let mut steepest: f64 = 0.0;
+    for y in 0..h {
+        for x in 0..w {
+            if !ring[y * w + x] {
+                continue;
+            }
+            let p = px(x, y);
+            if x + 1 < w {
+                steepest = steepest.max((px(x + 1, y) - p).abs());
+            }
+            if y + 1 < h {
+                steepest = steepest.max((px(x, y + 1) - p).abs());
+            }
+        }
+    }
+    let sharpness = if peak_contrast > 0.0 { steepest / peak_contrast } else { 0.0 };
+    if sharpness < cfg.min_sharpness {
+        return None;
+    }
     let n = f64::from(pixels);
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
     let centroid =
@@ -341,6 +372,9 @@ fn segment_roi(
         wingtips_px: [shift(tips[0]), shift(tips[1])],
         span_px: span,
         contrast: sw / f64::from(ring.iter().filter(|&&r| r).count() as u32).max(1.0),
+        peak_contrast,
+        noise_sigma,
+        sharpness,
         polarity: if signed < 0.0 { Polarity::Dark } else { Polarity::Bright },
         roi,
     })

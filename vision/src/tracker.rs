@@ -21,6 +21,13 @@ pub struct TrackerConfig {
     pub accel_noise_pxps2: f64,
     /// Measurement noise of centroid and box sides, px.
     pub measurement_noise_px: f64,
+    /// A new track starts only from a compact detection (box side ≤ this, px)
+    /// with hard edges (`Detection::sharpness` ≥ `birth_min_sharpness`): an
+    /// intruder enters as a distant speck, while cloud structure is large and
+    /// soft. An aircraft first seen already larger than this (coming out of
+    /// a cloud at short range) is not tracked: a known limitation.
+    pub birth_max_size_px: f64,
+    pub birth_min_sharpness: f64,
 }
 
 impl Default for TrackerConfig {
@@ -32,6 +39,8 @@ impl Default for TrackerConfig {
             max_tracks: 16,
             accel_noise_pxps2: 40.0,
             measurement_noise_px: 0.7,
+            birth_max_size_px: 10.0,
+            birth_min_sharpness: 0.7,
         }
     }
 }
@@ -209,10 +218,11 @@ impl Tracker {
         let fade_out = cfg.fade_out_frames;
         self.tracks.retain(|t| t.misses < fade_out && (t.confirmed || t.misses < fade_out.min(3).max(1)));
         for (j, d) in detections.iter().enumerate() {
-            if det_used[j] || self.tracks.len() >= cfg.max_tracks {
+            let [w, h] = box_size(d);
+            let compact = w.max(h) <= cfg.birth_max_size_px && d.sharpness >= cfg.birth_min_sharpness;
+            if det_used[j] || !compact || self.tracks.len() >= cfg.max_tracks {
                 continue;
             }
-            let [w, h] = box_size(d);
             let axes = [Axis::new(d.centroid_px[0], r), Axis::new(d.centroid_px[1], r), Axis::new(w, r), Axis::new(h, r)];
             self.tracks.push(Track { id: self.next_id, axes, hits: 1, misses: 0, confirmed: cfg.fade_in_frames <= 1, age: 0, detection: Some(d.clone()) });
             self.next_id += 1;
@@ -235,6 +245,9 @@ mod tests {
             wingtips_px: [[x - 2.5, y], [x + 2.5, y]],
             span_px: 5.0,
             contrast: 20.0,
+            peak_contrast: 30.0,
+            noise_sigma: 1.0,
+            sharpness: 1.0,
             polarity: Polarity::Dark,
             roi: Rect::default(),
         }
