@@ -111,11 +111,43 @@ impl Detector {
 
     /// Detects and segments the objects of one frame. `keep` sees each
     /// thresholded object's centroid and may reject it (e.g. below the horizon).
+    /// With `plan.areas` (foveal windows) only those windows, grown by the
+    /// filters' reach and the ROI margin, are processed at all.
     pub fn detect(&mut self, img: &GrayImage, plan: &SearchPlan, keep: impl Fn([f64; 2]) -> bool) -> Vec<Detection> {
+        if plan.areas.is_empty() {
+            return self.detect_full(img, plan, &keep);
+        }
+        let grow = self.config.window_px / 2 + self.config.roi_margin_px + 1;
+        let mut out: Vec<Detection> = Vec::new();
+        for area in merge_overlapping(&plan.areas) {
+            let crop = Rect { x0: area.x0.saturating_sub(grow), y0: area.y0.saturating_sub(grow), x1: area.x1 + grow, y1: area.y1 + grow }
+                .clip(img.width, img.height);
+            let sub = img.crop(crop);
+            let (dx, dy) = (crop.x0 as f64, crop.y0 as f64);
+            let sub_plan = SearchPlan {
+                areas: Vec::new(),
+                span_hints: plan.span_hints.iter().map(|(p, s)| ([p[0] - dx, p[1] - dy], *s)).collect(),
+            };
+            let found = self.detect_full(&sub, &sub_plan, &|c: [f64; 2]| {
+                let (x, y) = (c[0] + dx, c[1] + dy);
+                let inside = x >= area.x0 as f64 - 0.5 && x < area.x1 as f64 - 0.5 && y >= area.y0 as f64 - 0.5 && y < area.y1 as f64 - 0.5;
+                inside && keep([x, y])
+            });
+            for d in found {
+                let d = d.shifted(crop.x0, crop.y0);
+                if !out.iter().any(|o| same_object(o, &d)) {
+                    out.push(d);
+                }
+            }
+        }
+        out
+    }
+
+    fn detect_full(&mut self, img: &GrayImage, plan: &SearchPlan, keep: &dyn Fn([f64; 2]) -> bool) -> Vec<Detection> {
         gaussian3(img, self.config.sigma_px, &mut self.filtered);
-        let areas = if plan.areas.is_empty() { vec![img.rect()] } else { merge_overlapping(&plan.areas) };
         let mut candidates: Vec<(Component, Vec<Run>)> = Vec::new();
-        for area in areas {
+        {
+            let area = img.rect();
             self.runs.clear();
             adaptive_threshold_runs(
                 &self.filtered,
@@ -156,6 +188,22 @@ impl Detector {
             out.push(d);
         }
         out
+    }
+}
+
+impl Detection {
+    /// The same detection in an image whose origin is `(-x0, -y0)` from this one's.
+    pub fn shifted(mut self, x0: usize, y0: usize) -> Self {
+        let (dx, dy) = (x0 as f64, y0 as f64);
+        let [t0, t1] = &mut self.wingtips_px;
+        for p in [&mut self.centroid_px, &mut self.binary_centroid_px, t0, t1] {
+            p[0] += dx;
+            p[1] += dy;
+        }
+        let (ux, uy) = (x0 as u32, y0 as u32);
+        self.bbox_px = [self.bbox_px[0] + ux, self.bbox_px[1] + uy, self.bbox_px[2] + ux, self.bbox_px[3] + uy];
+        self.roi = Rect { x0: self.roi.x0 + x0, y0: self.roi.y0 + y0, x1: self.roi.x1 + x0, y1: self.roi.y1 + y0 };
+        self
     }
 }
 
