@@ -58,8 +58,9 @@ enum Command {
         /// `mcap` (into telemetry.mcap) [default: the scenario's `[render] frames_to`].
         #[arg(long)]
         frames_to: Option<String>,
-        /// Do not run the vision pipeline (nor render the frames it needs).
-        #[arg(long)]
+        /// Do not run the vision pipeline (nor render the frames it needs);
+        /// also SAA_SIM_NO_VISION=true.
+        #[arg(long, env = "SAA_SIM_NO_VISION")]
         no_vision: bool,
     },
     /// The vision chain on image files.

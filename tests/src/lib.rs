@@ -14,7 +14,8 @@ pub fn run_scenario(text: &str, out: &Path) -> sim_server::summary::Summary {
     std::fs::create_dir_all(out).unwrap();
     std::fs::write(&path, text).unwrap();
     let scenario = Scenario::parse(text, &path).unwrap();
-    let opts = RunOptions { out_dir: out.to_owned(), ..RunOptions::default() };
+    // The control loop is under test here, not the vision chain (its own tests).
+    let opts = RunOptions { out_dir: out.to_owned(), no_vision: true, ..RunOptions::default() };
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(sim_server::run(&path, text, &scenario, &opts)).unwrap()
 }

@@ -209,6 +209,41 @@ pub fn box_mean(img: &GrayImage, window: usize) -> Vec<f32> {
     out
 }
 
+/// Box mean over the pixels not in `exclude` (borders replicated); where a
+/// box holds only excluded pixels, the plain mean. The ROI thresholds compare
+/// against it so that the aircraft's own pixels do not drag the local mean
+/// and light up a halo of sky around it.
+pub fn box_mean_excluding(img: &GrayImage, exclude: &[bool], window: usize) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
+    let r = (window.max(1) / 2) as isize;
+    let sum_box = |val: &dyn Fn(usize) -> f32| -> Vec<f32> {
+        let mut tmp = vec![0f32; w * h];
+        for y in 0..h {
+            let at = |x: isize| val(y * w + x.clamp(0, w as isize - 1) as usize);
+            let mut s: f32 = (-r..=r).map(at).sum();
+            for x in 0..w as isize {
+                tmp[y * w + x as usize] = s;
+                s += at(x + r + 1) - at(x - r);
+            }
+        }
+        let mut out = vec![0f32; w * h];
+        for x in 0..w {
+            let at = |y: isize| tmp[y.clamp(0, h as isize - 1) as usize * w + x];
+            let mut s: f32 = (-r..=r).map(at).sum();
+            for y in 0..h as isize {
+                out[y as usize * w + x] = s;
+                s += at(y + r + 1) - at(y - r);
+            }
+        }
+        out
+    };
+    let keep = |i: usize| if exclude[i] { 0.0 } else { 1.0 };
+    let sums = sum_box(&|i| keep(i) * f32::from(img.data[i]));
+    let counts = sum_box(&keep);
+    let plain = box_mean(img, window);
+    sums.iter().zip(&counts).zip(&plain).map(|((s, c), p)| if *c > 0.5 { s / c } else { *p }).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

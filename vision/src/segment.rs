@@ -4,7 +4,7 @@
 //! reconstruction seeded by the binary ROI, and the silhouette's measures.
 
 use crate::components::{Component, label_runs};
-use crate::filter::{Polarity, Run, ThresholdScratch, adaptive_threshold_runs, box_mean, gaussian3};
+use crate::filter::{Polarity, Run, ThresholdScratch, adaptive_threshold_runs, box_mean_excluding, gaussian3};
 use crate::image::{GrayImage, Rect};
 use serde::{Deserialize, Serialize};
 
@@ -276,13 +276,6 @@ fn segment_roi(
         return None;
     }
     let gray = filtered.crop(roi);
-    let mean = box_mean(&gray, cfg.window_px);
-    let off = f32::from(cfg.roi_offset);
-    // Darker and brighter pixels (the thesis thresholds the inverse image for the
-    // bright ones: the same as the other side of the local mean), OR-ed.
-    let or: Vec<bool> =
-        gray.data.iter().zip(&mean).map(|(&g, &m)| f32::from(g) < m - off || f32::from(g) > m + off).collect();
-    let closed = morph3(&morph3(&or, w, h, true), w, h, false);
     // The binary ROI of this object seeds the reconstruction.
     let mut marker = vec![false; w * h];
     for r in object_runs {
@@ -294,6 +287,14 @@ fn segment_roi(
             marker[(y - roi.y0) * w + (x - roi.x0)] = true;
         }
     }
+    let core = morph3(&marker, w, h, true);
+    let mean = box_mean_excluding(&gray, &core, cfg.window_px);
+    let off = f32::from(cfg.roi_offset);
+    // Darker and brighter pixels (the thesis thresholds the inverse image for the
+    // bright ones: the same as the other side of the local mean), OR-ed.
+    let or: Vec<bool> =
+        gray.data.iter().zip(&mean).map(|(&g, &m)| f32::from(g) < m - off || f32::from(g) > m + off).collect();
+    let closed = morph3(&morph3(&or, w, h, true), w, h, false);
     let allowed: Vec<bool> = closed.iter().zip(&marker).map(|(&c, &m)| c || m).collect();
     let silhouette = reconstruct(&marker, &allowed, w, h);
     let pixels = silhouette.iter().filter(|&&s| s).count() as u32;
@@ -478,7 +479,11 @@ fn wingtips(
     };
     let col = |x: usize, (lo, hi): (usize, usize)| (lo..=hi).map(|y| contrast[y * w + x]).sum::<f64>();
     let [x0, x1] = x_range;
-    let reach = x1 - x0 + 1;
+    // Only small silhouettes lose their faint wing ends to the thresholds; on
+    // larger ones the extreme columns are the tips and following rows outward
+    // would walk onto struts, tail or haze.
+    let width = x1 - x0 + 1;
+    let reach = if width <= 12 { 3 } else { 0 };
     let tip = |start: usize, outward: isize| -> [f64; 2] {
         let band = band_of(start);
         let n = (band.1 - band.0 + 1) as f64;

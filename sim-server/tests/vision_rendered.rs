@@ -1,0 +1,142 @@
+//! The vision chain on rendered frames against the renderer's analytic truth
+//! (issue 6 acceptance): centroid, subtended angle, wingtips and α.
+//! Needs a graphics adapter (scripts/test installs lavapipe where there is no GPU).
+
+use nalgebra::Vector3;
+use render::{BodyPose, ColorMode, IntruderPose, Mesh, Preset, Renderer, SceneConfig};
+use vision::{Detection, Detector, GrayImage, PinholeCamera, SearchPlan};
+
+fn pinhole(c: &render::Camera) -> PinholeCamera {
+    let k = &c.intrinsics;
+    PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }
+}
+
+struct Shot {
+    det: Option<Detection>,
+    truth: render::truth::IntruderFrameTruth,
+}
+
+fn shoot(renderer: &mut Renderer, cam: &render::Camera, pos_cam_fwd_right_down: [f64; 3], yaw_rad: f64) -> Shot {
+    let own = BodyPose::from_euler(Vector3::new(0.0, 0.0, -1000.0), [0.0, 0.0, 0.0]);
+    let [x, y, z] = pos_cam_fwd_right_down;
+    let intr = IntruderPose {
+        name: "C172".into(),
+        position_ned_m: Vector3::new(x, y, -1000.0 + z),
+        euler_rad: [0.0, 0.0, yaw_rad],
+        wingspan_m: 11.0,
+    };
+    let frame = renderer.render(std::slice::from_ref(cam), &own, &[intr], 0.0).unwrap().remove(0);
+    if let Ok(dir) = std::env::var("SAA_VISION_DUMP") {
+        frame.save_png(&std::path::Path::new(&dir).join(format!("{x:.0}-{yaw_rad:.3}.png"))).unwrap();
+    }
+    let img = GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels).unwrap();
+    let truth = frame.truth.intruders[0].clone();
+    let c = truth.centroid_px.unwrap();
+    let det = Detector::default()
+        .detect(&img, &SearchPlan::default(), |_| true)
+        .into_iter()
+        .min_by(|a, b| {
+            let d = |d: &Detection| (d.centroid_px[0] - c[0]).hypot(d.centroid_px[1] - c[1]);
+            d(a).total_cmp(&d(b))
+        })
+        .filter(|d| (d.centroid_px[0] - c[0]).hypot(d.centroid_px[1] - c[1]) < 5.0);
+    Shot { det, truth }
+}
+
+/// Clear sky above a textured ground: the intruder above the horizon.
+fn renderer() -> Renderer {
+    let scene = SceneConfig::default();
+    Renderer::new(&scene, 3, Mesh::cessna172(11.0, 8.25), 0.0).unwrap()
+}
+
+#[test]
+fn centroid_and_subtended_angle_on_rendered_frames() {
+    let mut r = renderer();
+    let cam = Preset::Fg2200.cameras(ColorMode::Gray).remove(0);
+    let pin = pinhole(&cam);
+    println!("{:>8} {:>8} {:>10} {:>10} {:>10}", "range m", "size px", "centroid", "phi err %", "span px");
+    let mut failures = Vec::new();
+    for range in [3300.0, 2500.0, 2000.0, 1500.0, 1000.0, 700.0, 500.0] {
+        // 3° above, 5° right of the axis, flying towards us.
+        let pos = [range, range * 5f64.to_radians().tan(), -range * 3f64.to_radians().tan()];
+        let s = shoot(&mut r, &cam, pos, std::f64::consts::PI);
+        let Some(d) = s.det else {
+            failures.push(format!("{range} m: not detected"));
+            continue;
+        };
+        let c = s.truth.centroid_px.unwrap();
+        let e = (d.centroid_px[0] - c[0]).hypot(d.centroid_px[1] - c[1]);
+        let m = vision::measure(&d, &pin, None, 1.0);
+        let phi_err = (m.subtended_angle_rad - s.truth.subtended_angle_rad).abs() / s.truth.subtended_angle_rad;
+        let size = s.truth.subtended_angle_rad * pin.fx;
+        println!("{range:>8} {size:>8.2} {e:>10.3} {:>10.1} {:>10.2}", phi_err * 100.0, d.span_px);
+        // Against the projection of the aircraft's reference point: up to
+        // 25 px the 0.5 px of the issue; on larger images the silhouette's
+        // centre of mass lies off that point (high wing, tail) by ~3 % of the size.
+        if (5.0..=25.0).contains(&size) && e > 0.5 || size > 25.0 && e > 0.03 * size {
+            failures.push(format!("{range} m: centroid off by {e:.2} px"));
+        }
+        if size >= 5.0 && phi_err > 0.10 {
+            failures.push(format!("{range} m: φ off by {:.1} %", phi_err * 100.0));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+#[test]
+fn alpha_from_automatic_wingtips_on_rendered_frames() {
+    // Chapter 4's set-up: 1920×1080, 50° HFOV, intruder at 24° azimuth and
+    // 14° elevation, 500 m along the axis; rotated by α in the horizontal plane.
+    let mut r = renderer();
+    let cam = Preset::Hd1080.cameras(ColorMode::Gray).remove(0);
+    let pin = pinhole(&cam);
+    let d = 500.0;
+    let pos = [d, d * 24f64.to_radians().tan(), -d * 14f64.to_radians().tan()];
+    println!("{:>8} {:>10} {:>10}", "alpha", "estimate", "error");
+    let mut worst_mid: f64 = 0.0;
+    for deg in [-80.0f64, -40.0, -10.0, -5.0, 0.0, 5.0, 10.0, 40.0, 80.0] {
+        // α is the wing's angle from the image horizontal towards depth;
+        // an intruder heading ψ relative to our boresight shows α ≡ −ψ + 180°.
+        let heading = std::f64::consts::PI - deg.to_radians();
+        let s = shoot(&mut r, &cam, pos, heading);
+        let det = s.det.expect("detected");
+        let m = vision::measure(&det, &pin, None, 1.0);
+        let est = m.alpha_rad.expect("observable at 14° elevation").to_degrees();
+        let err = (est - deg + 90.0).rem_euclid(180.0) - 90.0;
+        println!("{deg:>8.0} {est:>10.2} {err:>10.2}");
+        if deg.abs() <= 10.0 {
+            worst_mid = worst_mid.max(err.abs());
+        }
+    }
+    // Thesis Fig 4.11: the automatic wingtips are close to the hand-picked
+    // accuracy (±6° at 1 km, less at 500 m) except near ±80° (the tail).
+    // Ours holds that for |α| ≤ 10°; at +40° and ±80° it does not yet (README).
+    assert!(worst_mid < 8.0, "α error {worst_mid:.1}° for |α| ≤ 10°");
+}
+
+#[test]
+fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tmp.path().join("range.toml");
+    // Head-on at 100 m/s closing from 4.5 km; 14 s brings it to 3.1 km.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/vision/range-fg2200-low.toml"))
+        .unwrap()
+        .replace("duration_s = 45.0", "duration_s = 14.0")
+        .replace("time_to_cpa_s = 60.0", "time_to_cpa_s = 45.0");
+    std::fs::write(&scenario, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"])
+        .env_remove("SAA_SIM_NO_VISION")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = &s["vision"];
+    println!("{}", serde_json::to_string_pretty(v).unwrap());
+    assert_eq!(v["false_confirmed_tracks"], 0);
+    let range = v["intruders"][0]["first_confirmed_range_m"].as_f64().expect("confirmed");
+    assert!(range >= 3300.0, "first confirmed at {range:.0} m");
+    assert!(s["first_detection_range_m"].as_f64().is_some());
+}
