@@ -75,7 +75,10 @@ fn main() -> anyhow::Result<()> {
         let on = |d: &vision::Detection| (d.centroid_px[0] - c[0]).hypot(d.centroid_px[1] - c[1]) < 3.0;
         let hit = found.iter().find(|d| on(d)).map_or("missed".to_owned(), |d| format!("{}", d.pixels));
         if !found_roi.iter().any(on) {
-            eprintln!("{name}: the ROI mode lost the intruder at {c:?}: {:?}", found_roi.iter().map(|d| d.centroid_px).collect::<Vec<_>>());
+            eprintln!(
+                "{name}: the ROI mode lost the intruder at {c:?}: {:?}",
+                found_roi.iter().map(|d| d.centroid_px).collect::<Vec<_>>()
+            );
         }
         let (full_ms, roi_ms) = (median(full), median(roi));
         println!("{name:<10} {full_ms:>14.3} {roi_ms:>14.4} {:>10} {hit:>12}", found.len());

@@ -24,8 +24,10 @@ impl Intrinsics {
                 Ok(PinholeCamera::from_hfov(width, height, deg.to_radians()))
             }
             Intrinsics::Preset(name) => {
-                let preset: render::Preset = serde_json::from_value(serde_json::Value::String(name.clone()))
-                    .map_err(|_| SimError::Setup(format!("--preset {name}: not one of orca, cam752, hd1080, fg2200")))?;
+                let preset: render::Preset =
+                    serde_json::from_value(serde_json::Value::String(name.clone())).map_err(|_| {
+                        SimError::Setup(format!("--preset {name}: not one of orca, cam752, hd1080, fg2200"))
+                    })?;
                 let cams = preset.cameras(render::ColorMode::Gray);
                 let c = cams.iter().find(|c| c.width == width && c.height == height).ok_or_else(|| {
                     let sizes: Vec<String> = cams.iter().map(|c| format!("{}×{}", c.width, c.height)).collect();

@@ -234,12 +234,14 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         (None, None) => None,
         (req, vision_period_s) => {
             let ground_down_m = origin.alt_m - scenario.scene.ground_alt_m;
-            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req, vision_period_s).map_err(|e| match e {
-                SimError::Setup(m) if m.starts_with("render.model: ") => {
-                    located("render.model", m["render.model: ".len()..].to_owned())
-                }
-                other => other,
-            })?;
+            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req, vision_period_s).map_err(
+                |e| match e {
+                    SimError::Setup(m) if m.starts_with("render.model: ") => {
+                        located("render.model", m["render.model: ".len()..].to_owned())
+                    }
+                    other => other,
+                },
+            )?;
             let mut m = BTreeMap::new();
             m.insert("adapter".into(), rec.adapter());
             log.metadata_unhashed("saa-hil.render", m)?;

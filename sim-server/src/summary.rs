@@ -162,7 +162,20 @@ impl Summary {
                 f.written_to.join(", ")
             );
         }
-        s += "detection    not in the loop yet (no vision)\n";
+        match &self.vision {
+            Some(v) => {
+                let first = v.intruders.iter().filter_map(|i| Some((i.first_confirmed_range_m?, &i.name))).next();
+                s += &format!(
+                    "vision       {} camera frames, {} detections, {} confirmed tracks ({} false){}\n",
+                    v.frames,
+                    v.detections,
+                    v.confirmed_tracks,
+                    v.false_confirmed_tracks,
+                    first.map(|(r, n)| format!("; {n} first confirmed at {r:.0} m")).unwrap_or_default()
+                );
+            }
+            None => s += "vision       off (--no-vision or [vision] enabled = false)\n",
+        }
         s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
         s += &format!("sha256       {}\n", self.telemetry_sha256);
         s += &format!("verdict      {verdict}");

@@ -70,7 +70,7 @@ impl VisionConfig {
             return bad("rate_hz", format!("must be in (0, 1000], got {}", self.rate_hz));
         }
         let w = self.detector.window_px;
-        if !(3..=255).contains(&w) || w % 2 == 0 {
+        if !(3..=255).contains(&w) || w.is_multiple_of(2) {
             return bad("detector.window_px", format!("must be odd, 3…255, got {w}"));
         }
         if !(self.detector.sigma_px.is_finite() && self.detector.sigma_px > 0.0) {
@@ -215,8 +215,7 @@ impl VisionRun {
                 (c.name.clone(), CameraPipeline::new(pin, cfg.pipeline()), c.cam_from_body().transpose())
             })
             .collect();
-        let topics =
-            cameras.iter().map(|c| &*Box::leak(format!("/vision/{}", c.name).into_boxed_str())).collect();
+        let topics = cameras.iter().map(|c| &*Box::leak(format!("/vision/{}", c.name).into_boxed_str())).collect();
         Self {
             pipelines,
             report: VisionReport {
@@ -250,8 +249,12 @@ impl VisionRun {
         for (k, frame) in frames.iter().enumerate() {
             let Some((name, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
             let img = match frame.color {
-                render::ColorMode::Gray => GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels.clone()),
-                render::ColorMode::Rgb => GrayImage::from_rgb(frame.width as usize, frame.height as usize, &frame.pixels),
+                render::ColorMode::Gray => {
+                    GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels.clone())
+                }
+                render::ColorMode::Rgb => {
+                    GrayImage::from_rgb(frame.width as usize, frame.height as usize, &frame.pixels)
+                }
             };
             let Some(img) = img else { continue };
             let own_est = match (ned_from_body, height) {

@@ -140,3 +140,49 @@ fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
     assert!(range >= 3300.0, "first confirmed at {range:.0} m");
     assert!(s["first_detection_range_m"].as_f64().is_some());
 }
+
+#[test]
+fn vision_detect_prints_one_json_line_per_detection_and_names_unreadable_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut r = renderer();
+    let cam = Preset::Fg2200.cameras(ColorMode::Gray).remove(0);
+    let own = BodyPose::from_euler(Vector3::new(0.0, 0.0, -1000.0), [0.0, 0.0, 0.0]);
+    let intr = IntruderPose {
+        name: "C172".into(),
+        position_ned_m: Vector3::new(1500.0, 100.0, -1080.0),
+        euler_rad: [0.0, 0.0, std::f64::consts::PI],
+        wingspan_m: 11.0,
+    };
+    let frame = r.render(std::slice::from_ref(&cam), &own, &[intr], 0.0).unwrap().remove(0);
+    let png = tmp.path().join("frame.png");
+    frame.save_png(&png).unwrap();
+    let sky = tmp.path().join("sky.png");
+    image::GrayImage::from_pixel(64, 48, image::Luma([180])).save(&sky).unwrap();
+    let run = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim")).args(args).output().unwrap();
+    let o = run(&["vision", "detect", "--preset", "fg2200", png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c = frame.truth.intruders[0].centroid_px.unwrap();
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let hit = lines
+        .iter()
+        .find(|l| {
+            let p = &l["centroid_px"];
+            (p[0].as_f64().unwrap() - c[0]).hypot(p[1].as_f64().unwrap() - c[1]) < 1.0
+        })
+        .expect("the intruder is among the detections");
+    for key in ["file", "bbox_px", "pixels", "subtended_angle_rad", "wingtips_px", "alpha_deg"] {
+        assert!(hit.get(key).is_some(), "{key} missing in {hit}");
+    }
+    // A plain sky: nothing printed for it.
+    let o = run(&["vision", "detect", "--hfov-deg", "60", sky.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert!(o.stdout.is_empty());
+    // Not an image: a clear error naming the file, non-zero exit.
+    let bad = tmp.path().join("notes.png");
+    std::fs::write(&bad, b"not a png").unwrap();
+    let o = run(&["vision", "detect", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("notes.png") && err.contains("cannot read"), "{err}");
+}

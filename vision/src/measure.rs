@@ -71,7 +71,12 @@ pub fn level_from_cam(ned_from_cam: Option<&Matrix3<f64>>) -> Option<Matrix3<f64
 
 /// Measures one detection. `min_height_px`: the smallest wingtip offset from
 /// the camera's horizontal plane (image px) at which α is computed.
-pub fn measure(det: &Detection, cam: &PinholeCamera, ned_from_cam: Option<&Matrix3<f64>>, min_height_px: f64) -> Measurement {
+pub fn measure(
+    det: &Detection,
+    cam: &PinholeCamera,
+    ned_from_cam: Option<&Matrix3<f64>>,
+    min_height_px: f64,
+) -> Measurement {
     let u = cam.ray_cam(det.centroid_px);
     let [a, b] = det.wingtips_px;
     let (ra, rb) = (cam.ray_cam(a), cam.ray_cam(b));

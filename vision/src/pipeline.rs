@@ -4,7 +4,7 @@
 
 use crate::alpha::AlphaAverage;
 use crate::image::{GrayImage, Rect};
-use crate::measure::{Measurement, PinholeCamera, level_from_cam, measure};
+use crate::measure::{Measurement, PinholeCamera, measure};
 use crate::segment::{Detection, Detector, DetectorConfig, SearchPlan};
 use crate::tracker::{Tracker, TrackerConfig};
 use nalgebra::Matrix3;
@@ -136,7 +136,9 @@ impl CameraPipeline {
         for (p, size) in self.tracker.predicted(dt_s) {
             plan.span_hints.push((p, size[0].max(size[1])));
             if !full_frame {
-                let half = size[0].max(size[1]) / 2.0 + self.config.detector.roi_margin_px as f64 + self.config.tracker.gate_px;
+                let half = size[0].max(size[1]) / 2.0
+                    + self.config.detector.roi_margin_px as f64
+                    + self.config.tracker.gate_px;
                 plan.areas.push(Rect::around(p[0], p[1], half, half, img.width, img.height));
             }
         }
@@ -173,10 +175,7 @@ impl CameraPipeline {
         for t in self.tracker.tracks() {
             let m = t.detection.as_ref().map(|d| measure(d, &cam, ned_from_cam.as_ref(), min_h));
             let avg = self.alphas.entry(t.id).or_insert_with(|| AlphaAverage::new(n_avg));
-            let alpha_mean_rad = match m.as_ref().and_then(|m| m.alpha_rad) {
-                Some(a) => Some(avg.push(a)),
-                None => None,
-            };
+            let alpha_mean_rad = m.as_ref().and_then(|m| m.alpha_rad).map(|a| avg.push(a));
             tracks.push(TrackReport {
                 id: t.id,
                 confirmed: t.confirmed,
@@ -195,9 +194,4 @@ impl CameraPipeline {
         self.frames += 1;
         FrameResult { t_s, detections: reports, tracks, below_horizon: below.get(), full_frame }
     }
-}
-
-/// The levelled frame is defined for this camera attitude (not looking straight up or down).
-pub fn alpha_defined(ned_from_cam: &Matrix3<f64>) -> bool {
-    level_from_cam(Some(ned_from_cam)).is_some()
 }

@@ -120,8 +120,13 @@ impl Detector {
         let grow = self.config.window_px / 2 + self.config.roi_margin_px + 1;
         let mut out: Vec<Detection> = Vec::new();
         for area in merge_overlapping(&plan.areas) {
-            let crop = Rect { x0: area.x0.saturating_sub(grow), y0: area.y0.saturating_sub(grow), x1: area.x1 + grow, y1: area.y1 + grow }
-                .clip(img.width, img.height);
+            let crop = Rect {
+                x0: area.x0.saturating_sub(grow),
+                y0: area.y0.saturating_sub(grow),
+                x1: area.x1 + grow,
+                y1: area.y1 + grow,
+            }
+            .clip(img.width, img.height);
             let sub = img.crop(crop);
             let (dx, dy) = (crop.x0 as f64, crop.y0 as f64);
             let sub_plan = SearchPlan {
@@ -130,7 +135,10 @@ impl Detector {
             };
             let found = self.detect_full(&sub, &sub_plan, &|c: [f64; 2]| {
                 let (x, y) = (c[0] + dx, c[1] + dy);
-                let inside = x >= area.x0 as f64 - 0.5 && x < area.x1 as f64 - 0.5 && y >= area.y0 as f64 - 0.5 && y < area.y1 as f64 - 0.5;
+                let inside = x >= area.x0 as f64 - 0.5
+                    && x < area.x1 as f64 - 0.5
+                    && y >= area.y0 as f64 - 0.5
+                    && y < area.y1 as f64 - 0.5;
                 inside && keep([x, y])
             });
             for d in found {
@@ -159,8 +167,7 @@ impl Detector {
                 &mut self.runs,
             );
             for c in label_runs(&self.runs) {
-                if c.width() > self.config.max_size_px || c.height() > self.config.max_size_px || !keep(c.centroid_px)
-                {
+                if c.width() > self.config.max_size_px || c.height() > self.config.max_size_px || !keep(c.centroid_px) {
                     continue;
                 }
                 let runs = c.runs.iter().map(|&i| self.runs[i as usize]).collect();
@@ -227,7 +234,8 @@ fn merge_overlapping(areas: &[Rect]) -> Vec<Rect> {
             match hit {
                 Some(i) => {
                     let o = out.swap_remove(i);
-                    cur = Rect { x0: o.x0.min(cur.x0), y0: o.y0.min(cur.y0), x1: o.x1.max(cur.x1), y1: o.y1.max(cur.y1) };
+                    cur =
+                        Rect { x0: o.x0.min(cur.x0), y0: o.y0.min(cur.y0), x1: o.x1.max(cur.x1), y1: o.y1.max(cur.y1) };
                 }
                 None => break,
             }
@@ -329,12 +337,12 @@ fn segment_roi(
                 next = Some(y);
             }
         }
-        for y in 0..h {
+        for (y, below) in below_of.iter().enumerate() {
             let i = y * w + x;
             bg_map[i] = if !near[i] {
                 px(x, y)
             } else {
-                match (above, below_of[y]) {
+                match (above, *below) {
                     (Some(a), Some(b)) => px(x, a) + (px(x, b) - px(x, a)) * (y - a) as f64 / (b - a) as f64,
                     (Some(a), None) => px(x, a),
                     (None, Some(b)) => px(x, b),
@@ -409,8 +417,7 @@ fn segment_roi(
     }
     let n = f64::from(pixels);
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
-    let centroid =
-        if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
+    let centroid = if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
     let (tips, span) = wingtips(&silhouette, &contrast, w, [x_min, x_max], noise_sigma, cfg.refine_radius_px);
     let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
     Some(Detection {

@@ -76,10 +76,8 @@ impl Axis {
         let y = z - self.x[0];
         self.x = [self.x[0] + k[0] * y, self.x[1] + k[1] * y];
         let p = self.p;
-        self.p = [
-            [(1.0 - k[0]) * p[0][0], (1.0 - k[0]) * p[0][1]],
-            [p[1][0] - k[1] * p[0][0], p[1][1] - k[1] * p[0][1]],
-        ];
+        self.p =
+            [[(1.0 - k[0]) * p[0][0], (1.0 - k[0]) * p[0][1]], [p[1][0] - k[1] * p[0][0], p[1][1] - k[1] * p[0][1]]];
     }
 }
 
@@ -216,15 +214,24 @@ impl Tracker {
             }
         }
         let fade_out = cfg.fade_out_frames;
-        self.tracks.retain(|t| t.misses < fade_out && (t.confirmed || t.misses < fade_out.min(3).max(1)));
+        self.tracks.retain(|t| t.misses < fade_out && (t.confirmed || t.misses < fade_out.clamp(1, 3)));
         for (j, d) in detections.iter().enumerate() {
             let [w, h] = box_size(d);
             let compact = w.max(h) <= cfg.birth_max_size_px && d.sharpness >= cfg.birth_min_sharpness;
             if det_used[j] || !compact || self.tracks.len() >= cfg.max_tracks {
                 continue;
             }
-            let axes = [Axis::new(d.centroid_px[0], r), Axis::new(d.centroid_px[1], r), Axis::new(w, r), Axis::new(h, r)];
-            self.tracks.push(Track { id: self.next_id, axes, hits: 1, misses: 0, confirmed: cfg.fade_in_frames <= 1, age: 0, detection: Some(d.clone()) });
+            let axes =
+                [Axis::new(d.centroid_px[0], r), Axis::new(d.centroid_px[1], r), Axis::new(w, r), Axis::new(h, r)];
+            self.tracks.push(Track {
+                id: self.next_id,
+                axes,
+                hits: 1,
+                misses: 0,
+                confirmed: cfg.fade_in_frames <= 1,
+                age: 0,
+                detection: Some(d.clone()),
+            });
             self.next_id += 1;
         }
     }

@@ -54,7 +54,12 @@ fn exact_pinhole_points_are_exact() {
 #[test]
 fn rounded_points_match_fig_4_3_to_4_8() {
     // (distance along X, elevation, the thesis's max |error|, figure)
-    let cases = [(1000.0, 14.0, 6.0, "4.3"), (1000.0, 7.0, 11.0, "4.4"), (1000.0, 3.5, 37.0, "4.5"), (2000.0, 14.0, 13.0, "4.7")];
+    let cases = [
+        (1000.0, 14.0, 6.0, "4.3"),
+        (1000.0, 7.0, 11.0, "4.4"),
+        (1000.0, 3.5, 37.0, "4.5"),
+        (2000.0, 14.0, 13.0, "4.7"),
+    ];
     println!("{:>8} {:>10} {:>12} {:>12}", "dist m", "elev deg", "ours deg", "thesis deg");
     let mut worse = Vec::new();
     for (d, el, thesis, fig) in cases {
