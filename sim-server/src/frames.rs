@@ -125,8 +125,12 @@ impl FrameRecorder {
     ) -> Result<Self> {
         let cameras = s.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
         let mesh = intruder_mesh(s, scenario_path).map_err(|m| SimError::Setup(format!("render.model: {m}")))?;
-        let renderer = Renderer::new(&s.scene, seed, mesh, ground_down_m)
-            .map_err(|e| SimError::Setup(format!("renderer: {e}")))?;
+        let renderer = Renderer::new(&s.scene, seed, mesh, ground_down_m).map_err(|e| {
+            SimError::Setup(format!(
+                "renderer: {e} (the cameras need a GPU or Mesa's lavapipe: scripts/setup-render installs it; \
+                     `--no-vision` runs without cameras)"
+            ))
+        })?;
         let mut truth_log = None;
         if let Some(FrameRequest { sink: FrameSink::Sequence(dir), .. }) = &request {
             for c in &cameras {

@@ -33,7 +33,7 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
     let emu = env!("CARGO_BIN_EXE_saa-fc-emu");
 
     let host = Command::new(sim)
-        .args(["run", scenario.to_str().unwrap(), "--out", dir.join("host").to_str().unwrap()])
+        .args(["run", scenario.to_str().unwrap(), "--no-vision", "--out", dir.join("host").to_str().unwrap()])
         .output()
         .unwrap();
     assert!(host.status.success(), "{}", String::from_utf8_lossy(&host.stderr));
@@ -44,7 +44,7 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
         Some(py) => format!(
             "{py} {peer} {d}/dronecan-cmds.json vcan0 > {d}/peer.log 2> {d}/peer.err &\n\
              until grep -q iface {d}/peer.log; do sleep 0.2; done\n\
-             {sim} run {s} --fc can:vcan0,dronecan --out {d}/dronecan > {d}/sim-dronecan.log 2>&1\n\
+             {sim} run {s} --no-vision --fc can:vcan0,dronecan --out {d}/dronecan > {d}/sim-dronecan.log 2>&1\n\
              wait\n",
             py = py.display(),
             peer = repo().join("tests/python/dronecan_peer.py").display(),
@@ -62,7 +62,7 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
                flag=; [ $mode = canfd ] && flag=--fd\n\
                {emu} --can vcan0 $flag > {d}/emu-$mode.log 2>&1 &\n\
                sleep 1\n\
-               {sim} run {s} --fc $mode:vcan0 --out {d}/$mode > {d}/sim-$mode.log 2>&1\n\
+               {sim} run {s} --no-vision --fc $mode:vcan0 --out {d}/$mode > {d}/sim-$mode.log 2>&1\n\
                wait\n\
              done\n\
              {dronecan_leg}",

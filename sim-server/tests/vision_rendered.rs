@@ -110,7 +110,9 @@ fn alpha_from_automatic_wingtips_on_rendered_frames() {
     }
     // Thesis Fig 4.11: the automatic wingtips are close to the hand-picked
     // accuracy (±6° at 1 km, less at 500 m) except near ±80° (the tail).
-    // Ours holds that for |α| ≤ 10°; at +40° and ±80° it does not yet (README).
+    // Ours holds that for |α| ≤ 10° (and −40°); at +40° (seen 64° off the
+    // line of sight the fuselage and tail outspan the foreshortened wing, and
+    // the tail is taken for a tip) and ±80° it does not (README).
     assert!(worst_mid < 8.0, "α error {worst_mid:.1}° for |α| ≤ 10°");
 }
 

@@ -63,7 +63,7 @@ pub struct Detection {
     pub pixels: u32,
     /// Left and right wingtip after the eq 4.10 refinement, px.
     pub wingtips_px: [[f64; 2]; 2],
-    /// Sub-pixel distance between the wingtips' outer edges, px.
+    /// Sub-pixel distance between the wingtips, px.
     pub span_px: f64,
     /// Mean absolute difference from the background, grey levels.
     pub contrast: f64,
@@ -418,7 +418,8 @@ fn segment_roi(
     let n = f64::from(pixels);
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
     let centroid = if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
-    let (tips, span) = wingtips(&silhouette, &contrast, w, [x_min, x_max], noise_sigma, cfg.refine_radius_px);
+    let tip_px = diameter_tips(&silhouette, w);
+    let (tips, span) = wingtips(&silhouette, &contrast, w, tip_px, noise_sigma, cfg.refine_radius_px);
     let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
     Some(Detection {
         centroid_px: centroid,
@@ -463,36 +464,69 @@ pub fn reconstruct(marker: &[bool], mask: &[bool], w: usize, h: usize) -> Vec<bo
     out
 }
 
-/// Wingtips (thesis 4.2, 3): the silhouette's extreme columns; then, in the
-/// spirit of eq 4.10's refinement by the grey values, each tip is followed
-/// outward along its rows while the raw contrast stays above the noise (thin
-/// wing ends the thresholds lose), its outer edge placed sub-pixel by the
-/// last column's share of the next inner column's contrast, and its row set to
-/// the grey-level weighted mean of eq 4.10 over the tip column ± `radius`.
-/// Returns the tips (ROI coordinates) and the span between the outer edges.
+/// The two silhouette pixels farthest apart (its diameter), left one first:
+/// the wingtips, since the span is the aircraft's largest extent (11 m
+/// against 8.25 m for a C172) from every direction but along the wing. The
+/// thesis takes the extreme columns and rows "in the appropriate order",
+/// which picks the tail when the tail sticks out further sideways (±40° seen
+/// from below); the diameter does not.
+fn diameter_tips(silhouette: &[bool], w: usize) -> [[usize; 2]; 2] {
+    let h = silhouette.len() / w;
+    let on = |x: isize, y: isize| {
+        x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && silhouette[y as usize * w + x as usize]
+    };
+    let boundary: Vec<[usize; 2]> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| [x, y]))
+        .filter(|&[x, y]| {
+            let (x, y) = (x as isize, y as isize);
+            on(x, y) && !(on(x - 1, y) && on(x + 1, y) && on(x, y - 1) && on(x, y + 1))
+        })
+        .collect();
+    let mut best = (0usize, [[0usize; 2]; 2]);
+    for (i, a) in boundary.iter().enumerate() {
+        for b in &boundary[i..] {
+            let d = (a[0].abs_diff(b[0])).pow(2) + (a[1].abs_diff(b[1])).pow(2);
+            if d > best.0 || i == 0 && best.0 == 0 {
+                best = (d, [*a, *b]);
+            }
+        }
+    }
+    let [a, b] = best.1;
+    if (a[0], a[1]) <= (b[0], b[1]) { [a, b] } else { [b, a] }
+}
+
+/// Wingtips (thesis 4.2, 3) from the two tip pixels: each tip's row set to
+/// the grey-level weighted mean of eq 4.10 over its column ± `radius`, its
+/// outer edge placed sub-pixel by the tip column's share of the next inner
+/// column's contrast; on small silhouettes, where the thresholds lose the
+/// faint wing ends, each tip is first followed outward along its rows while
+/// the raw contrast stays above the noise. Returns the tips (ROI coordinates)
+/// and the distance between them.
 fn wingtips(
     silhouette: &[bool],
     contrast: &[f64],
     w: usize,
-    x_range: [usize; 2],
+    tips_px: [[usize; 2]; 2],
     noise_sigma: f64,
     radius: usize,
 ) -> ([[f64; 2]; 2], f64) {
     let h = silhouette.len() / w;
-    let band_of = |x: usize| -> (usize, usize) {
-        let rows: Vec<usize> = (0..h).filter(|&y| silhouette[y * w + x]).collect();
-        let (lo, hi) = (rows.first().copied().unwrap_or(0), rows.last().copied().unwrap_or(0));
+    // The tip's rows: the run of silhouette rows through it in its column, ± radius.
+    let band_of = |x: usize, y: usize| -> (usize, usize) {
+        let (mut lo, mut hi) = (y, y);
+        while lo > 0 && silhouette[(lo - 1) * w + x] {
+            lo -= 1;
+        }
+        while hi + 1 < h && silhouette[(hi + 1) * w + x] {
+            hi += 1;
+        }
         (lo.saturating_sub(radius), (hi + radius).min(h - 1))
     };
     let col = |x: usize, (lo, hi): (usize, usize)| (lo..=hi).map(|y| contrast[y * w + x]).sum::<f64>();
-    let [x0, x1] = x_range;
-    // Only small silhouettes lose their faint wing ends to the thresholds; on
-    // larger ones the extreme columns are the tips and following rows outward
-    // would walk onto struts, tail or haze.
-    let width = x1 - x0 + 1;
+    let width = tips_px[1][0].abs_diff(tips_px[0][0]) + 1;
     let reach = if width <= 12 { 3 } else { 0 };
-    let tip = |start: usize, outward: isize| -> [f64; 2] {
-        let band = band_of(start);
+    let tip = |[start, y]: [usize; 2], outward: isize| -> [f64; 2] {
+        let band = band_of(start, y);
         let n = (band.1 - band.0 + 1) as f64;
         let threshold = 2.5 * noise_sigma * n.sqrt() + 1.0;
         let mut end = start;
@@ -515,7 +549,8 @@ fn wingtips(
         }
         [edge, if s > 0.0 { sy / s } else { (band.0 + band.1) as f64 / 2.0 }]
     };
-    let left = tip(x0, -1);
-    let right = tip(x1, 1);
-    ([left, right], (right[0] - left[0]).max(0.0))
+    // Left tip extends left, right tip right (a vertical wing: both by x order).
+    let left = tip(tips_px[0], -1);
+    let right = tip(tips_px[1], 1);
+    ([left, right], (right[0] - left[0]).hypot(right[1] - left[1]))
 }
