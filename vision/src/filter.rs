@@ -119,18 +119,23 @@ pub fn adaptive_threshold_runs(
                 *s = *s + u32::from(e) - u32::from(l);
             }
         }
-        // Horizontal box over the column sums, replicated past the image edge.
+        // Horizontal box over the column sums, replicated past the image edge:
+        // padded[i] is the column sum at x = area.x0 - r + i, clamped to the image.
         let padded = &mut scratch.padded;
-        for (i, p) in padded.iter_mut().enumerate() {
-            let x = (area.x0 as isize + i as isize - r as isize).clamp(0, w as isize - 1) as usize;
-            *p = scratch.colsum[x - cx0];
-        }
+        let left = r.saturating_sub(area.x0); // padded slots left of column 0
+        let right = (area.x1 + r).saturating_sub(w); // slots right of the last column
+        let inner = padded.len() - left - right;
+        let first = area.x0 + left - r; // image column of padded[left]
+        padded[left..left + inner].copy_from_slice(&scratch.colsum[first - cx0..first - cx0 + inner]);
+        let (lo, hi) = (scratch.colsum[0], scratch.colsum[ncols - 1]);
+        padded[..left].fill(lo);
+        let len = padded.len();
+        padded[len - right..].fill(hi);
         let mut s: u32 = padded[..k].iter().sum();
-        for x in 0..aw {
-            scratch.sums[x] = s;
-            if x + k < padded.len() {
-                s = s + padded[x + k] - padded[x];
-            }
+        scratch.sums[0] = s;
+        for (out, (add, sub)) in scratch.sums[1..].iter_mut().zip(padded[k..].iter().zip(&padded[..aw - 1])) {
+            s = s + add - sub;
+            *out = s;
         }
         let px = &img.row(y)[area.x0..area.x1];
         let sums = &scratch.sums;
