@@ -60,9 +60,9 @@ fn main() -> anyhow::Result<()> {
             found = det.detect(&img, &SearchPlan::default(), keep);
             full.push(t.elapsed().as_secs_f64() * 1e3);
         }
-        // Foveal: one window around the predicted position (span + ROI margin + gate).
+        // Foveal: the pipeline's window around a track's prediction (span + ROI margin + slack).
         let span = truth.bbox_px.map_or(5.0, |b| b[2] - b[0]);
-        let half = span / 2.0 + 20.0 + 30.0;
+        let half = span / 2.0 + 20.0 + 10.0;
         let window = Rect::around(c[0], c[1], half, half, img.width, img.height);
         let plan = SearchPlan { areas: vec![window], span_hints: vec![(c, span)] };
         let mut roi = Vec::new();

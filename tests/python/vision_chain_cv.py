@@ -58,7 +58,7 @@ def main():
         img = cv2.imread(f"{folder}/{m['image']}", cv2.IMREAD_GRAYSCALE)
         full_area = (0, 0, img.shape[1], img.shape[0])
         wx0, wy0, wx1, wy1 = m["window"]
-        grow = 15 // 2 + 20 + 1
+        grow = 15 // 2 + 1
         roi_area = (max(wx0 - grow, 0), max(wy0 - grow, 0), min(wx1 + grow, img.shape[1]), min(wy1 + grow, img.shape[0]))
         times = {}
         for name, area, n in (("full", full_area, repeats), ("roi", roi_area, repeats * 10)):

@@ -112,12 +112,13 @@ impl Detector {
     /// Detects and segments the objects of one frame. `keep` sees each
     /// thresholded object's centroid and may reject it (e.g. below the horizon).
     /// With `plan.areas` (foveal windows) only those windows, grown by the
-    /// filters' reach and the ROI margin, are processed at all.
+    /// threshold box's reach, are processed at all.
     pub fn detect(&mut self, img: &GrayImage, plan: &SearchPlan, keep: impl Fn([f64; 2]) -> bool) -> Vec<Detection> {
         if plan.areas.is_empty() {
             return self.detect_full(img, plan, &keep);
         }
-        let grow = self.config.window_px / 2 + self.config.roi_margin_px + 1;
+        // The windows already hold the ROI margin; the crop adds the threshold box's reach.
+        let grow = self.config.window_px / 2 + 1;
         let mut out: Vec<Detection> = Vec::new();
         for area in merge_overlapping(&plan.areas) {
             let crop = Rect {
@@ -246,26 +247,27 @@ fn merge_overlapping(areas: &[Rect]) -> Vec<Rect> {
     out
 }
 
-/// 3×3 binary dilation (`grow`) or erosion (`!grow`; outside counts as set).
+/// 3×3 binary dilation (`grow`) or erosion (`!grow`; outside counts as set),
+/// separably: a 3-wide pass along the rows, then along the columns.
 fn morph3(mask: &[bool], w: usize, h: usize, grow: bool) -> Vec<bool> {
+    let combine = |a: bool, b: bool| if grow { a | b } else { a & b };
+    let edge = !grow;
+    let mut rows = vec![false; w * h];
+    for y in 0..h {
+        let m = &mask[y * w..(y + 1) * w];
+        let out = &mut rows[y * w..(y + 1) * w];
+        for x in 0..w {
+            let l = if x > 0 { m[x - 1] } else { edge };
+            let r = if x + 1 < w { m[x + 1] } else { edge };
+            out[x] = combine(combine(l, m[x]), r);
+        }
+    }
     let mut out = vec![false; w * h];
     for y in 0..h {
         for x in 0..w {
-            let mut any = false;
-            let mut all = true;
-            for dy in -1isize..=1 {
-                for dx in -1isize..=1 {
-                    let (xx, yy) = (x as isize + dx, y as isize + dy);
-                    let v = if xx < 0 || yy < 0 || xx >= w as isize || yy >= h as isize {
-                        !grow
-                    } else {
-                        mask[yy as usize * w + xx as usize]
-                    };
-                    any |= v;
-                    all &= v;
-                }
-            }
-            out[y * w + x] = if grow { any } else { all };
+            let u = if y > 0 { rows[(y - 1) * w + x] } else { edge };
+            let d = if y + 1 < h { rows[(y + 1) * w + x] } else { edge };
+            out[y * w + x] = combine(combine(u, rows[y * w + x]), d);
         }
     }
     out
