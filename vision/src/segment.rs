@@ -297,7 +297,8 @@ fn segment_roi(
             marker[(y - roi.y0) * w + (x - roi.x0)] = true;
         }
     }
-    let core = morph3(&marker, w, h, true);
+    // The object and two pixels around it (the pre-filter's spread and partial coverage).
+    let core = morph3(&morph3(&marker, w, h, true), w, h, true);
     let mean = box_mean_excluding(&gray, &core, cfg.window_px);
     let off = f32::from(cfg.roi_offset);
     // Darker and brighter pixels (the thesis thresholds the inverse image for the
@@ -305,8 +306,17 @@ fn segment_roi(
     let or: Vec<bool> =
         gray.data.iter().zip(&mean).map(|(&g, &m)| f32::from(g) < m - off || f32::from(g) > m + off).collect();
     let closed = morph3(&morph3(&or, w, h, true), w, h, false);
-    let allowed: Vec<bool> = closed.iter().zip(&marker).map(|(&c, &m)| c || m).collect();
-    let silhouette = reconstruct(&marker, &allowed, w, h);
+    // Seeds: the binary ROI's pixels the ROI thresholds confirm. A strong
+    // object drags the first threshold's box mean and lights a ring of sky
+    // around itself on the other polarity; the ROI's thresholds, against a
+    // mean without the object, do not, so that ring neither seeds nor joins.
+    // Only when they confirm nothing does the binary ROI stand alone.
+    let confirmed: Vec<bool> = closed.iter().zip(&marker).map(|(&c, &m)| c && m).collect();
+    let silhouette = if confirmed.iter().any(|&c| c) {
+        reconstruct(&confirmed, &closed, w, h)
+    } else {
+        reconstruct(&marker, &marker, w, h)
+    };
     let pixels = silhouette.iter().filter(|&&s| s).count() as u32;
     if pixels == 0 {
         return None;

@@ -21,7 +21,8 @@ pub struct TrackerConfig {
     pub accel_noise_pxps2: f64,
     /// Measurement noise of centroid and box sides, px.
     pub measurement_noise_px: f64,
-    /// A new track starts only from a compact detection (box side ≤ this, px)
+    /// A new track starts only from a compact detection (silhouette box side
+    /// ≤ this, px; the silhouette carries the pre-filter's one-pixel spread)
     /// with hard edges (`Detection::sharpness` ≥ `birth_min_sharpness`): an
     /// intruder enters as a distant speck, while cloud structure is large and
     /// soft. An aircraft first seen already larger than this (coming out of
@@ -39,7 +40,7 @@ impl Default for TrackerConfig {
             max_tracks: 16,
             accel_noise_pxps2: 40.0,
             measurement_noise_px: 0.7,
-            birth_max_size_px: 10.0,
+            birth_max_size_px: 12.0,
             birth_min_sharpness: 0.7,
         }
     }
