@@ -152,7 +152,7 @@ pub struct IntruderVision {
     pub matched_detections: u64,
     pub centroid_error_px_median: Option<f64>,
     pub centroid_error_px_max: Option<f64>,
-    /// |φ − φ_true| / φ_true for matches ≥ 5 px across.
+    /// |φ − φ_true| / φ_true for matches whose true size is ≥ 5 px.
     pub subtended_angle_rel_error_median: Option<f64>,
 }
 
@@ -326,7 +326,9 @@ fn score(
                 let e = (d.detection.centroid_px[0] - c[0]).hypot(d.detection.centroid_px[1] - c[1]);
                 scoring[idx].centroid_err.push(e);
             }
-            if it.subtended_angle_rad > 0.0 && d.detection.span_px >= 5.0 {
+            // Scored for targets ≥ 5 px across (their true size, not the measured one).
+            let fx = truth.intrinsics.fx;
+            if it.subtended_angle_rad > 0.0 && it.subtended_angle_rad * fx >= 5.0 {
                 let rel = (d.measurement.subtended_angle_rad - it.subtended_angle_rad).abs() / it.subtended_angle_rad;
                 scoring[idx].phi_err.push(rel);
             }

@@ -379,7 +379,10 @@ fn segment_roi(
     } else {
         let mid = residuals.len() / 2;
         1.4826 * *residuals.select_nth_unstable_by(mid, f64::total_cmp).1 / 1.5f64.sqrt()
-    };
+    }
+    // A smooth rendered sky has a MAD of zero; 8-bit quantisation and
+    // rendering still leave ~half a grey level.
+    .max(0.6);
     let background = |x: usize, y: usize| bg_map[y * w + x];
     let contrast: Vec<f64> = (0..w * h).map(|i| (px(i % w, i / w) - bg_map[i]).abs()).collect();
     // Centroid weights: the silhouette and its one-pixel ring (partial coverage).
@@ -430,7 +433,7 @@ fn segment_roi(
     let n = f64::from(pixels);
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
     let centroid = if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
-    let tip_px = diameter_tips(&silhouette, w);
+    let tip_px = wing_tips(&silhouette, &ring, w);
     let (tips, span) = wingtips(&silhouette, &contrast, w, tip_px, noise_sigma, cfg.refine_radius_px);
     let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
     Some(Detection {
@@ -476,34 +479,55 @@ pub fn reconstruct(marker: &[bool], mask: &[bool], w: usize, h: usize) -> Vec<bo
     out
 }
 
-/// The two silhouette pixels farthest apart (its diameter), left one first:
-/// the wingtips, since the span is the aircraft's largest extent (11 m
-/// against 8.25 m for a C172) from every direction but along the wing. The
-/// thesis takes the extreme columns and rows "in the appropriate order",
-/// which picks the tail when the tail sticks out further sideways (±40° seen
-/// from below); the diameter does not.
-fn diameter_tips(silhouette: &[bool], w: usize) -> [[usize; 2]; 2] {
+/// The wingtips: the two silhouette pixels farthest apart whose chord runs
+/// over the silhouette (≥ 90 % of it on the silhouette or its one-pixel
+/// ring) — the wing is the aircraft's longest straight part (11 m against
+/// 8.25 m for a C172) — or, when no chord is covered, the two farthest apart.
+/// Left one first. The thesis takes the extreme columns and rows "in the
+/// appropriate order", which picks the tail when it sticks out further
+/// sideways; the covered chord rejects tail-to-wingtip pairs, whose chord
+/// crosses open sky.
+fn wing_tips(silhouette: &[bool], ring: &[bool], w: usize) -> [[usize; 2]; 2] {
     let h = silhouette.len() / w;
     let on = |x: isize, y: isize| {
         x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && silhouette[y as usize * w + x as usize]
     };
-    let boundary: Vec<[usize; 2]> = (0..h)
+    let mut boundary: Vec<[usize; 2]> = (0..h)
         .flat_map(|y| (0..w).map(move |x| [x, y]))
         .filter(|&[x, y]| {
             let (x, y) = (x as isize, y as isize);
             on(x, y) && !(on(x - 1, y) && on(x + 1, y) && on(x, y - 1) && on(x, y + 1))
         })
         .collect();
-    let mut best = (0usize, [[0usize; 2]; 2]);
-    for (i, a) in boundary.iter().enumerate() {
-        for b in &boundary[i..] {
-            let d = (a[0].abs_diff(b[0])).pow(2) + (a[1].abs_diff(b[1])).pow(2);
-            if d > best.0 || i == 0 && best.0 == 0 {
-                best = (d, [*a, *b]);
-            }
+    if boundary.is_empty() {
+        return [[0, 0]; 2];
+    }
+    // Bounded work on large silhouettes: every k-th boundary pixel.
+    let step = boundary.len().div_ceil(300);
+    boundary = boundary.into_iter().step_by(step).collect();
+    let mut pairs: Vec<(usize, usize, usize)> = Vec::with_capacity(boundary.len() * boundary.len() / 2);
+    for i in 0..boundary.len() {
+        for j in i..boundary.len() {
+            let (a, b) = (boundary[i], boundary[j]);
+            pairs.push((a[0].abs_diff(b[0]).pow(2) + a[1].abs_diff(b[1]).pow(2), i, j));
         }
     }
-    let [a, b] = best.1;
+    pairs.sort_by(|p, q| q.0.cmp(&p.0).then(p.1.cmp(&q.1)).then(p.2.cmp(&q.2)));
+    let covered = |a: [usize; 2], b: [usize; 2]| {
+        let n = a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])).max(1);
+        let hits = (0..=n)
+            .filter(|&k| {
+                let t = k as f64 / n as f64;
+                let x = (a[0] as f64 + t * (b[0] as f64 - a[0] as f64)).round() as usize;
+                let y = (a[1] as f64 + t * (b[1] as f64 - a[1] as f64)).round() as usize;
+                ring[y * w + x]
+            })
+            .count();
+        hits as f64 >= 0.9 * (n + 1) as f64
+    };
+    let (_, i, j) =
+        pairs.iter().take(4000).find(|(_, i, j)| covered(boundary[*i], boundary[*j])).copied().unwrap_or(pairs[0]);
+    let (a, b) = (boundary[i], boundary[j]);
     if (a[0], a[1]) <= (b[0], b[1]) { [a, b] } else { [b, a] }
 }
 
@@ -534,25 +558,43 @@ fn wingtips(
         }
         (lo.saturating_sub(radius), (hi + radius).min(h - 1))
     };
-    let col = |x: usize, (lo, hi): (usize, usize)| (lo..=hi).map(|y| contrast[y * w + x]).sum::<f64>();
     let width = tips_px[1][0].abs_diff(tips_px[0][0]) + 1;
     let reach = if width <= 12 { 3 } else { 0 };
     let tip = |[start, y]: [usize; 2], outward: isize| -> [f64; 2] {
         let band = band_of(start, y);
-        let n = (band.1 - band.0 + 1) as f64;
-        let threshold = 2.5 * noise_sigma * n.sqrt() + 1.0;
-        let mut end = start;
+        let threshold = 1.5 * noise_sigma + 0.5;
+        let strongest = |x: usize| (band.0..=band.1).map(|r| contrast[r * w + x]).fold(0.0, f64::max);
+        // The silhouette's outer column may be the pre-filter's spread with no
+        // contrast of its own: the tip's column is the outermost with contrast.
+        let mut c0 = start;
+        for back in 0..=2usize {
+            let x = start as isize - outward * back as isize;
+            if x < 0 || x >= w as isize {
+                break;
+            }
+            c0 = x as usize;
+            if strongest(c0) > threshold {
+                break;
+            }
+        }
+        // The wing's row there, followed outward pixel by pixel (its row ± 1
+        // for a sloping wing) while the contrast stands above the noise.
+        let row = (band.0..=band.1).max_by(|a, b| contrast[a * w + c0].total_cmp(&contrast[b * w + c0])).unwrap_or(y);
+        let at =
+            |x: usize| (row.saturating_sub(1)..=(row + 1).min(h - 1)).map(|r| contrast[r * w + x]).fold(0.0, f64::max);
+        let mut end = c0;
         for step in 1..=reach {
-            let x = start as isize + outward * step as isize;
-            if x < 0 || x >= w as isize || col(x as usize, band) <= threshold {
+            let x = c0 as isize + outward * step as isize;
+            if x < 0 || x >= w as isize || at(x as usize) <= threshold {
                 break;
             }
             end = x as usize;
         }
         let inner = end as isize - outward;
-        let reference = if inner >= 0 && (inner as usize) < w { col(inner as usize, band) } else { 0.0 };
-        let cover = if reference > 0.0 { (col(end, band) / reference).clamp(0.0, 1.0) } else { 1.0 };
+        let reference = if inner >= 0 && (inner as usize) < w { at(inner as usize) } else { 0.0 };
+        let cover = if reference > 0.0 { (at(end) / reference).clamp(0.0, 1.0) } else { 1.0 };
         let edge = end as f64 + outward as f64 * (cover - 0.5);
+        let band = if end == c0 { band } else { (row.saturating_sub(radius), (row + radius).min(h - 1)) };
         // Eq 4.10 on the row of the tip column.
         let (mut s, mut sy) = (0.0, 0.0);
         for y in band.0..=band.1 {

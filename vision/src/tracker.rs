@@ -26,7 +26,8 @@ pub struct TrackerConfig {
     /// with hard edges (`Detection::sharpness` ≥ `birth_min_sharpness`): an
     /// intruder enters as a distant speck, while cloud structure is large and
     /// soft. An aircraft first seen already larger than this (coming out of
-    /// a cloud at short range) is not tracked: a known limitation.
+    /// a cloud at short range) is not tracked: a known limitation. The
+    /// sharpness also holds for every frame of the fade-in.
     pub birth_max_size_px: f64,
     pub birth_min_sharpness: f64,
 }
@@ -41,7 +42,7 @@ impl Default for TrackerConfig {
             accel_noise_pxps2: 40.0,
             measurement_noise_px: 0.7,
             birth_max_size_px: 12.0,
-            birth_min_sharpness: 0.7,
+            birth_min_sharpness: 0.8,
         }
     }
 }
@@ -198,9 +199,15 @@ impl Tracker {
             for (a, z) in t.axes.iter_mut().zip([d.centroid_px[0], d.centroid_px[1], w, h]) {
                 a.correct(z, r);
             }
-            t.hits += 1;
             t.misses = 0;
             t.detection = Some(d.clone());
+            // Fade-in counts consecutive hard-edged detections: a cloud
+            // fragment may look sharp now and then, not eight frames running.
+            if t.confirmed || d.sharpness >= cfg.birth_min_sharpness {
+                t.hits += 1;
+            } else {
+                t.hits = 0;
+            }
             if t.hits >= cfg.fade_in_frames {
                 t.confirmed = true;
             }

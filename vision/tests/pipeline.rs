@@ -50,7 +50,11 @@ fn a_speck_is_segmented_with_its_centroid_box_and_wingtips() {
     assert_eq!(d.bbox_px, [195, 59, 205, 63]);
     assert!(d.pixels >= 15 && d.pixels <= 11 * 5, "{}", d.pixels);
     assert!((d.binary_centroid_px[0] - 200.0).abs() < 1e-9);
-    assert!((d.wingtips_px[0][0] - 195.5).abs() < 0.6 && (d.wingtips_px[1][0] - 204.5).abs() < 0.6, "{:?}", d.wingtips_px);
+    assert!(
+        (d.wingtips_px[0][0] - 195.5).abs() < 0.6 && (d.wingtips_px[1][0] - 204.5).abs() < 0.6,
+        "{:?}",
+        d.wingtips_px
+    );
     assert!((d.span_px - 9.0).abs() < 1.0, "{}", d.span_px);
     assert!(d.sharpness > 0.9);
     // The same through a foveal window around it.
