@@ -26,8 +26,8 @@ pub struct TrackerConfig {
     /// with hard edges (`Detection::sharpness` ≥ `birth_min_sharpness`): an
     /// intruder enters as a distant speck, while cloud structure is large and
     /// soft. An aircraft first seen already larger than this (coming out of
-    /// a cloud at short range) is not tracked: a known limitation. The
-    /// sharpness also holds for every frame of the fade-in.
+    /// a cloud at short range) is not tracked: a known limitation. Both hold
+    /// for every frame of the fade-in.
     pub birth_max_size_px: f64,
     pub birth_min_sharpness: f64,
 }
@@ -185,6 +185,10 @@ impl Tracker {
             }
         }
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let compact = |d: &Detection| {
+            let [w, h] = box_size(d);
+            w.max(h) <= cfg.birth_max_size_px && d.sharpness >= cfg.birth_min_sharpness
+        };
         let mut track_used = vec![false; self.tracks.len()];
         let mut det_used = vec![false; detections.len()];
         for (_, i, j) in pairs {
@@ -201,9 +205,10 @@ impl Tracker {
             }
             t.misses = 0;
             t.detection = Some(d.clone());
-            // Fade-in counts consecutive hard-edged detections: a cloud
-            // fragment may look sharp now and then, not eight frames running.
-            if t.confirmed || d.sharpness >= cfg.birth_min_sharpness {
+            // Fade-in counts consecutive compact, hard-edged detections: a
+            // cloud fragment may look like a speck now and then, not eight
+            // frames running (and a cloud edge grows past the size).
+            if t.confirmed || compact(d) {
                 t.hits += 1;
             } else {
                 t.hits = 0;
@@ -225,8 +230,7 @@ impl Tracker {
         self.tracks.retain(|t| t.misses < fade_out && (t.confirmed || t.misses < fade_out.clamp(1, 3)));
         for (j, d) in detections.iter().enumerate() {
             let [w, h] = box_size(d);
-            let compact = w.max(h) <= cfg.birth_max_size_px && d.sharpness >= cfg.birth_min_sharpness;
-            if det_used[j] || !compact || self.tracks.len() >= cfg.max_tracks {
+            if det_used[j] || !compact(d) || self.tracks.len() >= cfg.max_tracks {
                 continue;
             }
             let axes =
