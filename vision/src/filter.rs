@@ -71,8 +71,10 @@ pub struct ThresholdScratch {
 }
 
 /// Space-variant adaptive threshold: a pixel is set when it differs from the
-/// mean of the `window × window` box around it (borders replicated, as
-/// OpenCV's `adaptiveThreshold`) by more than `offset` on the `polarity` side.
+/// mean of the `window × window` box around it, rounded to a grey level, by
+/// at least `offset` on the `polarity` side — OpenCV's `adaptiveThreshold`
+/// (MEAN_C, BINARY_INV; borders replicated) for the dark side, and the same
+/// on the inverted image for the bright side.
 /// Only `area` is scanned; the box still sees the pixels around it. The set
 /// pixels come out as runs, row by row, appended to `runs`.
 pub fn adaptive_threshold_runs(
@@ -92,7 +94,8 @@ pub fn adaptive_threshold_runs(
     let r = window.max(1) / 2;
     let k = 2 * r + 1;
     let box_area = (k * k) as u32;
-    let c = u32::from(offset) * box_area;
+    let c = u32::from(offset);
+    let inv_area = 1.0 / box_area as f32;
     // Columns the horizontal box reads: the area plus r each side (replicated).
     let cx0 = area.x0.saturating_sub(r);
     let cx1 = (area.x1 + r).min(w);
@@ -140,21 +143,23 @@ pub fn adaptive_threshold_runs(
         let px = &img.row(y)[area.x0..area.x1];
         let sums = &scratch.sums;
         let mask = &mut scratch.mask;
+        // The mean rounded to a grey level (exact in f32: sums < 2^24).
+        let mean = |s: u32| (s as f32 * inv_area + 0.5) as u32;
         match polarity {
             Polarity::Dark => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    *m = u8::from(u32::from(p) * box_area + c < s);
+                    *m = u8::from(u32::from(p) + c <= mean(s));
                 }
             }
             Polarity::Bright => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    *m = u8::from(u32::from(p) * box_area > s + c);
+                    *m = u8::from(u32::from(p) >= mean(s) + c);
                 }
             }
             Polarity::Both => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    let v = u32::from(p) * box_area;
-                    *m = u8::from(v + c < s) | u8::from(v > s + c);
+                    let (p, mu) = (u32::from(p), mean(s));
+                    *m = u8::from(p + c <= mu) | u8::from(p >= mu + c);
                 }
             }
         }
@@ -348,14 +353,14 @@ mod tests {
             }
             for y in 0..31 {
                 for x in 0..50 {
-                    let m = naive_mean(&img, x, y, (window / 2) as isize);
+                    let m = (naive_mean(&img, x, y, (window / 2) as isize) + 0.5).floor();
                     let p = f64::from(img.get(x, y));
                     let o = f64::from(offset);
                     let want = area.contains(x, y)
                         && match pol {
-                            Polarity::Dark => p < m - o,
-                            Polarity::Bright => p > m + o,
-                            Polarity::Both => p < m - o || p > m + o,
+                            Polarity::Dark => p <= m - o,
+                            Polarity::Bright => p >= m + o,
+                            Polarity::Both => p <= m - o || p >= m + o,
                         };
                     assert_eq!(set[y * 50 + x], want, "{x},{y} window {window}");
                 }
