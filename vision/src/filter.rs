@@ -94,8 +94,10 @@ pub fn adaptive_threshold_runs(
     let r = window.max(1) / 2;
     let k = 2 * r + 1;
     let box_area = (k * k) as u32;
-    let c = u32::from(offset);
-    let inv_area = 1.0 / box_area as f32;
+    // With t = 2·sum + A and v = 2A·p, "p ≤ round(mean) − c" is t ≥ v + 2Ac
+    // and "p ≥ round(mean) + c" is t + 2Ac < v + 2A (round half up): integers only.
+    let two_a = 2 * box_area;
+    let two_ac = two_a * u32::from(offset);
     // Columns the horizontal box reads: the area plus r each side (replicated).
     let cx0 = area.x0.saturating_sub(r);
     let cx1 = (area.x1 + r).min(w);
@@ -143,23 +145,21 @@ pub fn adaptive_threshold_runs(
         let px = &img.row(y)[area.x0..area.x1];
         let sums = &scratch.sums;
         let mask = &mut scratch.mask;
-        // The mean rounded to a grey level (exact in f32: sums < 2^24).
-        let mean = |s: u32| (s as f32 * inv_area + 0.5) as u32;
         match polarity {
             Polarity::Dark => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    *m = u8::from(u32::from(p) + c <= mean(s));
+                    *m = u8::from(2 * s + box_area >= two_a * u32::from(p) + two_ac);
                 }
             }
             Polarity::Bright => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    *m = u8::from(u32::from(p) >= mean(s) + c);
+                    *m = u8::from(2 * s + box_area + two_ac < two_a * u32::from(p) + two_a);
                 }
             }
             Polarity::Both => {
                 for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                    let (p, mu) = (u32::from(p), mean(s));
-                    *m = u8::from(p + c <= mu) | u8::from(p >= mu + c);
+                    let (t, v) = (2 * s + box_area, two_a * u32::from(p));
+                    *m = u8::from(t >= v + two_ac) | u8::from(t + two_ac < v + two_a);
                 }
             }
         }
