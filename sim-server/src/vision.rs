@@ -154,6 +154,9 @@ pub struct IntruderVision {
     pub centroid_error_px_max: Option<f64>,
     /// |φ − φ_true| / φ_true for matches whose true size is ≥ 5 px.
     pub subtended_angle_rel_error_median: Option<f64>,
+    /// Angle between the measured u_ned (through the pipeline's attitude
+    /// estimate) and the true line of sight, deg: the attitude error shows here.
+    pub bearing_error_deg_median: Option<f64>,
 }
 
 /// The `vision` block of `summary.json`.
@@ -175,6 +178,7 @@ pub struct VisionReport {
 struct Scoring {
     centroid_err: Vec<f64>,
     phi_err: Vec<f64>,
+    bearing_err_deg: Vec<f64>,
 }
 
 /// Every camera's pipeline of a run, and the scoring.
@@ -280,6 +284,7 @@ impl VisionRun {
             iv.centroid_error_px_median = median(&mut s.centroid_err);
             iv.centroid_error_px_max = s.centroid_err.iter().copied().reduce(f64::max);
             iv.subtended_angle_rel_error_median = median(&mut s.phi_err);
+            iv.bearing_error_deg_median = median(&mut s.bearing_err_deg);
         }
         self.report.confirmed_tracks = self.tracks.values().filter(|(c, _)| *c).count() as u64;
         self.report.false_confirmed_tracks = self.tracks.values().filter(|(c, on)| *c && !*on).count() as u64;
@@ -321,6 +326,12 @@ fn score(
             if iv.first_detected_t_s.is_none() {
                 iv.first_detected_t_s = Some(result.t_s);
                 iv.first_detected_range_m = Some(it.range_m);
+            }
+            if let Some(u) = d.measurement.u_ned {
+                let los = Vector3::from(intruders[idx].pos_ned_m) - Vector3::from(truth.pose.position_ned_m);
+                if let Some(los) = los.try_normalize(1e-9) {
+                    scoring[idx].bearing_err_deg.push(Vector3::from(u).dot(&los).clamp(-1.0, 1.0).acos().to_degrees());
+                }
             }
             if let Some(c) = it.centroid_px {
                 let e = (d.detection.centroid_px[0] - c[0]).hypot(d.detection.centroid_px[1] - c[1]);

@@ -30,6 +30,10 @@ pub struct TrackerConfig {
     /// for every frame of the fade-in.
     pub birth_max_size_px: f64,
     pub birth_min_sharpness: f64,
+    /// And with a dark or bright core: peak contrast ≥ this, grey levels (an
+    /// aircraft's fuselage and engine stand out well above the first
+    /// threshold; thin cloud filaments barely clear it).
+    pub birth_min_peak_contrast: f64,
 }
 
 impl Default for TrackerConfig {
@@ -43,6 +47,7 @@ impl Default for TrackerConfig {
             measurement_noise_px: 0.7,
             birth_max_size_px: 12.0,
             birth_min_sharpness: 0.8,
+            birth_min_peak_contrast: 10.0,
         }
     }
 }
@@ -187,7 +192,9 @@ impl Tracker {
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         let compact = |d: &Detection| {
             let [w, h] = box_size(d);
-            w.max(h) <= cfg.birth_max_size_px && d.sharpness >= cfg.birth_min_sharpness
+            w.max(h) <= cfg.birth_max_size_px
+                && d.sharpness >= cfg.birth_min_sharpness
+                && d.peak_contrast >= cfg.birth_min_peak_contrast
         };
         let mut track_used = vec![false; self.tracks.len()];
         let mut det_used = vec![false; detections.len()];
