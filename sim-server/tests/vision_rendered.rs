@@ -188,3 +188,33 @@ fn vision_detect_prints_one_json_line_per_detection_and_names_unreadable_files()
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("notes.png") && err.contains("cannot read"), "{err}");
 }
+
+#[test]
+fn the_vision_results_of_a_run_are_the_same_in_two_processes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tmp.path().join("s.toml");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 3.0");
+    std::fs::write(&scenario, text).unwrap();
+    let vision_messages = |name: &str| {
+        let out = tmp.path().join(name);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+            .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .env_remove("SAA_SIM_NO_VISION")
+            .env("NODEVICE_SELECT", "1")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+        log.messages
+            .into_iter()
+            .filter(|m| m.topic.starts_with("/vision/"))
+            .map(|m| (m.topic, m.data))
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (vision_messages("a"), vision_messages("b"));
+    // 31 frames × 5 cameras, with the terrain's clutter below the horizon in them.
+    assert_eq!(a.len(), 31 * 5);
+    assert!(a == b, "the vision topics differ between two runs");
+}
