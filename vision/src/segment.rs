@@ -71,14 +71,17 @@ pub struct Detection {
     pub peak_contrast: f64,
     /// The background's noise around it (robust σ), grey levels.
     pub noise_sigma: f64,
-    /// Steepest step between neighbouring pixels on the silhouette over its
-    /// peak contrast: ≈ 1 for an aircraft's hard edges, well below for soft
-    /// cloud structure.
+    /// The steepest step between neighbouring pixels on the silhouette, along
+    /// the rows and along the columns, the smaller of the two, over its peak
+    /// contrast: ≈ 1 for an aircraft's hard edges, well below for soft cloud
+    /// structure and for thin filaments that are sharp only across.
     pub sharpness: f64,
     /// Darker or brighter than the background, by the summed contrast.
     pub polarity: Polarity,
     /// The ROI window it was segmented in.
     pub roi: Rect,
+    /// The silhouette reaches the image border: it may be cut there.
+    pub at_image_border: bool,
 }
 
 /// The detector's state and buffers; one per camera.
@@ -411,7 +414,9 @@ fn segment_roi(
         }
     }
     let peak_contrast = (0..w * h).filter(|&i| silhouette[i]).map(|i| contrast[i]).fold(0.0, f64::max);
-    let mut steepest: f64 = 0.0;
+    // Steepest steps along the rows and along the columns: a speck falls off
+    // steeply both ways, a thin cloud filament only across itself.
+    let (mut steep_x, mut steep_y): (f64, f64) = (0.0, 0.0);
     for y in 0..h {
         for x in 0..w {
             if !ring[y * w + x] {
@@ -419,14 +424,14 @@ fn segment_roi(
             }
             let p = px(x, y);
             if x + 1 < w {
-                steepest = steepest.max((px(x + 1, y) - p).abs());
+                steep_x = steep_x.max((px(x + 1, y) - p).abs());
             }
             if y + 1 < h {
-                steepest = steepest.max((px(x, y + 1) - p).abs());
+                steep_y = steep_y.max((px(x, y + 1) - p).abs());
             }
         }
     }
-    let sharpness = if peak_contrast > 0.0 { steepest / peak_contrast } else { 0.0 };
+    let sharpness = if peak_contrast > 0.0 { steep_x.min(steep_y) / peak_contrast } else { 0.0 };
     if sharpness < cfg.min_sharpness {
         return None;
     }
@@ -449,6 +454,10 @@ fn segment_roi(
         sharpness,
         polarity: if signed < 0.0 { Polarity::Dark } else { Polarity::Bright },
         roi,
+        at_image_border: (roi.x0 + x_min == 0)
+            || (roi.y0 + y_min == 0)
+            || (roi.x0 + x_max + 1 >= raw.width)
+            || (roi.y0 + y_max + 1 >= raw.height),
     })
 }
 

@@ -26,8 +26,9 @@ pub struct TrackerConfig {
     /// with hard edges (`Detection::sharpness` ≥ `birth_min_sharpness`): an
     /// intruder enters as a distant speck, while cloud structure is large and
     /// soft. An aircraft first seen already larger than this (coming out of
-    /// a cloud at short range) is not tracked: a known limitation. Both hold
-    /// for every frame of the fade-in.
+    /// a cloud at short range) is not tracked: a known limitation. Nor is a
+    /// silhouette cut by the image border (a cloud clipped there looks like a
+    /// speck). All of it holds for every frame of the fade-in.
     pub birth_max_size_px: f64,
     pub birth_min_sharpness: f64,
     /// And with a dark or bright core: peak contrast ≥ this, grey levels (an
@@ -46,7 +47,7 @@ impl Default for TrackerConfig {
             accel_noise_pxps2: 40.0,
             measurement_noise_px: 0.7,
             birth_max_size_px: 12.0,
-            birth_min_sharpness: 0.8,
+            birth_min_sharpness: 0.6,
             birth_min_peak_contrast: 10.0,
         }
     }
@@ -193,6 +194,7 @@ impl Tracker {
         let compact = |d: &Detection| {
             let [w, h] = box_size(d);
             w.max(h) <= cfg.birth_max_size_px
+                && !d.at_image_border
                 && d.sharpness >= cfg.birth_min_sharpness
                 && d.peak_contrast >= cfg.birth_min_peak_contrast
         };
@@ -276,6 +278,7 @@ mod tests {
             sharpness: 1.0,
             polarity: Polarity::Dark,
             roi: Rect::default(),
+            at_image_border: false,
         }
     }
 
