@@ -125,8 +125,13 @@ def main(path):
         channels = struct.unpack("<8f", act[32:64])
         answers.append({"sync_seq": sync_seq, "ack_seq": ack_seq, "board_time_ns": board_time_ns, "throttle": channels[3]})
     result["steps"] = answers
-    send(0x04, 0, bytes(8))  # Bye
-    bus.shutdown()
+    # Bye: the board closes the line as soon as it has it, so the flush of
+    # our last frame (or the adapter's close command) may meet a hung-up pty.
+    try:
+        send(0x04, 0, bytes(8))
+        bus.shutdown()
+    except can.CanOperationError:
+        pass
     print(json.dumps(result))
 
 
