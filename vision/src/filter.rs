@@ -225,33 +225,39 @@ pub fn box_mean(img: &GrayImage, window: usize) -> Vec<f32> {
 /// and light up a halo of sky around it.
 pub fn box_mean_excluding(img: &GrayImage, exclude: &[bool], window: usize) -> Vec<f32> {
     let (w, h) = (img.width, img.height);
-    let r = (window.max(1) / 2) as isize;
-    let sum_box = |val: &dyn Fn(usize) -> f32| -> Vec<f32> {
-        let mut tmp = vec![0f32; w * h];
-        for y in 0..h {
-            let at = |x: isize| val(y * w + x.clamp(0, w as isize - 1) as usize);
-            let mut s: f32 = (-r..=r).map(at).sum();
-            for x in 0..w as isize {
-                tmp[y * w + x as usize] = s;
-                s += at(x + r + 1) - at(x - r);
-            }
-        }
-        let mut out = vec![0f32; w * h];
-        for x in 0..w {
-            let at = |y: isize| tmp[y.clamp(0, h as isize - 1) as usize * w + x];
-            let mut s: f32 = (-r..=r).map(at).sum();
-            for y in 0..h as isize {
-                out[y as usize * w + x] = s;
-                s += at(y + r + 1) - at(y - r);
-            }
-        }
-        out
-    };
-    let keep = |i: usize| if exclude[i] { 0.0 } else { 1.0 };
-    let sums = sum_box(&|i| keep(i) * f32::from(img.data[i]));
-    let counts = sum_box(&keep);
+    let vals: Vec<f32> = img.data.iter().zip(exclude).map(|(&v, &e)| if e { 0.0 } else { f32::from(v) }).collect();
+    let keep: Vec<f32> = exclude.iter().map(|&e| if e { 0.0 } else { 1.0 }).collect();
+    let sums = box_sum(&vals, w, h, window);
+    let counts = box_sum(&keep, w, h, window);
+    if counts.iter().all(|&c| c > 0.5) {
+        return sums.iter().zip(&counts).map(|(s, c)| s / c).collect();
+    }
     let plain = box_mean(img, window);
     sums.iter().zip(&counts).zip(&plain).map(|((s, c), p)| if *c > 0.5 { s / c } else { *p }).collect()
+}
+
+/// Box sums of a small f32 image, borders replicated: rows, then columns.
+fn box_sum(v: &[f32], w: usize, h: usize, window: usize) -> Vec<f32> {
+    let r = (window.max(1) / 2) as isize;
+    let clamp = |i: isize, n: usize| i.clamp(0, n as isize - 1) as usize;
+    let mut tmp = vec![0f32; w * h];
+    for y in 0..h {
+        let row = &v[y * w..(y + 1) * w];
+        let mut s: f32 = (-r..=r).map(|x| row[clamp(x, w)]).sum();
+        for x in 0..w as isize {
+            tmp[y * w + x as usize] = s;
+            s += row[clamp(x + r + 1, w)] - row[clamp(x - r, w)];
+        }
+    }
+    let mut out = vec![0f32; w * h];
+    for x in 0..w {
+        let mut s: f32 = (-r..=r).map(|y| tmp[clamp(y, h) * w + x]).sum();
+        for y in 0..h as isize {
+            out[y as usize * w + x] = s;
+            s += tmp[clamp(y + r + 1, h) * w + x] - tmp[clamp(y - r, h) * w + x];
+        }
+    }
+    out
 }
 
 #[cfg(test)]
