@@ -322,7 +322,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 if due.0 || due.1 {
                     let frames = rec.record(t, &truth, &intruder_truths, due, &mut log)?;
                     if let (true, Some(v)) = (due.1, &mut vision_run) {
-                        v.process(t, &frames, &own_estimate, scenario.scene.ground_alt_m, &intruder_truths, &mut log)?;
+                        v.process(t, frames, &own_estimate, scenario.scene.ground_alt_m, &intruder_truths, &mut log)?;
                     }
                 }
             }

@@ -13,73 +13,50 @@ use saa_types::{BaroSample, ImuSample, MagSample, PitotSample};
 use serde::{Deserialize, Serialize};
 use vision::{CameraPipeline, FrameResult, GrayImage, PinholeCamera, PipelineConfig};
 
-/// `[vision]` in a scenario.
+/// `[vision]` in a scenario: when the pipeline runs, and its parameters
+/// (`vision::PipelineConfig`'s fields, at the same level).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct VisionConfig {
     /// Run the detection chain on rendered frames during `run`.
     pub enabled: bool,
     /// Camera frames per second of simulation time fed to the pipeline.
     pub rate_hz: f64,
-    pub ground_filter: bool,
-    pub horizon_margin_deg: f64,
-    pub foveal: bool,
-    pub full_frame_every: u32,
-    pub alpha_average_frames: usize,
-    pub alpha_min_height_px: f64,
-    pub detector: vision::DetectorConfig,
-    pub tracker: vision::TrackerConfig,
+    #[serde(flatten)]
+    pub pipeline: PipelineConfig,
+    /// Keys neither of the above knows (flattened tables cannot deny them
+    /// themselves): reported by `check` with the file, line and field.
+    #[serde(flatten, skip_serializing)]
+    pub unknown: std::collections::BTreeMap<String, toml::Value>,
 }
 
 impl Default for VisionConfig {
     fn default() -> Self {
-        let p = PipelineConfig::default();
-        Self {
-            enabled: true,
-            rate_hz: 10.0,
-            ground_filter: p.ground_filter,
-            horizon_margin_deg: p.horizon_margin_deg,
-            foveal: p.foveal,
-            full_frame_every: p.full_frame_every,
-            alpha_average_frames: p.alpha_average_frames,
-            alpha_min_height_px: p.alpha_min_height_px,
-            detector: p.detector,
-            tracker: p.tracker,
-        }
+        Self { enabled: true, rate_hz: 10.0, pipeline: PipelineConfig::default(), unknown: Default::default() }
     }
 }
 
 impl VisionConfig {
-    pub fn pipeline(&self) -> PipelineConfig {
-        PipelineConfig {
-            detector: self.detector.clone(),
-            tracker: self.tracker.clone(),
-            ground_filter: self.ground_filter,
-            horizon_margin_deg: self.horizon_margin_deg,
-            foveal: self.foveal,
-            full_frame_every: self.full_frame_every,
-            alpha_average_frames: self.alpha_average_frames,
-            alpha_min_height_px: self.alpha_min_height_px,
-        }
-    }
-
     /// The first invalid field and why.
     pub fn check(&self) -> Option<(String, String)> {
         let bad = |f: &str, m: String| Some((format!("vision.{f}"), m));
+        if let Some(key) = self.unknown.keys().next() {
+            return bad(key, "unknown field".into());
+        }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return bad("rate_hz", format!("must be in (0, 1000], got {}", self.rate_hz));
         }
-        let w = self.detector.window_px;
+        let w = self.pipeline.detector.window_px;
         if !(3..=255).contains(&w) || w.is_multiple_of(2) {
             return bad("detector.window_px", format!("must be odd, 3…255, got {w}"));
         }
-        if !(self.detector.sigma_px.is_finite() && self.detector.sigma_px > 0.0) {
-            return bad("detector.sigma_px", format!("must be positive, got {}", self.detector.sigma_px));
+        if !(self.pipeline.detector.sigma_px.is_finite() && self.pipeline.detector.sigma_px > 0.0) {
+            return bad("detector.sigma_px", format!("must be positive, got {}", self.pipeline.detector.sigma_px));
         }
-        if !(self.tracker.gate_px.is_finite() && self.tracker.gate_px > 0.0) {
-            return bad("tracker.gate_px", format!("must be positive, got {}", self.tracker.gate_px));
+        if !(self.pipeline.tracker.gate_px.is_finite() && self.pipeline.tracker.gate_px > 0.0) {
+            return bad("tracker.gate_px", format!("must be positive, got {}", self.pipeline.tracker.gate_px));
         }
-        if self.tracker.max_tracks == 0 {
+        if self.pipeline.tracker.max_tracks == 0 {
             return bad("tracker.max_tracks", "must be at least 1".into());
         }
         None
@@ -216,7 +193,7 @@ impl VisionRun {
             .map(|c| {
                 let k = &c.intrinsics;
                 let pin = PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
-                (c.name.clone(), CameraPipeline::new(pin, cfg.pipeline()), c.cam_from_body().transpose())
+                (c.name.clone(), CameraPipeline::new(pin, cfg.pipeline.clone()), c.cam_from_body().transpose())
             })
             .collect();
         let topics = cameras.iter().map(|c| &*Box::leak(format!("/vision/{}", c.name).into_boxed_str())).collect();
@@ -241,7 +218,7 @@ impl VisionRun {
     pub fn process(
         &mut self,
         t: saa_types::SimTime,
-        frames: &[Frame],
+        frames: Vec<Frame>,
         own: &OwnEstimator,
         ground_alt_m: f64,
         intruders: &[IntruderTruth],
@@ -250,11 +227,12 @@ impl VisionRun {
         let t_s = t.seconds();
         let ned_from_body = own.ned_from_body();
         let height = own.baro_alt_m.map(|a| a - ground_alt_m);
-        for (k, frame) in frames.iter().enumerate() {
+        // The frames are consumed: a gray frame's pixels become the image without a copy.
+        for (k, frame) in frames.into_iter().enumerate() {
             let Some((name, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
             let img = match frame.color {
                 render::ColorMode::Gray => {
-                    GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels.clone())
+                    GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels)
                 }
                 render::ColorMode::Rgb => {
                     GrayImage::from_rgb(frame.width as usize, frame.height as usize, &frame.pixels)

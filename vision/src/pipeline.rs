@@ -25,6 +25,8 @@ pub struct PipelineConfig {
     /// Search only foveal windows around the tracks, with a full frame every `full_frame_every` frames.
     pub foveal: bool,
     pub full_frame_every: u32,
+    /// A foveal window is a track's size + the ROI margin + this (prediction error), px.
+    pub foveal_slack_px: f64,
     /// Frames of the α average (thesis: 25); 1 = none.
     pub alpha_average_frames: usize,
     /// Smallest wingtip height above/below the camera's horizontal plane for α, px.
@@ -40,6 +42,7 @@ impl Default for PipelineConfig {
             horizon_margin_deg: 0.3,
             foveal: false,
             full_frame_every: 10,
+            foveal_slack_px: 10.0,
             alpha_average_frames: 25,
             alpha_min_height_px: 1.0,
         }
@@ -138,7 +141,7 @@ impl CameraPipeline {
             if !full_frame {
                 let half = size[0].max(size[1]) / 2.0
                     + self.config.detector.roi_margin_px as f64
-                    + self.config.tracker.gate_px;
+                    + self.config.foveal_slack_px;
                 plan.areas.push(Rect::around(p[0], p[1], half, half, img.width, img.height));
             }
         }
