@@ -21,4 +21,5 @@ pub mod tracker;
 pub use measure::{Measurement, PinholeCamera, measure};
 pub use tracker::{Track, Tracker, TrackerConfig};
 pub mod pipeline;
+pub mod pose;
 pub use pipeline::{CameraPipeline, DetectionReport, FrameResult, OwnEstimate, PipelineConfig, TrackReport};
