@@ -85,8 +85,8 @@ fn constraints(basis: &[[f64; 9]; 4]) -> [Cubic; 10] {
     for i in 0..3 {
         for j in i..3 {
             let mut s = [0.0; 10];
-            for k in 0..3 {
-                s = quad_add(&s, &lin_times_lin(&e[i][k], &e[j][k]), 1.0);
+            for (a, b) in e[i].iter().zip(&e[j]) {
+                s = quad_add(&s, &lin_times_lin(a, b), 1.0);
             }
             eet[i][j] = s;
             eet[j][i] = s;
