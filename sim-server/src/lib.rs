@@ -11,10 +11,12 @@ pub mod intruder;
 pub mod metrics;
 pub mod own_aircraft;
 pub mod replay;
+pub mod rotation_experiment;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod summary;
+pub mod svg_plot;
 pub mod telemetry;
 pub mod vision;
 

@@ -82,6 +82,11 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Reproduce an experiment of the thesis.
+    Experiment {
+        #[command(subcommand)]
+        command: ExperimentCommand,
+    },
     /// Parse and validate scenario files without running them.
     Check {
         #[arg(required = true)]
@@ -94,6 +99,32 @@ enum Command {
     },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
+}
+
+#[derive(Subcommand, Debug)]
+enum ExperimentCommand {
+    /// Chapter 5: the camera rotation between frames by the homography,
+    /// eight-point, five-point and MLESAC against the truth, on paths flown by
+    /// the closed loop, for the cameras of Table 1, sample times 20–200 ms and
+    /// four feature precisions. Prints the tables; with --out also writes
+    /// rotation_errors.json, homography_correction.json and SVG figures.
+    Rotation {
+        /// Folder for rotation_errors.json, homography_correction.json, the figures and the flown paths.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Two cameras, four sample times, a pair every second (a first look, ~1/20 of the work).
+        #[arg(long)]
+        quick: bool,
+        /// Seeds the point field, the pixel noise and the robust loops.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worker threads [default: the cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Spacing of the frame pairs' start times along the path, s [default: 0.2, quick: 1].
+        #[arg(long)]
+        pair_step_s: Option<f64>,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -242,6 +273,28 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             } else {
                 ExitCode::SUCCESS
             })
+        }
+        Command::Experiment { command: ExperimentCommand::Rotation { out, quick, seed, jobs, pair_step_s } } => {
+            use sim_server::rotation_experiment::{ExperimentOptions, run_experiment};
+            let mut opts = if quick { ExperimentOptions::quick(seed) } else { ExperimentOptions::full(seed) };
+            if let Some(j) = jobs {
+                opts.jobs = j.max(1);
+            }
+            if let Some(step) = pair_step_s {
+                if !(step.is_finite() && (0.02..=10.0).contains(&step)) {
+                    anyhow::bail!("--pair-step-s {step}: must be 0.02…10 s");
+                }
+                opts.pair_step_s = step;
+            }
+            opts.out_dir = out.clone();
+            let report = run_experiment(&opts, std::io::stderr().is_terminal())?;
+            println!("{}", report.human());
+            if let Some(dir) = out {
+                for p in report.write(&dir)? {
+                    println!("wrote        {}", p.display());
+                }
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Check { scenarios } => {
             let mut bad = 0;

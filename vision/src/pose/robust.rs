@@ -72,6 +72,9 @@ pub fn five_point_ransac(
         }
         (c, k)
     };
+    if n == 5 {
+        return five_point_minimal(cam, points, &x1, &x2, f2);
+    }
     let mut rng = SplitMix64::new(cfg.seed);
     let mut sample = Vec::with_capacity(5);
     let (mut s1, mut s2) = (Vec::with_capacity(5), Vec::with_capacity(5));
@@ -117,6 +120,31 @@ pub fn five_point_ransac(
     }
     let _ = c;
     finish_inliers(Algorithm::FivePoint, &e, cam, points, &x1, &x2, &inl, iterations, weak, f2)
+}
+
+/// Exactly five points: every real root fits them exactly, so the data cannot
+/// choose. Consecutive frames rotate little, so the root with the smallest
+/// rotation is taken, and the estimate is flagged when there was a choice.
+fn five_point_minimal(
+    cam: &PinholeCamera,
+    points: &[Correspondence],
+    x1: &[Vector3<f64>],
+    x2: &[Vector3<f64>],
+    f2: f64,
+) -> Result<RotationEstimate, PoseError> {
+    let (sols, _) = five_point_with_spectrum(x1, x2)?;
+    let valid: Vec<(Matrix3<f64>, f64)> = sols
+        .iter()
+        .filter_map(|e| {
+            chirality(e, x1, x2).filter(|c| c.2 == x1.len()).map(|(r, _, _)| (*e, super::rotation_angle_rad(&r)))
+        })
+        .collect();
+    let (e, _) = valid.iter().min_by(|a, b| a.1.total_cmp(&b.1)).copied().ok_or(PoseError::NoSolution {
+        algorithm: "five_point",
+        why: "no root puts the five points in front of both cameras",
+    })?;
+    let all: Vec<usize> = (0..5).collect();
+    finish_inliers(Algorithm::FivePoint, &e, cam, points, x1, x2, &all, 1, valid.len() > 1, f2)
 }
 
 /// Chirality and quality on the inliers.
