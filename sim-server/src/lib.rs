@@ -3,6 +3,7 @@
 //! flight controller in the loop, separation metrics, telemetry and summaries.
 //! The `saa-sim` binary (src/main.rs) is its command line.
 
+pub mod camera_rotation;
 pub mod clock;
 pub mod detect;
 pub mod error;

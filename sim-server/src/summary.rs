@@ -173,6 +173,22 @@ impl Summary {
                     v.false_confirmed_tracks,
                     first.map(|(r, n)| format!("; {n} first confirmed at {r:.0} m")).unwrap_or_default()
                 );
+                if let Some(r) = &v.rotation {
+                    s += &format!(
+                        "rotation     {} on {}: {}/{} frame pairs, {} matches (median){}\n",
+                        r.algorithm,
+                        r.camera,
+                        r.estimates,
+                        r.pairs,
+                        r.matches_median.map_or("no".into(), |m| format!("{m:.0}")),
+                        r.error_deg_median
+                            .map(|e| format!(
+                                ", increment error roll/pitch/yaw {:.3}/{:.3}/{:.3}° (median)",
+                                e[0], e[1], e[2]
+                            ))
+                            .unwrap_or_default()
+                    );
+                }
             }
             None => s += "vision       off (--no-vision or [vision] enabled = false)\n",
         }

@@ -22,6 +22,8 @@ pub struct VisionConfig {
     pub enabled: bool,
     /// Camera frames per second of simulation time fed to the pipeline.
     pub rate_hz: f64,
+    /// The camera as an attitude sensor: rotation increments between frames.
+    pub rotation: crate::camera_rotation::RotationConfig,
     #[serde(flatten)]
     pub pipeline: PipelineConfig,
     /// Keys neither of the above knows (flattened tables cannot deny them
@@ -32,7 +34,13 @@ pub struct VisionConfig {
 
 impl Default for VisionConfig {
     fn default() -> Self {
-        Self { enabled: true, rate_hz: 10.0, pipeline: PipelineConfig::default(), unknown: Default::default() }
+        Self {
+            enabled: true,
+            rate_hz: 10.0,
+            rotation: Default::default(),
+            pipeline: PipelineConfig::default(),
+            unknown: Default::default(),
+        }
     }
 }
 
@@ -55,6 +63,19 @@ impl VisionConfig {
         }
         if !(self.pipeline.tracker.gate_px.is_finite() && self.pipeline.tracker.gate_px > 0.0) {
             return bad("tracker.gate_px", format!("must be positive, got {}", self.pipeline.tracker.gate_px));
+        }
+        let f = &self.rotation.features;
+        if f.klt_half_window_px == 0 || f.klt_half_window_px > 50 {
+            return bad("rotation.features.klt_half_window_px", format!("must be 1…50, got {}", f.klt_half_window_px));
+        }
+        if !(f.min_distance_px.is_finite() && f.min_distance_px >= 0.0) {
+            return bad("rotation.features.min_distance_px", format!("must be ≥ 0, got {}", f.min_distance_px));
+        }
+        if !(self.rotation.robust.threshold_px.is_finite() && self.rotation.robust.threshold_px > 0.0) {
+            return bad(
+                "rotation.robust.threshold_px",
+                format!("must be positive, got {}", self.rotation.robust.threshold_px),
+            );
         }
         if self.pipeline.tracker.max_tracks == 0 {
             return bad("tracker.max_tracks", "must be at least 1".into());
@@ -149,6 +170,8 @@ pub struct VisionReport {
     pub intruders: Vec<IntruderVision>,
     /// Wall time of the pipeline per camera frame, median, ms.
     pub ms_per_frame_median: Option<f64>,
+    /// The rotation increments between frames (`[vision.rotation]`).
+    pub rotation: Option<crate::camera_rotation::RotationReport>,
 }
 
 #[derive(Debug, Default)]
@@ -168,6 +191,7 @@ pub struct VisionRun {
     tracks: std::collections::BTreeMap<(usize, u32), (bool, bool)>,
     times_ms: Vec<f64>,
     topics: Vec<&'static str>,
+    rotation: Option<crate::camera_rotation::CameraRotation>,
 }
 
 fn median(v: &mut [f64]) -> Option<f64> {
@@ -211,6 +235,7 @@ impl VisionRun {
             tracks: Default::default(),
             times_ms: Vec::new(),
             topics,
+            rotation: crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
         }
     }
 
@@ -247,6 +272,11 @@ impl VisionRun {
             let started = std::time::Instant::now();
             let result = pipe.process(&img, t_s, own_est.as_ref());
             self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            if let Some(rot) = self.rotation.as_mut().filter(|r| r.camera_index() == k) {
+                let truth_pose = Matrix3::from_fn(|i, j| frame.truth.pose.cam_from_ned[i][j]);
+                let own = own_est.as_ref().map(|o| (o.ned_from_cam, o.height_agl_m));
+                rot.process(t, &img, own, truth_pose, log)?;
+            }
             // Image bytes depend on the adapter, and so does what is seen in
             // them: like the images, the results stay out of the fingerprint.
             log.write_unhashed(self.topics[k], t, &VisionLog { camera: name, result: &result })?;
@@ -267,6 +297,7 @@ impl VisionRun {
         self.report.confirmed_tracks = self.tracks.values().filter(|(c, _)| *c).count() as u64;
         self.report.false_confirmed_tracks = self.tracks.values().filter(|(c, on)| *c && !*on).count() as u64;
         self.report.ms_per_frame_median = median(&mut self.times_ms);
+        self.report.rotation = self.rotation.map(crate::camera_rotation::CameraRotation::finish);
         self.report
     }
 }

@@ -141,6 +141,13 @@ fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
     let range = v["intruders"][0]["first_confirmed_range_m"].as_f64().expect("confirmed");
     assert!(range >= 3300.0, "first confirmed at {range:.0} m");
     assert!(s["first_detection_range_m"].as_f64().is_some());
+    // The camera as an attitude sensor: homography increments on the terrain's
+    // corners, against the renderer's truth.
+    let rot = &v["rotation"];
+    let (pairs, estimates) = (rot["pairs"].as_u64().unwrap(), rot["estimates"].as_u64().unwrap());
+    assert!(pairs >= 130 && estimates * 10 >= pairs * 9, "{rot}");
+    let med: Vec<f64> = rot["error_deg_median"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(med.iter().all(|e| *e < 0.1), "median increment errors {med:?}°");
 }
 
 #[test]
@@ -214,7 +221,9 @@ fn the_vision_results_of_a_run_are_the_same_in_two_processes() {
             .collect::<Vec<_>>()
     };
     let (a, b) = (vision_messages("a"), vision_messages("b"));
-    // 31 frames × 5 cameras, with the terrain's clutter below the horizon in them.
-    assert_eq!(a.len(), 31 * 5);
+    // 31 frames × 5 cameras, with the terrain's clutter below the horizon in
+    // them, and 30 rotation increments of the forward camera.
+    assert_eq!(a.len(), 31 * 5 + 30);
+    assert_eq!(a.iter().filter(|m| m.0 == "/vision/rotation").count(), 30);
     assert!(a == b, "the vision topics differ between two runs");
 }

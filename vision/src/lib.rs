@@ -8,6 +8,7 @@
 
 pub mod alpha;
 pub mod components;
+pub mod features;
 pub mod filter;
 pub mod image;
 pub mod segment;

@@ -15,7 +15,10 @@ pub fn from_fundamental(f: &Matrix3<f64>, cam: &PinholeCamera) -> Matrix3<f64> {
 
 /// The four (R, t) of `E = [t]×R` (HZ 9.6.2), t unit.
 pub fn candidates(e: &Matrix3<f64>) -> Option<[(Rotation3<f64>, Vector3<f64>); 4]> {
-    let svd = e.svd(true, true);
+    if !e.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let svd = e.try_svd(true, true, f64::EPSILON, 1000)?;
     let (mut u, mut v_t) = (svd.u?, svd.v_t?);
     // E is defined up to sign: make U and V proper rotations.
     if u.determinant() < 0.0 {

@@ -173,7 +173,14 @@ fn solve_basis(basis: &[[f64; 9]; 4]) -> Result<Vec<Matrix3<f64>>, PoseError> {
     action[(7, 1)] = 1.0;
     action[(8, 2)] = 1.0;
     action[(9, 6)] = 1.0;
-    let eig = action.complex_eigenvalues();
+    // nalgebra's plain Schur iterates without limit; a non-finite or
+    // non-converging action matrix must end in an error, not a hang.
+    if !action.iter().all(|v| v.is_finite()) {
+        return Err(PoseError::Degenerate { algorithm: NAME, why: "the action matrix is not finite" });
+    }
+    let eig = nalgebra::linalg::Schur::try_new(action, f64::EPSILON, 500)
+        .ok_or(PoseError::NoSolution { algorithm: NAME, why: "the eigenvalue iteration did not converge" })?
+        .complex_eigenvalues();
     let mut out = Vec::new();
     for lambda in eig.iter() {
         if lambda.im.abs() > 1e-8 * (1.0 + lambda.re.abs()) {

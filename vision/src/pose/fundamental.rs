@@ -31,7 +31,11 @@ pub(crate) fn right_singular(rows: &[[f64; 9]]) -> Option<([f64; 9], SMatrix<f64
     let a = DMatrix::from_fn(n, 9, |i, j| rows.get(i).map_or(0.0, |r| r[j]));
     // Tall inputs: QR first, so the SVD works on 9×9 (same accuracy as the SVD of A).
     let r = if n > 9 { a.qr().r() } else { a };
-    let svd = r.svd(false, true);
+    if !r.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Bounded iterations: a pathological input fails instead of spinning.
+    let svd = r.try_svd(false, true, f64::EPSILON, 1000)?;
     let v_t = svd.v_t?;
     let mut s = [0.0; 9];
     for (i, v) in svd.singular_values.iter().enumerate().take(9) {
@@ -63,7 +67,7 @@ pub fn eight_point(first: &[Vector2<f64>], second: &[Vector2<f64>]) -> Result<Fu
     }
     let fh = Matrix3::from_fn(|i, j| v[(3 * i + j, 8)]);
     // Rank 2: drop the smallest singular value.
-    let svd = fh.svd(true, true);
+    let svd = fh.try_svd(true, true, f64::EPSILON, 1000).ok_or(no_svd.clone())?;
     let (u, v_t) = (svd.u.ok_or(no_svd.clone())?, svd.v_t.ok_or(no_svd)?);
     let sv = svd.singular_values;
     let f2 = u * Matrix3::from_diagonal(&Vector3::new(sv[0], sv[1], 0.0)) * v_t;

@@ -15,6 +15,7 @@ pub mod fundamental;
 pub mod homography;
 mod rng;
 pub mod robust;
+pub mod scene;
 
 use crate::measure::PinholeCamera;
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
@@ -184,7 +185,10 @@ pub fn rotation_angle_rad(r: &Rotation3<f64>) -> f64 {
 
 /// The rotation nearest to `m` (Frobenius), by SVD.
 pub(crate) fn nearest_rotation(m: &Matrix3<f64>) -> Option<Rotation3<f64>> {
-    let svd = m.svd(true, true);
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let svd = m.try_svd(true, true, f64::EPSILON, 1000)?;
     let (u, v_t) = (svd.u?, svd.v_t?);
     let d = (u * v_t).determinant().signum();
     let r = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * v_t;

@@ -18,7 +18,6 @@ impl SplitMix64 {
     }
 
     /// Uniform in [0, 1).
-    #[allow(dead_code)] // used by the tests' scenes
     pub fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }

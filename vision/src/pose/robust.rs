@@ -119,6 +119,17 @@ pub fn five_point_ransac(
         }
     }
     let _ = c;
+    // Maximum likelihood on the inliers (Sampson errors), as for MLESAC: the
+    // algebraic refit alone is as noise-sensitive as the eight-point.
+    if inl.len() > 5 {
+        let a: Vec<_> = inl.iter().map(|&i| x1[i]).collect();
+        let b: Vec<_> = inl.iter().map(|&i| x2[i]).collect();
+        if let Some((r, t, _)) = chirality(&e, &a, &b) {
+            let (r, t) = refine_sampson(r, t, &a, &b, 20);
+            e = skew(&t) * r.matrix();
+            inl = inlier_idx(&e);
+        }
+    }
     finish_inliers(Algorithm::FivePoint, &e, cam, points, &x1, &x2, &inl, iterations, weak, f2)
 }
 
@@ -243,24 +254,32 @@ pub fn mlesac(
         });
     };
     let inl: Vec<usize> = (0..n).filter(|&i| post[i] > 0.5).collect();
-    let (f, weak) = if inl.len() >= 8 {
+    let (f_refit, weak) = if inl.len() >= 8 {
         let a: Vec<_> = inl.iter().map(|&i| p1[i]).collect();
         let b: Vec<_> = inl.iter().map(|&i| p2[i]).collect();
         eight_point(&a, &b).map(|fit| (fit.f, fit.weak_geometry)).unwrap_or((f, false))
     } else {
         (f, false)
     };
-    let e = essential::from_fundamental(&f, cam);
     let sub1: Vec<_> = inl.iter().map(|&i| x1[i]).collect();
     let sub2: Vec<_> = inl.iter().map(|&i| x2[i]).collect();
     let f2 = cam.fx * cam.fy;
-    let e = match chirality(&e, &sub1, &sub2) {
-        Some((r, t, _)) => {
-            let (r, t) = refine_sampson(r, t, &sub1, &sub2, 8);
-            skew(&t) * r.matrix()
+    // The likelihood maximised from both the refit and the best sample (in a
+    // weak geometry the eight-point refit can start in the wrong valley).
+    let sampson_sum = |e: &Matrix3<f64>| sub1.iter().zip(&sub2).map(|(a, b)| sampson_sq(e, a, b)).sum::<f64>();
+    let mut e = essential::from_fundamental(&f_refit, cam);
+    let mut best_cost = f64::INFINITY;
+    for start in [f_refit, f] {
+        let e0 = essential::from_fundamental(&start, cam);
+        if let Some((r, t, _)) = chirality(&e0, &sub1, &sub2) {
+            let (r, t) = refine_sampson(r, t, &sub1, &sub2, 20);
+            let cand = skew(&t) * r.matrix();
+            let c = sampson_sum(&cand);
+            if c < best_cost {
+                (e, best_cost) = (cand, c);
+            }
         }
-        None => e,
-    };
+    }
     finish_inliers(Algorithm::Mlesac, &e, cam, points, &x1, &x2, &inl, iterations, weak, f2)
 }
 

@@ -1,0 +1,251 @@
+//! The camera as an attitude sensor during a run (thesis 5, 7.3): on one
+//! camera's frames, Harris corners on the ground below the horizon, KLT
+//! matches into the next frame, the configured estimator's rotation, turned
+//! into the aircraft's attitude change Δ. Logged as `/vision/rotation` for
+//! the attitude EKF; scored against the renderer's truth for the summary.
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+use vision::features::{FeatureConfig, Pyramid, harris_corners, track};
+use vision::pose::{Algorithm, Correspondence, RobustConfig, attitude_change_body, estimate_rotation, euler_321_rad};
+use vision::{GrayImage, PinholeCamera};
+
+fn default_algorithm() -> Algorithm {
+    Algorithm::Homography
+}
+
+/// `[vision.rotation]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RotationConfig {
+    pub enabled: bool,
+    /// `homography` (default: the cheapest, thesis 5.4), `eight_point`, `five_point`, `mlesac`.
+    #[serde(default = "default_algorithm")]
+    pub algorithm: Algorithm,
+    /// The camera whose frames are used [default: the one looking most nearly forward].
+    pub camera: Option<String>,
+    /// Corners only this far below the (estimated) horizon, deg.
+    pub horizon_margin_deg: f64,
+    pub features: FeatureConfig,
+    pub robust: RobustConfig,
+}
+
+impl Default for RotationConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            algorithm: Algorithm::Homography,
+            camera: None,
+            horizon_margin_deg: 1.0,
+            features: FeatureConfig::default(),
+            robust: RobustConfig::default(),
+        }
+    }
+}
+
+/// The summary's `vision.rotation` block.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RotationReport {
+    pub camera: String,
+    pub algorithm: String,
+    /// Frame pairs tried, and those that gave an estimate.
+    pub pairs: u64,
+    pub estimates: u64,
+    /// Pairs with too few matches or a degenerate/failed estimate.
+    pub failures: u64,
+    pub matches_median: Option<f64>,
+    /// |estimated − true| attitude increment per Euler angle (roll, pitch, yaw), deg.
+    pub error_deg_median: Option<[f64; 3]>,
+    pub error_deg_mean: Option<[f64; 3]>,
+    /// Wall time per frame (corners, KLT, estimate), median, ms.
+    pub ms_per_frame_median: Option<f64>,
+}
+
+/// One frame pair's result in the telemetry.
+#[derive(Debug, Serialize)]
+struct RotationLog<'a> {
+    camera: &'a str,
+    t_s: f64,
+    dt_s: f64,
+    algorithm: &'static str,
+    matches: usize,
+    /// Δ as roll, pitch, yaw increments (3-2-1 of `BE' = Δ·BE`), rad.
+    delta_euler_rad: Option<[f64; 3]>,
+    inliers: Option<usize>,
+    rms_residual_px: Option<f64>,
+    weak_geometry: Option<bool>,
+    error: Option<String>,
+}
+
+struct Previous {
+    t_s: f64,
+    pyramid: Pyramid,
+    corners: Vec<[f64; 2]>,
+    cam_from_ned_true: Matrix3<f64>,
+}
+
+/// Rotation increments on one camera's frames.
+pub struct CameraRotation {
+    cfg: RotationConfig,
+    camera_index: usize,
+    camera: String,
+    pin: PinholeCamera,
+    cam_from_body: Rotation3<f64>,
+    prev: Option<Previous>,
+    report: RotationReport,
+    errors: Vec<[f64; 3]>,
+    matches: Vec<f64>,
+    times_ms: Vec<f64>,
+}
+
+impl std::fmt::Debug for CameraRotation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CameraRotation").field("camera", &self.camera).field("report", &self.report).finish()
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
+}
+
+impl CameraRotation {
+    /// `None` when disabled or the named camera is not in the rig.
+    pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
+        if !cfg.enabled {
+            return None;
+        }
+        let idx = match &cfg.camera {
+            Some(n) => cameras.iter().position(|c| &c.name == n)?,
+            // The camera looking most nearly along the body's x axis: a
+            // sideways camera sees the flight as a translation across its
+            // view, which the homography takes for rotation.
+            None => (0..cameras.len()).max_by(|&a, &b| {
+                let fwd = |i: usize| cameras[i].cam_from_body()[(2, 0)];
+                fwd(a).total_cmp(&fwd(b)).then(b.cmp(&a))
+            })?,
+        };
+        let c = cameras.get(idx)?;
+        let k = &c.intrinsics;
+        Some(Self {
+            cfg: cfg.clone(),
+            camera_index: idx,
+            camera: c.name.clone(),
+            pin: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
+            cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
+            prev: None,
+            report: RotationReport {
+                camera: c.name.clone(),
+                algorithm: cfg.algorithm.name().to_owned(),
+                ..RotationReport::default()
+            },
+            errors: Vec::new(),
+            matches: Vec::new(),
+            times_ms: Vec::new(),
+        })
+    }
+
+    pub fn camera_index(&self) -> usize {
+        self.camera_index
+    }
+
+    /// One frame of the camera: the increment since the previous frame, and
+    /// this frame's corners for the next. `ned_from_cam` and `height_agl_m`
+    /// come from the pipeline's own estimate (never the truth); the truth
+    /// pose only scores the result.
+    pub fn process(
+        &mut self,
+        t: saa_types::SimTime,
+        img: &GrayImage,
+        own: Option<(Matrix3<f64>, f64)>,
+        cam_from_ned_true: Matrix3<f64>,
+        log: &mut crate::telemetry::Telemetry,
+    ) -> crate::error::Result<()> {
+        #[allow(clippy::disallowed_methods)] // wall time for the report only
+        let started = std::time::Instant::now();
+        let t_s = t.seconds();
+        let pyramid = Pyramid::new(img, self.cfg.features.klt_levels);
+        if let Some(prev) = self.prev.take() {
+            let m = track(&prev.pyramid, &pyramid, &prev.corners, &self.cfg.features);
+            let corr: Vec<Correspondence> =
+                m.iter().map(|(a, b)| Correspondence { first_px: *a, second_px: *b }).collect();
+            self.report.pairs += 1;
+            self.matches.push(corr.len() as f64);
+            let est = estimate_rotation(self.cfg.algorithm, &self.pin, &corr, &self.cfg.robust);
+            let mut entry = RotationLog {
+                camera: &self.camera,
+                t_s,
+                dt_s: t_s - prev.t_s,
+                algorithm: self.cfg.algorithm.name(),
+                matches: corr.len(),
+                delta_euler_rad: None,
+                inliers: None,
+                rms_residual_px: None,
+                weak_geometry: None,
+                error: None,
+            };
+            match est {
+                Ok(e) => {
+                    let d = euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body));
+                    let r_true =
+                        Rotation3::from_matrix_unchecked(cam_from_ned_true * prev.cam_from_ned_true.transpose());
+                    let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
+                    self.errors.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
+                    self.report.estimates += 1;
+                    entry.delta_euler_rad = Some(d);
+                    entry.inliers = Some(e.quality.inliers);
+                    entry.rms_residual_px = Some(e.quality.rms_residual_px);
+                    entry.weak_geometry = Some(e.quality.weak_geometry);
+                }
+                Err(err) => {
+                    self.report.failures += 1;
+                    entry.error = Some(err.to_string());
+                }
+            }
+            // Computed from the pixels, like the detections: outside the hash.
+            log.write_unhashed("/vision/rotation", t, &entry)?;
+        }
+        // Corners for the next pair, on the ground only.
+        let corners = match own {
+            Some((ned_from_cam, height_m)) => {
+                let dip = render::truth::horizon_dip_rad(height_m);
+                let limit = (dip + self.cfg.horizon_margin_deg.to_radians()).sin();
+                let pin = self.pin;
+                harris_corners(img, &self.cfg.features, |x, y| {
+                    let ray = pin.ray_cam([x as f64, y as f64]);
+                    let d: Vector3<f64> = ned_from_cam * ray;
+                    d.z > limit
+                })
+            }
+            None => Vec::new(),
+        };
+        self.prev = Some(Previous { t_s, pyramid, corners, cam_from_ned_true });
+        self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> RotationReport {
+        let med = |v: &mut Vec<f64>| {
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_by(f64::total_cmp);
+            Some(v[v.len() / 2])
+        };
+        self.report.matches_median = med(&mut self.matches);
+        self.report.ms_per_frame_median = med(&mut self.times_ms);
+        if !self.errors.is_empty() {
+            let n = self.errors.len() as f64;
+            let mut m = [0.0; 3];
+            let mut mean = [0.0; 3];
+            for (i, (mi, me)) in m.iter_mut().zip(mean.iter_mut()).enumerate() {
+                let mut col: Vec<f64> = self.errors.iter().map(|e| e[i]).collect();
+                *me = col.iter().sum::<f64>() / n;
+                *mi = med(&mut col).unwrap_or(f64::NAN);
+            }
+            self.report.error_deg_median = Some(m);
+            self.report.error_deg_mean = Some(mean);
+        }
+        self.report
+    }
+}
