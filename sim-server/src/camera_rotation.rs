@@ -28,6 +28,9 @@ pub struct RotationConfig {
     pub horizon_margin_deg: f64,
     pub features: FeatureConfig,
     pub robust: RobustConfig,
+    /// Also run the other three estimators on the same matches and score
+    /// them all (the rendered-frame comparison; costs their time).
+    pub compare_all: bool,
 }
 
 impl Default for RotationConfig {
@@ -39,8 +42,20 @@ impl Default for RotationConfig {
             horizon_margin_deg: 1.0,
             features: FeatureConfig::default(),
             robust: RobustConfig::default(),
+            compare_all: false,
         }
     }
+}
+
+/// One estimator's score on the run's frame pairs.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct AlgorithmScore {
+    pub estimates: u64,
+    pub failures: u64,
+    pub error_deg_median: Option<[f64; 3]>,
+    pub error_deg_mean: Option<[f64; 3]>,
+    /// Wall time per estimate, median, µs.
+    pub us_per_estimate_median: Option<f64>,
 }
 
 /// The summary's `vision.rotation` block.
@@ -59,6 +74,8 @@ pub struct RotationReport {
     pub error_deg_mean: Option<[f64; 3]>,
     /// Wall time per frame (corners, KLT, estimate), median, ms.
     pub ms_per_frame_median: Option<f64>,
+    /// With `compare_all`: every estimator on the same matches.
+    pub by_algorithm: Option<std::collections::BTreeMap<String, AlgorithmScore>>,
 }
 
 /// One frame pair's result in the telemetry.
@@ -84,6 +101,9 @@ struct Previous {
     cam_from_ned_true: Matrix3<f64>,
 }
 
+/// One estimator's errors (deg), failures and µs per estimate (compare_all).
+type Compared = (Vec<[f64; 3]>, u64, Vec<f64>);
+
 /// Rotation increments on one camera's frames.
 pub struct CameraRotation {
     cfg: RotationConfig,
@@ -96,6 +116,8 @@ pub struct CameraRotation {
     errors: Vec<[f64; 3]>,
     matches: Vec<f64>,
     times_ms: Vec<f64>,
+    /// Per algorithm (compare_all): errors, failures, µs.
+    compared: std::collections::BTreeMap<Algorithm, Compared>,
 }
 
 impl std::fmt::Debug for CameraRotation {
@@ -142,6 +164,7 @@ impl CameraRotation {
             errors: Vec::new(),
             matches: Vec::new(),
             times_ms: Vec::new(),
+            compared: Default::default(),
         })
     }
 
@@ -171,6 +194,25 @@ impl CameraRotation {
                 m.iter().map(|(a, b)| Correspondence { first_px: *a, second_px: *b }).collect();
             self.report.pairs += 1;
             self.matches.push(corr.len() as f64);
+            let r_true = Rotation3::from_matrix_unchecked(cam_from_ned_true * prev.cam_from_ned_true.transpose());
+            let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
+            if self.cfg.compare_all {
+                for alg in Algorithm::ALL {
+                    #[allow(clippy::disallowed_methods)] // wall time for the report only
+                    let t0 = std::time::Instant::now();
+                    let e = estimate_rotation(alg, &self.pin, &corr, &self.cfg.robust);
+                    let us = t0.elapsed().as_secs_f64() * 1e6;
+                    let slot = self.compared.entry(alg).or_default();
+                    slot.2.push(us);
+                    match e {
+                        Ok(e) => {
+                            let d = euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body));
+                            slot.0.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
+                        }
+                        Err(_) => slot.1 += 1,
+                    }
+                }
+            }
             let est = estimate_rotation(self.cfg.algorithm, &self.pin, &corr, &self.cfg.robust);
             let mut entry = RotationLog {
                 camera: &self.camera,
@@ -187,9 +229,6 @@ impl CameraRotation {
             match est {
                 Ok(e) => {
                     let d = euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body));
-                    let r_true =
-                        Rotation3::from_matrix_unchecked(cam_from_ned_true * prev.cam_from_ned_true.transpose());
-                    let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
                     self.errors.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
                     self.report.estimates += 1;
                     entry.delta_euler_rad = Some(d);
@@ -234,18 +273,41 @@ impl CameraRotation {
         };
         self.report.matches_median = med(&mut self.matches);
         self.report.ms_per_frame_median = med(&mut self.times_ms);
-        if !self.errors.is_empty() {
-            let n = self.errors.len() as f64;
-            let mut m = [0.0; 3];
-            let mut mean = [0.0; 3];
-            for (i, (mi, me)) in m.iter_mut().zip(mean.iter_mut()).enumerate() {
-                let mut col: Vec<f64> = self.errors.iter().map(|e| e[i]).collect();
-                *me = col.iter().sum::<f64>() / n;
-                *mi = med(&mut col).unwrap_or(f64::NAN);
+        (self.report.error_deg_median, self.report.error_deg_mean) = error_stats(&self.errors);
+        if self.cfg.compare_all {
+            let mut by = std::collections::BTreeMap::new();
+            for (alg, (errs, failures, mut us)) in std::mem::take(&mut self.compared) {
+                let (m, mean) = error_stats(&errs);
+                by.insert(
+                    alg.name().to_owned(),
+                    AlgorithmScore {
+                        estimates: errs.len() as u64,
+                        failures,
+                        error_deg_median: m,
+                        error_deg_mean: mean,
+                        us_per_estimate_median: med(&mut us),
+                    },
+                );
             }
-            self.report.error_deg_median = Some(m);
-            self.report.error_deg_mean = Some(mean);
+            self.report.by_algorithm = Some(by);
         }
         self.report
     }
+}
+
+/// Per-angle median and mean of absolute errors.
+fn error_stats(errors: &[[f64; 3]]) -> (Option<[f64; 3]>, Option<[f64; 3]>) {
+    if errors.is_empty() {
+        return (None, None);
+    }
+    let n = errors.len() as f64;
+    let mut m = [0.0; 3];
+    let mut mean = [0.0; 3];
+    for (i, (mi, me)) in m.iter_mut().zip(mean.iter_mut()).enumerate() {
+        let mut col: Vec<f64> = errors.iter().map(|e| e[i]).collect();
+        *me = col.iter().sum::<f64>() / n;
+        col.sort_by(f64::total_cmp);
+        *mi = col[col.len() / 2];
+    }
+    (Some(m), Some(mean))
 }

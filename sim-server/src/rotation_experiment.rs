@@ -214,6 +214,9 @@ struct PoseSample {
     q_body_to_ned: UnitQuaternion<f64>,
 }
 
+/// Per algorithm, the signed roll/pitch/yaw error of one pair (deg), or None when it failed.
+pub type SignedErrors = BTreeMap<Algorithm, Option<[f64; 3]>>;
+
 /// Per-pair values of one configuration, for the time-series plots.
 #[derive(Debug, Clone)]
 pub struct PairSeries {
@@ -223,7 +226,7 @@ pub struct PairSeries {
     pub precision: Precision,
     /// Start time, the true attitude change (roll, pitch, yaw, deg), and per
     /// algorithm the signed error (deg) or None when it failed.
-    pub pairs: Vec<(f64, [f64; 3], BTreeMap<Algorithm, Option<[f64; 3]>>)>,
+    pub pairs: Vec<(f64, [f64; 3], SignedErrors)>,
     /// The homography's errors with the held-out correction.
     pub corrected: Vec<Option<[f64; 3]>>,
 }
@@ -383,7 +386,7 @@ struct Cell {
 struct CellResult {
     cell: Cell,
     /// Per pair: t, truth (deg), roll_true at t (rad), per algorithm signed error (deg).
-    pairs: Vec<(f64, [f64; 3], f64, BTreeMap<Algorithm, Option<[f64; 3]>>)>,
+    pairs: Vec<(f64, [f64; 3], f64, SignedErrors)>,
     points_sum: usize,
     time_us: BTreeMap<Algorithm, (f64, usize)>,
 }

@@ -35,7 +35,7 @@ impl Default for FeatureConfig {
             harris_k: 0.04,
             quality: 0.01,
             klt_half_window_px: 7,
-            klt_levels: 3,
+            klt_levels: 2,
             klt_iterations: 10,
             max_forward_backward_px: 0.5,
         }
@@ -58,19 +58,6 @@ impl FImage {
     #[inline]
     fn at(&self, x: usize, y: usize) -> f32 {
         self.d[y * self.w + x]
-    }
-
-    /// Bilinear sample; `None` outside.
-    #[inline]
-    fn sample(&self, x: f32, y: f32) -> Option<f32> {
-        if !(x >= 0.0 && y >= 0.0 && x < (self.w - 1) as f32 && y < (self.h - 1) as f32) {
-            return None;
-        }
-        let (x0, y0) = (x as usize, y as usize);
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let i = y0 * self.w + x0;
-        let (a, b, c, d) = (self.d[i], self.d[i + 1], self.d[i + self.w], self.d[i + self.w + 1]);
-        Some(a + (b - a) * fx + (c - a) * fy + (a - b - c + d) * fx * fy)
     }
 
     /// Half resolution with a [1 2 1]/4 blur (the Gaussian pyramid's step).
@@ -102,7 +89,6 @@ pub fn harris_corners(img: &GrayImage, cfg: &FeatureConfig, region: impl Fn(usiz
     if w < 8 || h < 8 {
         return Vec::new();
     }
-    let f = FImage::from_gray(img);
     // The region is the ground below a (straight) horizon: its top row is at
     // the image's left or right edge or in the middle; nothing above it
     // needs gradients.
@@ -117,10 +103,13 @@ pub fn harris_corners(img: &GrayImage, cfg: &FeatureConfig, region: impl Fn(usiz
     let mut iyy = vec![0.0f32; w * h];
     let mut ixy = vec![0.0f32; w * h];
     for y in y_start..h - 1 {
+        let (up, mid, dn) = (img.row(y - 1), img.row(y), img.row(y + 1));
         for x in 1..w - 1 {
-            let p = |dx: i64, dy: i64| f.at((x as i64 + dx) as usize, (y as i64 + dy) as usize);
-            let gx = (p(1, -1) + 2.0 * p(1, 0) + p(1, 1)) - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
-            let gy = (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1)) - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
+            let q = |r: &[u8], i: usize| i32::from(r[i]);
+            let gx =
+                (q(up, x + 1) + 2 * q(mid, x + 1) + q(dn, x + 1)) - (q(up, x - 1) + 2 * q(mid, x - 1) + q(dn, x - 1));
+            let gy = (q(dn, x - 1) + 2 * q(dn, x) + q(dn, x + 1)) - (q(up, x - 1) + 2 * q(up, x) + q(up, x + 1));
+            let (gx, gy) = (gx as f32, gy as f32);
             let i = y * w + x;
             ixx[i] = gx * gx;
             iyy[i] = gy * gy;
@@ -138,8 +127,13 @@ pub fn harris_corners(img: &GrayImage, cfg: &FeatureConfig, region: impl Fn(usiz
         }
         let mut out = vec![0.0f32; w * h];
         for y in (y_start + 2).max(2)..h - 2 {
-            for x in 0..w {
-                out[y * w + x] = (0..5).map(|k| tmp[(y + k - 2) * w + x]).sum();
+            // Five whole rows added: contiguous, so it vectorises.
+            let o = &mut out[y * w..(y + 1) * w];
+            for k in 0..5 {
+                let r = &tmp[(y + k - 2) * w..(y + k - 1) * w];
+                for (a, b) in o.iter_mut().zip(r) {
+                    *a += *b;
+                }
             }
         }
         out
@@ -154,7 +148,7 @@ pub fn harris_corners(img: &GrayImage, cfg: &FeatureConfig, region: impl Fn(usiz
     for y in margin.max(y_top)..h.saturating_sub(margin) {
         for x in margin..w.saturating_sub(margin) {
             let r = resp[y * w + x];
-            if r <= 0.0 || !region(x, y) {
+            if r <= 0.0 {
                 continue;
             }
             // 3×3 non-maximum suppression.
@@ -162,7 +156,8 @@ pub fn harris_corners(img: &GrayImage, cfg: &FeatureConfig, region: impl Fn(usiz
                 (-1i64..=1)
                     .all(|dx| (dx == 0 && dy == 0) || resp[(y as i64 + dy) as usize * w + (x as i64 + dx) as usize] < r)
             });
-            if is_max {
+            // The region test (a ray per pixel) only for the local maxima.
+            if is_max && region(x, y) {
                 cands.push((r, x, y));
                 max_r = max_r.max(r);
             }
@@ -248,53 +243,81 @@ fn level_flow(
     hw: i64,
     cfg: &FeatureConfig,
 ) -> Option<[f32; 2]> {
-    {
-        // Template and its gradients (central differences), the 2×2 matrix.
-        let n = ((2 * hw + 1) * (2 * hw + 1)) as usize;
-        let (mut t, mut gx, mut gy) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
-        let (mut gxx, mut gyy, mut gxy) = (0.0f32, 0.0f32, 0.0f32);
-        for dy in -hw..=hw {
-            for dx in -hw..=hw {
-                let (x, y) = (px + dx as f32, py + dy as f32);
-                let v = ia.sample(x, y)?;
-                let ddx = (ia.sample(x + 1.0, y)? - ia.sample(x - 1.0, y)?) * 0.5;
-                let ddy = (ia.sample(x, y + 1.0)? - ia.sample(x, y - 1.0)?) * 0.5;
-                t.push(v);
-                gx.push(ddx);
-                gy.push(ddy);
-                gxx += ddx * ddx;
-                gyy += ddy * ddy;
-                gxy += ddx * ddy;
-            }
-        }
-        let det = gxx * gyy - gxy * gxy;
-        let min_eig = 0.5 * (gxx + gyy - ((gxx - gyy).powi(2) + 4.0 * gxy * gxy).sqrt());
-        if det.abs() < 1e-6 || min_eig / (n as f32) < 1e-2 {
-            return None; // a flat or edge-only window: the flow is undetermined
-        }
-        let mut v = [0.0f32; 2];
-        for _ in 0..cfg.klt_iterations {
-            let (mut bx, mut by) = (0.0f32, 0.0f32);
-            let mut k = 0;
-            for dy in -hw..=hw {
-                for dx in -hw..=hw {
-                    let x = px + dx as f32 + g[0] + v[0];
-                    let y = py + dy as f32 + g[1] + v[1];
-                    let diff = t[k] - ib.sample(x, y)?;
-                    bx += diff * gx[k];
-                    by += diff * gy[k];
-                    k += 1;
-                }
-            }
-            let step = [(gyy * bx - gxy * by) / det, (gxx * by - gxy * bx) / det];
-            v[0] += step[0];
-            v[1] += step[1];
-            if step[0].abs() < 0.01 && step[1].abs() < 0.01 {
-                break;
-            }
-        }
-        Some(v)
+    // Template with a one-pixel border for its central-difference gradients.
+    let side = (2 * hw + 1) as usize;
+    let mut big = Vec::with_capacity((side + 2) * (side + 2));
+    if !patch(ia, px, py, hw + 1, &mut big) {
+        return None;
     }
+    let n = side * side;
+    let (mut t, mut gx, mut gy) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut gxx, mut gyy, mut gxy) = (0.0f32, 0.0f32, 0.0f32);
+    let bw = side + 2;
+    for j in 1..=side {
+        for i in 1..=side {
+            let k = j * bw + i;
+            let ddx = (big[k + 1] - big[k - 1]) * 0.5;
+            let ddy = (big[k + bw] - big[k - bw]) * 0.5;
+            t.push(big[k]);
+            gx.push(ddx);
+            gy.push(ddy);
+            gxx += ddx * ddx;
+            gyy += ddy * ddy;
+            gxy += ddx * ddy;
+        }
+    }
+    let det = gxx * gyy - gxy * gxy;
+    let min_eig = 0.5 * (gxx + gyy - ((gxx - gyy).powi(2) + 4.0 * gxy * gxy).sqrt());
+    if det.abs() < 1e-6 || min_eig / (n as f32) < 1e-2 {
+        return None; // a flat or edge-only window: the flow is undetermined
+    }
+    let mut v = [0.0f32; 2];
+    let mut cur = Vec::with_capacity(n);
+    for _ in 0..cfg.klt_iterations {
+        if !patch(ib, px + g[0] + v[0], py + g[1] + v[1], hw, &mut cur) {
+            return None;
+        }
+        let (mut bx, mut by) = (0.0f32, 0.0f32);
+        for k in 0..n {
+            let diff = t[k] - cur[k];
+            bx += diff * gx[k];
+            by += diff * gy[k];
+        }
+        let step = [(gyy * bx - gxy * by) / det, (gxx * by - gxy * bx) / det];
+        v[0] += step[0];
+        v[1] += step[1];
+        if step[0].abs() < 0.01 && step[1].abs() < 0.01 {
+            break;
+        }
+    }
+    Some(v)
+}
+
+/// The (2r+1)² bilinear samples around (cx, cy) into `out`; false when the
+/// window leaves the image. One sub-pixel offset for the whole window, so
+/// one set of bilinear weights (Bouguet's implementation trick).
+fn patch(img: &FImage, cx: f32, cy: f32, r: i64, out: &mut Vec<f32>) -> bool {
+    let (x0, y0) = (cx - r as f32, cy - r as f32);
+    if !(x0 >= 0.0 && y0 >= 0.0 && x0.is_finite() && y0.is_finite()) {
+        return false;
+    }
+    let (ix, iy) = (x0 as usize, y0 as usize);
+    let side = (2 * r + 1) as usize;
+    if ix + side >= img.w || iy + side >= img.h {
+        return false;
+    }
+    let (fx, fy) = (x0 - ix as f32, y0 - iy as f32);
+    let (w00, w01, w10, w11) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
+    out.clear();
+    let w = img.w;
+    for j in 0..side {
+        let row0 = &img.d[(iy + j) * w + ix..(iy + j) * w + ix + side + 1];
+        let row1 = &img.d[(iy + j + 1) * w + ix..(iy + j + 1) * w + ix + side + 1];
+        for i in 0..side {
+            out.push(w00 * row0[i] + w01 * row0[i + 1] + w10 * row1[i] + w11 * row1[i + 1]);
+        }
+    }
+    true
 }
 
 /// Tracks `points` of `a` into `b`; each match kept when the backward track

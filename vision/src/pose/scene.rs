@@ -36,7 +36,7 @@ pub fn forward_flight(spec: &SceneSpec) -> (PinholeCamera, Vec<Correspondence>, 
     let eb1 = Vector3::new(0.0, 0.0, -100.0);
     let eb2 = eb1 + be1.inverse() * Vector3::new(spec.forward_m, 0.0, 0.0);
     let mut uniform = SplitMix64::new(spec.seed);
-    let mut noise = SplitMix64::new(spec.seed ^ 0x5EED_0F_0015E);
+    let mut noise = SplitMix64::new(spec.seed ^ 0x05EE_D0F0_015E);
     let mut gauss = || {
         // Box–Muller.
         let (u1, u2) = (noise.next_f64().max(1e-300), noise.next_f64());
