@@ -126,10 +126,7 @@ impl std::fmt::Debug for CameraRotation {
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
-}
+use vision::pose::wrap_angle_rad as wrap;
 
 impl CameraRotation {
     /// `None` when disabled or the named camera is not in the rig.

@@ -367,11 +367,7 @@ fn feature_points(seed: u64) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let r = (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI;
-    if r <= -std::f64::consts::PI { r + t } else { r }
-}
+use vision::pose::wrap_angle_rad as wrap;
 
 /// One cell of the grid: a path, a camera, a sample time, a precision.
 #[derive(Debug, Clone, Copy)]

@@ -1,40 +1,22 @@
 //! The four rotation estimators on exact synthetic two-view geometry, and
 //! their answers to degenerate input.
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::Rotation3;
 use vision::PinholeCamera;
+use vision::pose::scene::{SceneSpec, forward_flight};
 use vision::pose::{
     Algorithm, Correspondence, PoseError, RobustConfig, attitude_change_body, camera_from_body, estimate_rotation,
     rotation_angle_rad,
 };
 
-const CAM: PinholeCamera = PinholeCamera { width: 752, height: 480, fx: 616.3, fy: 613.4, cx: 376.0, cy: 240.0 };
+const CAM: PinholeCamera = vision::pose::scene::CAM_752;
 
 /// Ground points seen by a forward camera 100 m up, before and after a small
 /// attitude change and `forward_m` of flight.
 fn scene(n: usize, d_euler: [f64; 3], forward_m: f64) -> (Vec<Correspondence>, Rotation3<f64>) {
-    let c = camera_from_body();
-    let be1 = Rotation3::from_euler_angles(0.05, -0.08, 0.3).inverse();
-    let be2 = Rotation3::from_euler_angles(0.05 + d_euler[0], -0.08 + d_euler[1], 0.3 + d_euler[2]).inverse();
-    let eb1 = Vector3::new(0.0, 0.0, -100.0);
-    let eb2 = eb1 + be1.inverse() * Vector3::new(forward_m, 0.0, 0.0);
-    let mut s: u64 = 99;
-    let mut rnd = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut out = Vec::new();
-    while out.len() < n {
-        let p = Vector3::new(250.0 + 550.0 * rnd(), -400.0 + 800.0 * rnd(), -23.0 + 30.0 * rnd());
-        let (x1, x2) = (c * be1 * (p - eb1), c * be2 * (p - eb2));
-        if let (Some(a), Some(b)) = (CAM.project(&x1), CAM.project(&x2)) {
-            let inside = |q: [f64; 2]| (0.0..752.0).contains(&q[0]) && (0.0..480.0).contains(&q[1]);
-            if inside(a) && inside(b) {
-                out.push(Correspondence { first_px: a, second_px: b });
-            }
-        }
-    }
-    (out, c * be2 * be1.inverse() * c.inverse())
+    let spec = SceneSpec { points: n, d_euler_rad: d_euler, forward_m, noise_px: 0.0, seed: 99 };
+    let (_, pts, r) = forward_flight(&spec);
+    (pts, r)
 }
 
 fn err_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {

@@ -28,6 +28,12 @@ pub fn euler_321_rad(dcm: &Rotation3<f64>) -> [f64; 3] {
     [roll, pitch, yaw]
 }
 
+/// An angle wrapped to [−π, π), rad (for differences of Euler angles).
+pub fn wrap_angle_rad(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
+}
+
 /// Earth→body DCM from roll, pitch, yaw.
 pub fn dcm_from_euler_rad(euler: [f64; 3]) -> Rotation3<f64> {
     Rotation3::from_euler_angles(euler[0], euler[1], euler[2]).inverse()

@@ -21,7 +21,7 @@ use crate::measure::PinholeCamera;
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-pub use attitude::{attitude_change_body, camera_from_body, dcm_from_euler_rad, euler_321_rad};
+pub use attitude::{attitude_change_body, camera_from_body, dcm_from_euler_rad, euler_321_rad, wrap_angle_rad};
 pub use robust::RobustConfig;
 
 /// One point seen in both frames, pixel coordinates (OpenCV convention).
