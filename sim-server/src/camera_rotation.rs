@@ -193,11 +193,15 @@ impl CameraRotation {
             self.matches.push(corr.len() as f64);
             let r_true = Rotation3::from_matrix_unchecked(cam_from_ned_true * prev.cam_from_ned_true.transpose());
             let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
+            let mut main_est = None;
             if self.cfg.compare_all {
                 for alg in Algorithm::ALL {
                     #[allow(clippy::disallowed_methods)] // wall time for the report only
                     let t0 = std::time::Instant::now();
                     let e = estimate_rotation(alg, &self.pin, &corr, &self.cfg.robust);
+                    if alg == self.cfg.algorithm {
+                        main_est = Some(e.clone());
+                    }
                     let us = t0.elapsed().as_secs_f64() * 1e6;
                     let slot = self.compared.entry(alg).or_default();
                     slot.2.push(us);
@@ -210,7 +214,9 @@ impl CameraRotation {
                     }
                 }
             }
-            let est = estimate_rotation(self.cfg.algorithm, &self.pin, &corr, &self.cfg.robust);
+            // The configured estimator's result, computed once.
+            let est =
+                main_est.unwrap_or_else(|| estimate_rotation(self.cfg.algorithm, &self.pin, &corr, &self.cfg.robust));
             let mut entry = RotationLog {
                 camera: &self.camera,
                 t_s,

@@ -17,8 +17,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use vision::PinholeCamera;
 use vision::pose::{
-    Algorithm, Correspondence, RobustConfig, attitude_change_body, camera_from_body, dcm_from_euler_rad,
-    estimate_rotation, euler_321_rad,
+    Algorithm, Correspondence, RobustConfig, attitude_change_body, camera_from_body, estimate_rotation, euler_321_rad,
 };
 
 /// The 752×480 calibration's field of view (5.2.1: 62.77° × 42.74°).
@@ -460,7 +459,6 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
         }
         out.pairs.push((t1, truth_deg, roll1, errs));
     }
-    let _ = dcm_from_euler_rad;
     out
 }
 

@@ -102,8 +102,8 @@ pub fn rms_sampson_px(f: &Matrix3<f64>, first: &[Vector2<f64>], second: &[Vector
 
 #[cfg(test)]
 mod tests {
+    use super::super::pixels;
     use super::super::synthetic::two_view;
-    use super::super::{calibration, pixels};
     use super::*;
 
     #[test]
@@ -127,6 +127,5 @@ mod tests {
         let (_, pts, ..) = two_view(40, [0.01, 0.0, 0.0], Vector3::new(1.0, 0.0, 1.0), true);
         let (p1, p2) = pixels(&pts);
         assert!(matches!(eight_point(&p1, &p2), Err(PoseError::Degenerate { .. })));
-        let _ = calibration;
     }
 }

@@ -116,7 +116,6 @@ mod tests {
         let est = rotation_from_homography(&cam, &pts).unwrap();
         assert!(angle_deg(&est.rotation_cam, &r) < 2.0);
         assert!(est.quality.rms_residual_px > 0.1);
-        let _ = r;
     }
 
     #[test]

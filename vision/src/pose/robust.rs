@@ -118,7 +118,6 @@ pub fn five_point_ransac(
             inl = inlier_idx(&e);
         }
     }
-    let _ = c;
     // Maximum likelihood on the inliers (Sampson errors), as for MLESAC: the
     // algebraic refit alone is as noise-sensitive as the eight-point.
     if inl.len() > 5 {
