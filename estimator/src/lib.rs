@@ -1,6 +1,8 @@
-//! Estimation and avoidance: the intruder relative-state EKF (thesis 3.3),
-//! the GPS/IMU/camera attitude EKF (7.3), collision risk and avoidance
-//! manoeuvres.
-//!
-//! Not implemented yet — the estimation/avoidance issue fills this crate.
-//! `saa-sim run` flies no avoidance until then; its estimator fields are null.
+//! Estimation and avoidance (thesis Fig 3.1): the intruder relative-state EKF
+//! (3.3), the GPS/IMU/camera attitude EKF (7.3), collision risk and the
+//! avoidance decision and manoeuvre (2.1).
+
+pub mod intruder;
+pub mod synthetic;
+
+pub use intruder::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig};

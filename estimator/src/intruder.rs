@@ -1,0 +1,501 @@
+//! Subtended-angle relative state estimation (thesis 3.3, Fig 3.4): an EKF
+//! per intruder on its position and velocity relative to the own aircraft
+//! (NED) and its unknown wingspan b.
+//!
+//! Process: the intruder is a double integrator driven by white acceleration;
+//! the own aircraft's velocity change over a step (from the own-state
+//! estimator, never the truth) enters the relative velocity as a known input.
+//! Measurements per camera frame: the direction of the line of sight as
+//! azimuth and elevation, the subtended angle φ = 2·atan(b / 2‖x‖) (eq 3.8),
+//! and optionally the relative direction angle α of chapter 4, which is the
+//! intruder's course seen from the camera's horizontal boresight
+//! (α ≡ ψ_boresight − ψ_intruder, mod 180°).
+//!
+//! Why α matters (thesis 4.1): bearings and φ alone are invariant under
+//! scaling range, relative velocity and wingspan together, so range is only
+//! as good as the wingspan prior while neither aircraft manoeuvres. α fixes
+//! the direction of the intruder's own velocity, and the own velocity is
+//! known in metres per second, which breaks the scale ambiguity; so does an
+//! own acceleration (a small altitude change).
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// State dimension: relative position (3), relative velocity (3), wingspan.
+pub const STATE_DIM: usize = 7;
+pub type State = SVector<f64, STATE_DIM>;
+pub type Covariance = SMatrix<f64, STATE_DIM, STATE_DIM>;
+
+/// Filter tuning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IntruderEkfConfig {
+    /// Wingspan prior (mean, σ), m. 11 m: a Cessna 172.
+    pub wingspan_prior_m: f64,
+    pub wingspan_sigma_m: f64,
+    /// Intruder velocity prior σ, horizontal and vertical, m/s (mean zero:
+    /// nothing is known about its course at first sight).
+    pub speed_sigma_horizontal_mps: f64,
+    pub speed_sigma_vertical_mps: f64,
+    /// White acceleration noise of the intruder, σ of the acceleration over 1 s, m/s².
+    pub accel_noise_mps2: f64,
+    /// Noise of the measured own velocity change per second, m/s.
+    pub own_dv_noise_mps: f64,
+    /// Line-of-sight noise in image pixels (centroid) and an angle floor for
+    /// the attitude estimate's error, rad.
+    pub direction_sigma_px: f64,
+    pub direction_floor_rad: f64,
+    /// Subtended-angle noise, px.
+    pub subtended_sigma_px: f64,
+    /// α as a measurement, and its noise (thesis 4.3: ±6…37° at 1 km).
+    pub use_alpha: bool,
+    pub alpha_sigma_deg: f64,
+    /// Below this estimated horizontal intruder speed α carries no course, m/s.
+    pub alpha_min_speed_mps: f64,
+    /// α is used once the filter's own course σ is below this, deg.
+    pub alpha_max_prior_sigma_deg: f64,
+    /// Innovation gates (χ², 99.9 %): 3 dof for (az, el, φ), 1 dof for α.
+    pub gate_chi2: f64,
+    pub alpha_gate_chi2: f64,
+    /// This many rejected measurements in a row restart the filter from the
+    /// latest one (a bad first φ or a lost intruder would keep it off forever).
+    pub restart_after_rejections: u32,
+    /// Range limits of the initial guess, m.
+    pub min_initial_range_m: f64,
+    pub max_initial_range_m: f64,
+}
+
+impl Default for IntruderEkfConfig {
+    fn default() -> Self {
+        Self {
+            wingspan_prior_m: 11.0,
+            wingspan_sigma_m: 1.5,
+            speed_sigma_horizontal_mps: 50.0,
+            speed_sigma_vertical_mps: 5.0,
+            accel_noise_mps2: 0.3,
+            own_dv_noise_mps: 0.05,
+            direction_sigma_px: 0.7,
+            direction_floor_rad: 0.0,
+            subtended_sigma_px: 0.7,
+            use_alpha: true,
+            alpha_sigma_deg: 10.0,
+            alpha_min_speed_mps: 10.0,
+            alpha_max_prior_sigma_deg: 15.0,
+            gate_chi2: 16.27,
+            alpha_gate_chi2: 10.83,
+            restart_after_rejections: 10,
+            min_initial_range_m: 50.0,
+            max_initial_range_m: 20_000.0,
+        }
+    }
+}
+
+/// One camera measurement of one intruder.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BearingMeasurement {
+    /// Line of sight, NED, unit (through the own attitude estimate).
+    pub u_ned: Vector3<f64>,
+    /// Subtended angle, rad.
+    pub subtended_rad: f64,
+    /// One pixel as an angle for this camera (1 / focal length in px), rad.
+    pub pixel_rad: f64,
+    /// α and the azimuth of the camera's horizontal boresight, rad.
+    pub alpha: Option<AlphaMeasurement>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlphaMeasurement {
+    pub alpha_rad: f64,
+    pub boresight_azimuth_rad: f64,
+}
+
+/// What one update did.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct UpdateOutcome {
+    /// Normalised innovation squared of (az, el, φ); `None` when rejected before.
+    pub nis: f64,
+    pub accepted: bool,
+    pub alpha_used: bool,
+}
+
+/// Azimuth (from north, east positive), elevation (up positive) and
+/// subtended angle of a relative position and wingspan.
+pub fn measure(x: &State) -> Vector3<f64> {
+    let (n, e, d) = (x[0], x[1], x[2]);
+    let rho = n.hypot(e);
+    let r = (rho * rho + d * d).sqrt();
+    let b = x[6];
+    Vector3::new(e.atan2(n), (-d).atan2(rho), 2.0 * (b / (2.0 * r)).atan())
+}
+
+/// ∂(az, el, φ)/∂x.
+pub fn measure_jacobian(x: &State) -> SMatrix<f64, 3, STATE_DIM> {
+    let (n, e, d) = (x[0], x[1], x[2]);
+    let rho2 = (n * n + e * e).max(1e-12);
+    let rho = rho2.sqrt();
+    let r2 = rho2 + d * d;
+    let r = r2.sqrt();
+    let b = x[6];
+    let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
+    h[(0, 0)] = -e / rho2;
+    h[(0, 1)] = n / rho2;
+    h[(1, 0)] = d * n / (rho * r2);
+    h[(1, 1)] = d * e / (rho * r2);
+    h[(1, 2)] = -rho / r2;
+    let denom = r2 + b * b / 4.0;
+    let dphi_dr = -b / denom;
+    h[(2, 0)] = dphi_dr * n / r;
+    h[(2, 1)] = dphi_dr * e / r;
+    h[(2, 2)] = dphi_dr * d / r;
+    h[(2, 6)] = r / denom;
+    h
+}
+
+/// α predicted from the state: the boresight azimuth minus the intruder's
+/// course, folded into [−90°, 90°).
+pub fn predicted_alpha(x: &State, own_vel_ned_mps: &Vector3<f64>, boresight_azimuth_rad: f64) -> f64 {
+    let vn = x[3] + own_vel_ned_mps.x;
+    let ve = x[4] + own_vel_ned_mps.y;
+    fold_half_turn(boresight_azimuth_rad - ve.atan2(vn))
+}
+
+/// ∂α/∂x.
+pub fn alpha_jacobian(x: &State, own_vel_ned_mps: &Vector3<f64>) -> SMatrix<f64, 1, STATE_DIM> {
+    let vn = x[3] + own_vel_ned_mps.x;
+    let ve = x[4] + own_vel_ned_mps.y;
+    let vh2 = (vn * vn + ve * ve).max(1e-12);
+    let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
+    h[(0, 3)] = ve / vh2;
+    h[(0, 4)] = -vn / vh2;
+    h
+}
+
+/// An angle folded into [−90°, 90°) (α is a line's direction, not a vector's).
+pub fn fold_half_turn(a: f64) -> f64 {
+    a - PI * ((a + FRAC_PI_2) / PI).floor()
+}
+
+/// An angle wrapped into [−180°, 180°).
+pub fn wrap_pi(a: f64) -> f64 {
+    a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor()
+}
+
+/// The EKF of one intruder.
+#[derive(Debug, Clone)]
+pub struct IntruderEkf {
+    pub x: State,
+    pub p: Covariance,
+    cfg: IntruderEkfConfig,
+    pub updates: u64,
+    pub rejected: u64,
+    pub alpha_updates: u64,
+    pub restarts: u64,
+    rejected_in_a_row: u32,
+}
+
+impl IntruderEkf {
+    /// Starts a filter from a first measurement: range from φ and the
+    /// wingspan prior, the intruder's velocity unknown (zero mean).
+    pub fn new(m: &BearingMeasurement, own_vel_ned_mps: &Vector3<f64>, cfg: IntruderEkfConfig) -> Self {
+        let b0 = cfg.wingspan_prior_m;
+        let sigma_phi = (cfg.subtended_sigma_px * m.pixel_rad).max(1e-9);
+        let phi = m.subtended_rad.max(sigma_phi);
+        let r0 = (b0 / (2.0 * (phi / 2.0).tan())).clamp(cfg.min_initial_range_m, cfg.max_initial_range_m);
+        let rel_sigma_r = ((cfg.wingspan_sigma_m / b0).powi(2) + (sigma_phi / phi).powi(2)).sqrt().min(1.0);
+        let u = m.u_ned.normalize();
+        let mut x = State::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&(u * r0));
+        x.fixed_rows_mut::<3>(3).copy_from(&(-own_vel_ned_mps));
+        x[6] = b0;
+        // Position: long along the line of sight, narrow across it.
+        let sd = Self::direction_sigma(&cfg, m.pixel_rad);
+        let basis = los_basis(&u);
+        let d = Matrix3::from_diagonal(&Vector3::new((r0 * rel_sigma_r).powi(2), (r0 * sd).powi(2), (r0 * sd).powi(2)));
+        let mut p = Covariance::zeros();
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&(basis * d * basis.transpose()));
+        let (sh, sv) = (cfg.speed_sigma_horizontal_mps, cfg.speed_sigma_vertical_mps);
+        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&Matrix3::from_diagonal(&Vector3::new(sh * sh, sh * sh, sv * sv)));
+        // Range and wingspan are one unknown at first sight: correlate them.
+        let cov_rb = r0 * (cfg.wingspan_sigma_m / b0) * cfg.wingspan_sigma_m;
+        for i in 0..3 {
+            p[(i, 6)] = u[i] * cov_rb;
+            p[(6, i)] = u[i] * cov_rb;
+        }
+        p[(6, 6)] = cfg.wingspan_sigma_m.powi(2);
+        Self { x, p, cfg, updates: 0, rejected: 0, alpha_updates: 0, restarts: 0, rejected_in_a_row: 0 }
+    }
+
+    fn direction_sigma(cfg: &IntruderEkfConfig, pixel_rad: f64) -> f64 {
+        (cfg.direction_sigma_px * pixel_rad).hypot(cfg.direction_floor_rad).max(1e-7)
+    }
+
+    pub fn config(&self) -> &IntruderEkfConfig {
+        &self.cfg
+    }
+
+    /// The state transition over `dt_s` with the own velocity change `own_dv_ned_mps`.
+    pub fn transition(x: &State, dt_s: f64, own_dv_ned_mps: &Vector3<f64>) -> State {
+        let mut y = *x;
+        for i in 0..3 {
+            y[i] = x[i] + x[3 + i] * dt_s - own_dv_ned_mps[i] * dt_s / 2.0;
+            y[3 + i] = x[3 + i] - own_dv_ned_mps[i];
+        }
+        y
+    }
+
+    /// ∂transition/∂x.
+    pub fn transition_jacobian(dt_s: f64) -> Covariance {
+        let mut f = Covariance::identity();
+        for i in 0..3 {
+            f[(i, 3 + i)] = dt_s;
+        }
+        f
+    }
+
+    /// Propagates by `dt_s`; the own aircraft's velocity changed by `own_dv_ned_mps` meanwhile.
+    pub fn predict(&mut self, dt_s: f64, own_dv_ned_mps: &Vector3<f64>) {
+        if dt_s <= 0.0 {
+            return;
+        }
+        let f = Self::transition_jacobian(dt_s);
+        self.x = Self::transition(&self.x, dt_s, own_dv_ned_mps);
+        let q = self.cfg.accel_noise_mps2.powi(2);
+        let qdv = self.cfg.own_dv_noise_mps.powi(2) * dt_s;
+        let mut qm = Covariance::zeros();
+        for i in 0..3 {
+            qm[(i, i)] = q * dt_s.powi(3) / 3.0;
+            qm[(i, 3 + i)] = q * dt_s.powi(2) / 2.0;
+            qm[(3 + i, i)] = q * dt_s.powi(2) / 2.0;
+            qm[(3 + i, 3 + i)] = q * dt_s + qdv;
+        }
+        qm[(6, 6)] = 1e-6 * dt_s;
+        self.p = f * self.p * f.transpose() + qm;
+        symmetrise(&mut self.p);
+    }
+
+    /// The measurement noise of (az, el, φ) at this state.
+    fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
+        let sd = Self::direction_sigma(&self.cfg, m.pixel_rad);
+        let el = measure(&self.x)[1];
+        let s_az = sd / el.cos().max(0.05);
+        let s_phi = self.cfg.subtended_sigma_px * m.pixel_rad;
+        Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
+    }
+
+    /// Corrects with one measurement; `own_vel_ned_mps` is needed for α.
+    pub fn update(&mut self, m: &BearingMeasurement, own_vel_ned_mps: &Vector3<f64>) -> UpdateOutcome {
+        let u = m.u_ned.normalize();
+        let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad);
+        let zhat = measure(&self.x);
+        let mut nu = z - zhat;
+        nu[0] = wrap_pi(nu[0]);
+        let h = measure_jacobian(&self.x);
+        let r = self.noise(m);
+        let s = h * self.p * h.transpose() + r;
+        let s_inv = s.try_inverse();
+        let nis = s_inv.map_or(f64::NAN, |si| (nu.transpose() * si * nu)[0]);
+        let Some(s_inv) = s_inv.filter(|_| nis.is_finite() && nis <= self.cfg.gate_chi2) else {
+            self.rejected += 1;
+            self.rejected_in_a_row += 1;
+            if self.rejected_in_a_row >= self.cfg.restart_after_rejections.max(1) {
+                let (updates, rejected, alpha_updates, restarts) =
+                    (self.updates, self.rejected, self.alpha_updates, self.restarts + 1);
+                *self = Self::new(m, own_vel_ned_mps, self.cfg.clone());
+                (self.updates, self.rejected, self.alpha_updates, self.restarts) =
+                    (updates, rejected, alpha_updates, restarts);
+            }
+            return UpdateOutcome { nis, accepted: false, alpha_used: false };
+        };
+        self.rejected_in_a_row = 0;
+        let k = self.p * h.transpose() * s_inv;
+        self.apply(&k, &nu, &h, &r);
+        self.updates += 1;
+        let mut alpha_used = false;
+        if let Some(a) = m.alpha.filter(|_| self.cfg.use_alpha) {
+            alpha_used = self.update_alpha(&a, own_vel_ned_mps);
+        }
+        UpdateOutcome { nis, accepted: true, alpha_used }
+    }
+
+    fn update_alpha(&mut self, a: &AlphaMeasurement, own_vel_ned_mps: &Vector3<f64>) -> bool {
+        let vn = self.x[3] + own_vel_ned_mps.x;
+        let ve = self.x[4] + own_vel_ned_mps.y;
+        if vn.hypot(ve) < self.cfg.alpha_min_speed_mps {
+            return false;
+        }
+        let nu = fold_half_turn(a.alpha_rad - predicted_alpha(&self.x, own_vel_ned_mps, a.boresight_azimuth_rad));
+        let h = alpha_jacobian(&self.x, own_vel_ned_mps);
+        let prior = (h * self.p * h.transpose())[0];
+        // While the course is barely known the linearisation of atan2 is
+        // meaningless (and α is a line, two courses fit): wait for the bearings.
+        if !(prior.sqrt() <= self.cfg.alpha_max_prior_sigma_deg.to_radians()) {
+            return false;
+        }
+        let r = self.cfg.alpha_sigma_deg.to_radians().powi(2);
+        let s = prior + r;
+        if !(s > 0.0 && nu * nu / s <= self.cfg.alpha_gate_chi2) {
+            return false;
+        }
+        let k = self.p * h.transpose() / s;
+        self.apply(&k, &SVector::<f64, 1>::new(nu), &h, &SMatrix::<f64, 1, 1>::new(r));
+        self.alpha_updates += 1;
+        true
+    }
+
+    /// x += K ν, P = (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph: stays positive).
+    fn apply<const M: usize>(
+        &mut self,
+        k: &SMatrix<f64, STATE_DIM, M>,
+        nu: &SVector<f64, M>,
+        h: &SMatrix<f64, M, STATE_DIM>,
+        r: &SMatrix<f64, M, M>,
+    ) {
+        self.x += k * nu;
+        let a = Covariance::identity() - k * h;
+        self.p = a * self.p * a.transpose() + k * r * k.transpose();
+        symmetrise(&mut self.p);
+        // A wingspan below a metre is no aircraft: keep the state physical.
+        self.x[6] = self.x[6].max(0.5);
+    }
+
+    pub fn position_ned_m(&self) -> Vector3<f64> {
+        self.x.fixed_rows::<3>(0).into()
+    }
+
+    pub fn velocity_ned_mps(&self) -> Vector3<f64> {
+        self.x.fixed_rows::<3>(3).into()
+    }
+
+    pub fn range_m(&self) -> f64 {
+        self.position_ned_m().norm()
+    }
+
+    /// σ of the range, m.
+    pub fn range_sigma_m(&self) -> f64 {
+        let u = self.position_ned_m().normalize();
+        let ppos = self.p.fixed_view::<3, 3>(0, 0);
+        (u.transpose() * ppos * u)[0].max(0.0).sqrt()
+    }
+
+    /// Position and velocity covariance (6 × 6).
+    pub fn kinematic_covariance(&self) -> SMatrix<f64, 6, 6> {
+        self.p.fixed_view::<6, 6>(0, 0).into()
+    }
+
+    /// Normalised estimation error squared against the true state.
+    pub fn nees(&self, truth: &State) -> Option<f64> {
+        let e = truth - self.x;
+        self.p.try_inverse().map(|pi| (e.transpose() * pi * e)[0])
+    }
+}
+
+/// An orthonormal basis whose first column is `u`.
+fn los_basis(u: &Vector3<f64>) -> Matrix3<f64> {
+    let helper = if u.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
+    let a = u.cross(&helper).normalize();
+    let b = u.cross(&a);
+    Matrix3::from_columns(&[*u, a, b])
+}
+
+fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
+    *p = (*p + p.transpose()) * 0.5;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_state() -> State {
+        State::from_column_slice(&[1500.0, -420.0, -35.0, -62.0, 18.0, 1.5, 10.5])
+    }
+
+    /// Central differences of f at x, column by column.
+    fn numeric<const M: usize>(f: impl Fn(&State) -> SVector<f64, M>, x: &State) -> SMatrix<f64, M, STATE_DIM> {
+        let mut j = SMatrix::<f64, M, STATE_DIM>::zeros();
+        for c in 0..STATE_DIM {
+            let h = 1e-6 * x[c].abs().max(1.0);
+            let (mut a, mut b) = (*x, *x);
+            a[c] += h;
+            b[c] -= h;
+            j.set_column(c, &((f(&a) - f(&b)) / (2.0 * h)));
+        }
+        j
+    }
+
+    #[test]
+    fn measurement_jacobian_matches_finite_differences() {
+        for x in [sample_state(), State::from_column_slice(&[-300.0, 900.0, 120.0, 40.0, -70.0, -2.0, 9.0])] {
+            let analytic = measure_jacobian(&x);
+            let num = numeric(measure, &x);
+            let err = (analytic - num).abs().max();
+            assert!(err < 1e-9 * analytic.abs().max().max(1e-6) + 1e-12, "max err {err}\n{analytic}\n{num}");
+        }
+    }
+
+    #[test]
+    fn alpha_jacobian_matches_finite_differences() {
+        let own = Vector3::new(30.0, 2.0, 0.0);
+        let x = sample_state();
+        let f = |x: &State| SVector::<f64, 1>::new(predicted_alpha(x, &own, 0.3));
+        let num = numeric(f, &x);
+        let err = (alpha_jacobian(&x, &own) - num).abs().max();
+        assert!(err < 1e-9, "{err}");
+    }
+
+    #[test]
+    fn transition_jacobian_matches_finite_differences() {
+        let dv = Vector3::new(0.2, -0.1, 0.05);
+        let x = sample_state();
+        let num = numeric(|x| IntruderEkf::transition(x, 0.1, &dv), &x);
+        assert!((IntruderEkf::transition_jacobian(0.1) - num).abs().max() < 1e-8);
+    }
+
+    #[test]
+    fn folding_keeps_lines_not_vectors() {
+        assert!((fold_half_turn(100f64.to_radians()) - (-80f64).to_radians()).abs() < 1e-12);
+        assert!((fold_half_turn(-95f64.to_radians()) - 85f64.to_radians()).abs() < 1e-12);
+        assert!((fold_half_turn(0.2) - 0.2).abs() < 1e-15);
+        assert!((wrap_pi(3.5 * PI) + 0.5 * PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn alpha_of_a_crossing_intruder_is_its_course_from_the_boresight() {
+        // Own flies north at 30 m/s; the intruder flies west (270°), so the
+        // relative velocity is (−30, −50). Boresight north: α = 0 − 270° ≡ 90°.
+        let own = Vector3::new(30.0, 0.0, 0.0);
+        let x = State::from_column_slice(&[1000.0, 1000.0, 0.0, -30.0, -50.0, 0.0, 11.0]);
+        assert!((predicted_alpha(&x, &own, 0.0).abs() - FRAC_PI_2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn first_measurement_sets_range_from_the_wingspan_prior() {
+        let u = Vector3::new(1.0, 0.2, -0.05).normalize();
+        let pixel_rad = 1.0 / 614.0;
+        let m = BearingMeasurement { u_ned: u, subtended_rad: 11.0 / 2000.0, pixel_rad, alpha: None };
+        let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), IntruderEkfConfig::default());
+        assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
+        assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
+        assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
+        // Range σ combines the wingspan and φ uncertainty.
+        let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + (0.7 * pixel_rad / m.subtended_rad).powi(2)).sqrt();
+        assert!((f.range_sigma_m() - expect).abs() / expect < 1e-6);
+    }
+
+    #[test]
+    fn an_outlier_is_gated_and_counted() {
+        let own = Vector3::new(30.0, 0.0, 0.0);
+        let m = BearingMeasurement {
+            u_ned: Vector3::new(1.0, 0.0, 0.0),
+            subtended_rad: 0.005,
+            pixel_rad: 1.0 / 614.0,
+            alpha: None,
+        };
+        let mut f = IntruderEkf::new(&m, &own, IntruderEkfConfig::default());
+        f.predict(0.1, &Vector3::zeros());
+        let bad = BearingMeasurement { u_ned: Vector3::new(0.0, 1.0, 0.0), ..m };
+        let out = f.update(&bad, &own);
+        assert!(!out.accepted && f.rejected == 1 && f.updates == 0);
+        assert!(f.update(&m, &own).accepted);
+    }
+}

@@ -1,0 +1,210 @@
+//! Synthetic straight-line encounters for the intruder filter's Monte Carlo
+//! checks: true kinematics of both aircraft and camera measurements drawn
+//! from the filter's own noise model (white pixel noise on the line of
+//! sight and φ, α with a fixed σ where the wing is off the horizontal plane).
+//! The rendered chain is tested separately; this isolates the estimator.
+
+use crate::intruder::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig, State, fold_half_turn};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal, StandardNormal};
+use serde::Serialize;
+
+/// One encounter and how it is measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EncounterSpec {
+    pub own_speed_mps: f64,
+    pub intruder_speed_mps: f64,
+    /// Intruder course minus own course (180° head-on, 90° from the left… ), deg.
+    pub relative_track_deg: f64,
+    /// True range when the track is first confirmed, m.
+    pub first_range_m: f64,
+    /// Intruder height above the own aircraft at the CPA, m.
+    pub vertical_offset_m: f64,
+    /// Horizontal miss distance at the CPA, m (to the right of the own track).
+    pub horizontal_miss_m: f64,
+    /// An own altitude change: start after first detection (s), vertical speed (m/s, up), duration (s).
+    pub own_climb: Option<(f64, f64, f64)>,
+    /// Measurement rate and how long after first detection, Hz / s.
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    /// Camera: one pixel as an angle, rad (Orca 752 px over 63°: 1/614).
+    pub pixel_rad: f64,
+    /// α measured (with `alpha_sigma_deg`) once the intruder is this far off the horizontal plane, px.
+    pub alpha_from_height_px: Option<f64>,
+    pub alpha_sigma_deg: f64,
+}
+
+impl Default for EncounterSpec {
+    fn default() -> Self {
+        Self {
+            own_speed_mps: 30.0,
+            intruder_speed_mps: 50.0,
+            relative_track_deg: 90.0,
+            first_range_m: 2000.0,
+            vertical_offset_m: 0.0,
+            horizontal_miss_m: 0.0,
+            own_climb: None,
+            rate_hz: 10.0,
+            duration_s: 25.0,
+            pixel_rad: 1.0 / 614.0,
+            alpha_from_height_px: None,
+            alpha_sigma_deg: 10.0,
+        }
+    }
+}
+
+/// Per measurement time of one run: errors and consistency.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Sample {
+    pub t_s: f64,
+    pub true_range_m: f64,
+    pub range_error_m: f64,
+    pub nees: f64,
+    pub alpha_used: bool,
+}
+
+/// Runs the filter over one seeded encounter; the true wingspan is drawn
+/// from the filter's prior (so that NEES tests the filter, not the prior).
+pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Sample> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let wingspan = Normal::new(cfg.wingspan_prior_m, cfg.wingspan_sigma_m)
+        .map(|d| d.sample(&mut rng))
+        .unwrap_or(cfg.wingspan_prior_m)
+        .max(2.0);
+    let mut gauss = move |s: f64| -> f64 {
+        let z: f64 = StandardNormal.sample(&mut rng);
+        s * z
+    };
+    let own_v0 = Vector3::new(spec.own_speed_mps, 0.0, 0.0);
+    let trk = spec.relative_track_deg.to_radians();
+    let v_int = Vector3::new(trk.cos(), trk.sin(), 0.0) * spec.intruder_speed_mps;
+    let v_rel0 = v_int - own_v0;
+    let t_cpa = spec.first_range_m / v_rel0.norm().max(1e-6);
+    // CPA point relative to the own aircraft's position then: offset across the relative track.
+    let across = Vector3::new(-v_rel0.y, v_rel0.x, 0.0).normalize();
+    let p_rel0 = -v_rel0 * t_cpa + across * spec.horizontal_miss_m - Vector3::z() * spec.vertical_offset_m;
+    let dt = 1.0 / spec.rate_hz;
+    let steps = (spec.duration_s * spec.rate_hz).round() as usize;
+    let (mut p_own, mut v_own) = (Vector3::zeros(), own_v0);
+    let mut p_int = p_rel0;
+    let sd = cfg.direction_sigma_px * spec.pixel_rad;
+    let sphi = cfg.subtended_sigma_px * spec.pixel_rad;
+    let mut filter: Option<IntruderEkf> = None;
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        if k > 0 {
+            let climb = spec.own_climb.filter(|(t0, _, d)| t - dt >= *t0 && t - dt < t0 + d).map_or(0.0, |c| c.1);
+            let v_new = Vector3::new(spec.own_speed_mps, 0.0, -climb);
+            let dv = v_new - v_own;
+            p_own += (v_own + v_new) * dt / 2.0;
+            v_own = v_new;
+            p_int += v_int * dt;
+            let dv_meas = dv + Vector3::new(gauss(1.0), gauss(1.0), gauss(1.0)) * cfg.own_dv_noise_mps * dt.sqrt();
+            if let Some(f) = &mut filter {
+                f.predict(dt, &dv_meas);
+            }
+        }
+        let rel = p_int - p_own;
+        let r = rel.norm();
+        let (az, el) = (rel.y.atan2(rel.x), (-rel.z).atan2(rel.x.hypot(rel.y)));
+        let (az_m, el_m) = (az + gauss(sd) / el.cos(), el + gauss(sd));
+        let u = Vector3::new(el_m.cos() * az_m.cos(), el_m.cos() * az_m.sin(), -el_m.sin());
+        let phi = 2.0 * (wingspan / (2.0 * r)).atan() + gauss(sphi);
+        let alpha = spec.alpha_from_height_px.filter(|h| el.abs() / spec.pixel_rad >= *h).map(|_| {
+            let truth = fold_half_turn(0.0 - v_int.y.atan2(v_int.x));
+            AlphaMeasurement {
+                alpha_rad: fold_half_turn(truth + gauss(spec.alpha_sigma_deg.to_radians())),
+                boresight_azimuth_rad: 0.0,
+            }
+        });
+        let m = BearingMeasurement { u_ned: u, subtended_rad: phi, pixel_rad: spec.pixel_rad, alpha };
+        let mut alpha_used = false;
+        match &mut filter {
+            None => filter = Some(IntruderEkf::new(&m, &v_own, cfg.clone())),
+            Some(f) => alpha_used = f.update(&m, &v_own).alpha_used,
+        }
+        let f = filter.as_ref().expect("set above");
+        let truth = State::from_column_slice(&[
+            rel.x,
+            rel.y,
+            rel.z,
+            v_int.x - v_own.x,
+            v_int.y - v_own.y,
+            v_int.z - v_own.z,
+            wingspan,
+        ]);
+        out.push(Sample {
+            t_s: t,
+            true_range_m: r,
+            range_error_m: f.range_m() - r,
+            nees: f.nees(&truth).unwrap_or(f64::NAN),
+            alpha_used,
+        });
+    }
+    out
+}
+
+/// The 95 % two-sided interval of the mean of `runs` NEES values of a
+/// `dof`-dimensional Gaussian: χ²(runs·dof) quantiles / runs (Wilson–Hilferty).
+pub fn nees_interval(dof: usize, runs: usize) -> (f64, f64) {
+    let n = (dof * runs) as f64;
+    let q = |z: f64| n * (1.0 - 2.0 / (9.0 * n) + z * (2.0 / (9.0 * n)).sqrt()).powi(3) / runs as f64;
+    (q(-1.959_964), q(1.959_964))
+}
+
+/// Monte Carlo over `runs` seeds: per time, the mean NEES, and the relative
+/// range errors.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarlo {
+    pub runs: usize,
+    pub dof: usize,
+    pub interval: (f64, f64),
+    pub t_s: Vec<f64>,
+    pub mean_nees: Vec<f64>,
+    /// Share of times whose mean NEES lies in the interval.
+    pub inside_fraction: f64,
+    /// Mean NEES over runs and times.
+    pub overall_mean_nees: f64,
+    /// RMS of range error / true range per time.
+    pub rms_rel_range_error: Vec<f64>,
+}
+
+impl MonteCarlo {
+    pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, runs: usize, seed: u64) -> Self {
+        let all: Vec<Vec<Sample>> = (0..runs as u64).map(|i| run(spec, cfg, seed.wrapping_add(i))).collect();
+        let n = all.iter().map(Vec::len).min().unwrap_or(0);
+        let dof = crate::intruder::STATE_DIM;
+        let interval = nees_interval(dof, runs);
+        let mut t_s = Vec::with_capacity(n);
+        let mut mean_nees = Vec::with_capacity(n);
+        let mut rms = Vec::with_capacity(n);
+        for k in 0..n {
+            t_s.push(all[0][k].t_s);
+            mean_nees.push(all.iter().map(|r| r[k].nees).sum::<f64>() / runs as f64);
+            let ms = all.iter().map(|r| (r[k].range_error_m / r[k].true_range_m).powi(2)).sum::<f64>() / runs as f64;
+            rms.push(ms.sqrt());
+        }
+        // The first second is the prior itself: counted like every other time.
+        let inside = mean_nees.iter().filter(|v| **v >= interval.0 && **v <= interval.1).count();
+        let overall = mean_nees.iter().sum::<f64>() / n.max(1) as f64;
+        Self {
+            runs,
+            dof,
+            interval,
+            t_s,
+            inside_fraction: inside as f64 / n.max(1) as f64,
+            overall_mean_nees: overall,
+            mean_nees,
+            rms_rel_range_error: rms,
+        }
+    }
+
+    /// The RMS relative range error at `t_s` after first detection.
+    pub fn rel_range_error_at(&self, t_s: f64) -> Option<f64> {
+        let k = self.t_s.iter().position(|t| *t >= t_s - 1e-9)?;
+        Some(self.rms_rel_range_error[k])
+    }
+}
