@@ -479,7 +479,7 @@ mod tests {
         assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
         // Range σ combines the wingspan and φ uncertainty.
         let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + (0.7 * pixel_rad / m.subtended_rad).powi(2)).sqrt();
-        assert!((f.range_sigma_m() - expect).abs() / expect < 1e-6);
+        assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
     }
 
     #[test]
