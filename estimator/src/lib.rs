@@ -2,7 +2,9 @@
 //! (3.3), the GPS/IMU/camera attitude EKF (7.3), collision risk and the
 //! avoidance decision and manoeuvre (2.1).
 
+pub mod avoid;
 pub mod intruder;
+pub mod risk;
 pub mod synthetic;
 
 pub use intruder::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig};

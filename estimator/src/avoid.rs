@@ -1,0 +1,445 @@
+//! The avoidance decision and manoeuvre (thesis 2.1, Fig 2.1–2.2).
+//!
+//! Layered thresholds: an intruder whose predicted well-clear loss is likely
+//! within the look-ahead is *traffic*; once that loss, or an NMAC, is likely
+//! sooner than the own aircraft needs to manoeuvre away (`alert_time_s`), the
+//! system *avoids*. The manoeuvre is the candidate course
+//! change and/or altitude change, flown within the own aircraft's bank,
+//! load-factor and climb limits, that maximises the predicted (robust, over
+//! the estimate's samples) miss distance; it is sent to the flight controller
+//! as guidance and re-planned every `replan_s` without reversing on a small
+//! gain. Once every intruder diverges and the well-clear loss probability
+//! has stayed low for `clear_hold_s`, guidance ends and the flight controller
+//! returns to its route.
+
+use crate::risk::{Risk, RiskAssessor, RiskConfig, Volume};
+use nalgebra::{SMatrix, Vector3};
+use serde::{Deserialize, Serialize};
+
+const G_MPS2: f64 = 9.80665;
+
+/// What the own aircraft can fly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OwnLimits {
+    pub max_bank_deg: f64,
+    pub max_load_factor: f64,
+    pub climb_rate_mps: f64,
+    pub descent_rate_mps: f64,
+    /// Time constants of the flight controller's course and altitude response, s.
+    pub course_time_constant_s: f64,
+    pub altitude_time_constant_s: f64,
+}
+
+impl Default for OwnLimits {
+    fn default() -> Self {
+        // The emulator's autopilot banks to 35° at most; keep a margin.
+        Self {
+            max_bank_deg: 30.0,
+            max_load_factor: 1.5,
+            climb_rate_mps: 4.0,
+            descent_rate_mps: 5.0,
+            course_time_constant_s: 1.0,
+            altitude_time_constant_s: 4.0,
+        }
+    }
+}
+
+impl OwnLimits {
+    /// The steady turn rate at this airspeed, rad/s.
+    pub fn turn_rate_radps(&self, speed_mps: f64) -> f64 {
+        let by_load = (1.0 / self.max_load_factor.max(1.0)).acos();
+        let bank = self.max_bank_deg.to_radians().min(by_load);
+        G_MPS2 * bank.tan() / speed_mps.max(5.0)
+    }
+}
+
+/// `[avoidance]` in a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AvoidanceConfig {
+    /// Send avoidance guidance (off: estimate and assess only).
+    pub enabled: bool,
+    pub limits: OwnLimits,
+    pub risk: RiskConfig,
+    /// Candidate course changes (each to both sides), deg.
+    pub course_changes_deg: Vec<f64>,
+    /// Candidate altitude changes (each up and down), m.
+    pub altitude_changes_m: Vec<f64>,
+    /// P(well-clear loss within the look-ahead) that makes an intruder traffic.
+    pub traffic_probability: f64,
+    /// P(well-clear loss sooner than `alert_time_s`) that starts avoidance.
+    pub avoid_probability: f64,
+    /// P(NMAC sooner than `alert_time_s`) that starts avoidance.
+    pub nmac_probability: f64,
+    /// The time the own aircraft needs to get out of the way, s.
+    pub alert_time_s: f64,
+    /// Avoidance ends when P(well-clear loss) stays below this for `clear_hold_s`.
+    pub clear_probability: f64,
+    pub clear_hold_s: f64,
+    pub replan_s: f64,
+    /// A new plan replaces the flown one only when better by this much (normalised separation).
+    pub replan_margin: f64,
+    /// Penalty per 90° of course change and per 100 m of altitude change (normalised separation).
+    pub manoeuvre_cost: f64,
+    /// Samples of the estimate a plan is scored on.
+    pub plan_samples: usize,
+    /// An intruder not measured for this long is dropped, s.
+    pub coast_s: f64,
+}
+
+impl Default for AvoidanceConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            limits: OwnLimits::default(),
+            risk: RiskConfig::default(),
+            course_changes_deg: vec![0.0, 30.0, 60.0, 90.0],
+            altitude_changes_m: vec![0.0, 60.0, 120.0],
+            traffic_probability: 0.05,
+            avoid_probability: 0.2,
+            nmac_probability: 0.05,
+            alert_time_s: 30.0,
+            clear_probability: 0.02,
+            clear_hold_s: 3.0,
+            replan_s: 2.0,
+            replan_margin: 0.2,
+            manoeuvre_cost: 0.05,
+            plan_samples: 48,
+            coast_s: 8.0,
+        }
+    }
+}
+
+/// Alert levels (the guidance packet's `saa_status`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Level {
+    #[default]
+    Clear = 0,
+    Traffic = 1,
+    Avoid = 2,
+}
+
+/// An intruder estimate, relative to the own aircraft, NED.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Threat {
+    pub id: u32,
+    pub position_ned_m: Vector3<f64>,
+    pub velocity_ned_mps: Vector3<f64>,
+    /// Covariance of (position, velocity).
+    pub covariance: SMatrix<f64, 6, 6>,
+}
+
+/// The own aircraft as the SAA computer sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OwnState {
+    pub velocity_ned_mps: Vector3<f64>,
+    /// The flight controller's altitude (pressure altitude), m.
+    pub altitude_m: f64,
+}
+
+/// A manoeuvre: course and altitude relative to those at its start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Manoeuvre {
+    pub course_change_deg: f64,
+    pub altitude_change_m: f64,
+    /// The predicted robust miss (10th percentile over samples of min normalised well-clear separation).
+    pub predicted_separation: f64,
+    /// The same for flying straight on.
+    pub straight_separation: f64,
+}
+
+/// Guidance to send.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Command {
+    pub course_rad: f64,
+    pub altitude_m: f64,
+}
+
+/// One decision step's outcome.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Decision {
+    pub level: Level,
+    pub risks: Vec<(u32, Risk)>,
+    pub manoeuvre: Option<Manoeuvre>,
+    pub command: Option<Command>,
+    /// This step started the avoidance.
+    pub started: bool,
+    /// This step ended it.
+    pub ended: bool,
+}
+
+#[derive(Debug, Clone)]
+struct Active {
+    start_course_rad: f64,
+    start_altitude_m: f64,
+    manoeuvre: Manoeuvre,
+    last_plan_s: f64,
+    clear_since_s: Option<f64>,
+}
+
+/// The decision state machine.
+#[derive(Debug, Clone)]
+pub struct Avoider {
+    pub cfg: AvoidanceConfig,
+    risk: RiskAssessor,
+    active: Option<Active>,
+}
+
+impl Avoider {
+    pub fn new(cfg: AvoidanceConfig) -> Self {
+        Self { risk: RiskAssessor::new(cfg.risk.clone()), cfg, active: None }
+    }
+
+    pub fn is_avoiding(&self) -> bool {
+        self.active.is_some()
+    }
+
+    pub fn step(&mut self, t_s: f64, own: &OwnState, threats: &[Threat]) -> Decision {
+        let cfg = &self.cfg;
+        let risks: Vec<(u32, Risk)> = threats
+            .iter()
+            .map(|t| (t.id, self.risk.assess(&t.position_ned_m, &t.velocity_ned_mps, &t.covariance, cfg.alert_time_s)))
+            .collect();
+        let urgent = risks
+            .iter()
+            .any(|(_, r)| r.p_nmac_soon >= cfg.nmac_probability || r.p_well_clear_loss_soon >= cfg.avoid_probability);
+        let traffic = risks.iter().any(|(_, r)| r.p_well_clear_loss >= cfg.traffic_probability);
+        let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
+        let (mut started, mut ended) = (false, false);
+        match &mut self.active {
+            None if urgent && cfg.enabled => {
+                let m = self.plan(own, threats, 0.0, 0.0);
+                self.active = Some(Active {
+                    start_course_rad: course,
+                    start_altitude_m: own.altitude_m,
+                    manoeuvre: m,
+                    last_plan_s: t_s,
+                    clear_since_s: None,
+                });
+                started = true;
+            }
+            None => {}
+            Some(a) => {
+                // Re-plan from where the manoeuvre started, against the current estimates.
+                if t_s - a.last_plan_s >= cfg.replan_s && !threats.is_empty() {
+                    let (dc, dh) = (wrap(course - a.start_course_rad), own.altitude_m - a.start_altitude_m);
+                    let current = a.manoeuvre;
+                    let fresh = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad);
+                    let kept = score_of(cfg, &self.risk, own, threats, current, course, a.start_course_rad, dh);
+                    a.manoeuvre = if fresh.predicted_separation > kept.predicted_separation + cfg.replan_margin {
+                        fresh
+                    } else {
+                        kept
+                    };
+                    a.last_plan_s = t_s;
+                }
+                let diverging = risks.iter().all(|(_, r)| r.range_rate_mps > 0.0);
+                let quiet = risks.iter().all(|(_, r)| r.p_well_clear_loss < cfg.clear_probability);
+                if diverging && quiet {
+                    let since = *a.clear_since_s.get_or_insert(t_s);
+                    if t_s - since >= cfg.clear_hold_s {
+                        self.active = None;
+                        ended = true;
+                    }
+                } else {
+                    a.clear_since_s = None;
+                }
+            }
+        }
+        let command = self.active.as_ref().map(|a| Command {
+            course_rad: wrap(a.start_course_rad + a.manoeuvre.course_change_deg.to_radians()),
+            altitude_m: a.start_altitude_m + a.manoeuvre.altitude_change_m,
+        });
+        let level = if self.active.is_some() || urgent {
+            Level::Avoid
+        } else if traffic {
+            Level::Traffic
+        } else {
+            Level::Clear
+        };
+        Decision { level, risks, manoeuvre: self.active.as_ref().map(|a| a.manoeuvre), command, started, ended }
+    }
+
+    fn plan(&self, own: &OwnState, threats: &[Threat], dc: f64, dh: f64) -> Manoeuvre {
+        let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
+        plan(&self.cfg, &self.risk, own, threats, dc, dh, course)
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    crate::intruder::wrap_pi(a)
+}
+
+/// Every candidate, scored; the best (ties: the earlier, i.e. smaller, manoeuvre).
+/// `course_done_rad` / `altitude_done_m`: what has been flown since the start.
+fn plan(
+    cfg: &AvoidanceConfig,
+    risk: &RiskAssessor,
+    own: &OwnState,
+    threats: &[Threat],
+    course_done_rad: f64,
+    altitude_done_m: f64,
+    start_course_rad: f64,
+) -> Manoeuvre {
+    let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
+    let mut candidates = Vec::new();
+    for &c in &cfg.course_changes_deg {
+        for &h in &cfg.altitude_changes_m {
+            for (sc, sh) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
+                let m = (c * sc, h * sh);
+                if !candidates.contains(&m) {
+                    candidates.push(m);
+                }
+            }
+        }
+    }
+    let straight = Manoeuvre {
+        course_change_deg: course_done_rad.to_degrees(),
+        altitude_change_m: altitude_done_m,
+        predicted_separation: 0.0,
+        straight_separation: 0.0,
+    };
+    let straight_sep =
+        score_of(cfg, risk, own, threats, straight, course, start_course_rad, altitude_done_m).predicted_separation;
+    let mut best: Option<(f64, Manoeuvre)> = None;
+    for (c, h) in candidates {
+        let m = Manoeuvre {
+            course_change_deg: c,
+            altitude_change_m: h,
+            predicted_separation: 0.0,
+            straight_separation: 0.0,
+        };
+        let scored = score_of(cfg, risk, own, threats, m, course, start_course_rad, altitude_done_m);
+        let value = scored.predicted_separation - cfg.manoeuvre_cost * (c.abs() / 90.0 + h.abs() / 100.0);
+        if best.as_ref().is_none_or(|(b, _)| value > *b + 1e-9) {
+            best = Some((value, scored));
+        }
+    }
+    let mut m = best.map_or(straight, |b| b.1);
+    m.straight_separation = straight_sep;
+    m
+}
+
+/// Predicts the manoeuvre against the threats: 10th percentile over samples
+/// of the minimum normalised well-clear separation within the look-ahead.
+#[allow(clippy::too_many_arguments)] // one prediction's inputs, named
+fn score_of(
+    cfg: &AvoidanceConfig,
+    risk: &RiskAssessor,
+    own: &OwnState,
+    threats: &[Threat],
+    m: Manoeuvre,
+    course_now_rad: f64,
+    start_course_rad: f64,
+    altitude_done_m: f64,
+) -> Manoeuvre {
+    let dt = 0.5;
+    let steps = (cfg.risk.lookahead_s / dt).ceil() as usize;
+    let speed = own.velocity_ned_mps.x.hypot(own.velocity_ned_mps.y).max(5.0);
+    let omega_max = cfg.limits.turn_rate_radps(speed);
+    let target_course = start_course_rad + m.course_change_deg.to_radians();
+    let target_dh = m.altitude_change_m - altitude_done_m;
+    // The own path, relative to where it is now.
+    let mut path = Vec::with_capacity(steps + 1);
+    let (mut pos, mut psi, mut dh, mut vz) = (Vector3::zeros(), course_now_rad, 0.0f64, -own.velocity_ned_mps.z);
+    path.push(pos);
+    for _ in 0..steps {
+        let e = wrap(target_course - psi);
+        let omega = (e / cfg.limits.course_time_constant_s).clamp(-omega_max, omega_max);
+        psi += omega * dt;
+        let vz_cmd = ((target_dh - dh) / cfg.limits.altitude_time_constant_s)
+            .clamp(-cfg.limits.descent_rate_mps, cfg.limits.climb_rate_mps);
+        vz += (vz_cmd - vz) * (dt / 1.0).min(1.0);
+        dh += vz * dt;
+        pos += Vector3::new(psi.cos() * speed, psi.sin() * speed, -vz) * dt;
+        path.push(pos);
+    }
+    let wc: Volume = cfg.risk.well_clear;
+    let mut worst = f64::INFINITY;
+    for t in threats {
+        let mut seps: Vec<f64> = std::iter::once((t.position_ned_m, t.velocity_ned_mps))
+            .chain(risk.samples(&t.position_ned_m, &t.velocity_ned_mps, &t.covariance).take(cfg.plan_samples))
+            .map(|(p, v)| {
+                // The intruder flies straight; its velocity is relative + own.
+                let vi = v + own.velocity_ned_mps;
+                path.iter()
+                    .enumerate()
+                    .map(|(k, o)| wc.normalised_separation(&(p + vi * (k as f64 * dt) - o)))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        seps.sort_by(f64::total_cmp);
+        let q = seps[(seps.len() / 10).min(seps.len() - 1)];
+        worst = worst.min(q);
+    }
+    Manoeuvre { predicted_separation: if worst.is_finite() { worst } else { 10.0 }, ..m }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn head_on(range_m: f64, sigma_m: f64) -> Threat {
+        let mut cov = SMatrix::<f64, 6, 6>::identity();
+        for i in 0..3 {
+            cov[(i, i)] = sigma_m * sigma_m;
+            cov[(3 + i, 3 + i)] = 4.0;
+        }
+        Threat {
+            id: 1,
+            position_ned_m: Vector3::new(range_m, 0.0, 0.0),
+            velocity_ned_mps: Vector3::new(-100.0, 0.0, 0.0),
+            covariance: cov,
+        }
+    }
+
+    fn own() -> OwnState {
+        OwnState { velocity_ned_mps: Vector3::new(30.0, 0.0, 0.0), altitude_m: 1000.0 }
+    }
+
+    #[test]
+    fn a_far_head_on_is_traffic_a_near_one_is_avoided_and_the_plan_beats_straight() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        let far = a.step(0.0, &own(), &[head_on(5500.0, 30.0)]);
+        assert_eq!(far.level, Level::Traffic, "{far:?}");
+        assert!(far.command.is_none());
+        let near = a.step(0.1, &own(), &[head_on(2000.0, 30.0)]);
+        assert_eq!(near.level, Level::Avoid);
+        assert!(near.started);
+        let m = near.manoeuvre.unwrap();
+        assert!(m.predicted_separation > m.straight_separation + 0.5, "{m:?}");
+        assert!(m.altitude_change_m != 0.0 || m.course_change_deg != 0.0);
+        let cmd = near.command.unwrap();
+        assert!((cmd.altitude_m - 1000.0 - m.altitude_change_m).abs() < 1e-9);
+    }
+
+    #[test]
+    fn avoidance_ends_once_diverging_and_quiet_for_the_hold_time() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[head_on(2000.0, 30.0)]).started);
+        let mut passed = head_on(-800.0, 30.0);
+        passed.position_ned_m.z = -150.0;
+        let d1 = a.step(1.0, &own(), &[passed]);
+        assert!(d1.command.is_some() && !d1.ended);
+        let d2 = a.step(4.5, &own(), &[passed]);
+        assert!(d2.ended && d2.command.is_none(), "{d2:?}");
+        assert_eq!(d2.level, Level::Clear);
+    }
+
+    #[test]
+    fn disabled_avoidance_assesses_but_commands_nothing() {
+        let mut a = Avoider::new(AvoidanceConfig { enabled: false, ..AvoidanceConfig::default() });
+        let d = a.step(0.0, &own(), &[head_on(2000.0, 30.0)]);
+        assert_eq!(d.level, Level::Avoid);
+        assert!(d.command.is_none() && !d.started);
+    }
+
+    #[test]
+    fn turn_rate_respects_bank_and_load_factor() {
+        let l = OwnLimits { max_bank_deg: 60.0, max_load_factor: 1.5, ..OwnLimits::default() };
+        let bank = (1.0f64 / 1.5).acos();
+        assert!((l.turn_rate_radps(30.0) - G_MPS2 * bank.tan() / 30.0).abs() < 1e-12);
+    }
+}
