@@ -3,14 +3,25 @@ use estimator::IntruderEkfConfig;
 use estimator::synthetic::{EncounterSpec, MonteCarlo};
 
 fn main() {
-    let cfg = IntruderEkfConfig::default();
-    for (name, spec) in [
-        ("crossing 90", EncounterSpec::default()),
-        (
-            "crossing 90 +60 m alpha",
-            EncounterSpec { vertical_offset_m: 60.0, alpha_from_height_px: Some(3.0), ..Default::default() },
-        ),
-        ("crossing 90 climb", EncounterSpec { own_climb: Some((2.0, 3.0, 8.0)), ..Default::default() }),
+    let base = IntruderEkfConfig::default();
+    let alpha = |s: f64| EncounterSpec {
+        vertical_offset_m: 60.0,
+        alpha_from_height_px: Some(3.0),
+        alpha_sigma_deg: s,
+        ..Default::default()
+    };
+    let climb = Some((2.0, 5.0, 10.0));
+    let climb20 = Some((2.0, 5.0, 20.0));
+    for (name, spec, sa) in [
+        ("crossing 90", EncounterSpec::default(), 10.0),
+        ("60 m above, no α", EncounterSpec { vertical_offset_m: 60.0, ..Default::default() }, 10.0),
+        ("alpha 10", alpha(10.0), 10.0),
+        ("alpha 20", alpha(20.0), 20.0),
+        ("climb 5x10", EncounterSpec { own_climb: climb, ..Default::default() }, 10.0),
+        ("climb 5x20", EncounterSpec { own_climb: climb20, ..Default::default() }, 10.0),
+        ("crossing 45 climb", EncounterSpec { relative_track_deg: 45.0, own_climb: climb, ..Default::default() }, 10.0),
+        ("alpha 10 at 45", EncounterSpec { relative_track_deg: 45.0, ..alpha(10.0) }, 10.0),
+        ("alpha 20 + climb", EncounterSpec { own_climb: climb, ..alpha(20.0) }, 20.0),
         (
             "head-on",
             EncounterSpec {
@@ -19,21 +30,23 @@ fn main() {
                 duration_s: 18.0,
                 ..Default::default()
             },
+            10.0,
         ),
     ] {
+        let cfg =
+            IntruderEkfConfig { alpha_sigma_deg: sa, use_alpha: spec.alpha_from_height_px.is_some(), ..base.clone() };
         let mc = MonteCarlo::run(&spec, &cfg, 100, 1);
+        let at = |t| mc.rel_range_error_at(t).map_or("-".into(), |e| format!("{:.0} %", e * 100.0));
         println!(
-            "{name}: interval {:.2?} inside {:.2} overall {:.2} rel range err @5 {:.3} @10 {:.3} @15 {:.3} @20 {:?}",
-            mc.interval,
-            mc.inside_fraction,
+            "{name:18} NEES mean {:5.2} (95 % interval {:.2}–{:.2}, {:3.0} % of times inside); range error RMS at 5/10/15/20 s: {} {} {} {}",
             mc.overall_mean_nees,
-            mc.rel_range_error_at(5.0).unwrap_or(f64::NAN),
-            mc.rel_range_error_at(10.0).unwrap_or(f64::NAN),
-            mc.rel_range_error_at(15.0).unwrap_or(f64::NAN),
-            mc.rel_range_error_at(20.0)
+            mc.interval.0,
+            mc.interval.1,
+            mc.inside_fraction * 100.0,
+            at(5.0),
+            at(10.0),
+            at(15.0),
+            at(20.0)
         );
-        let pick: Vec<String> =
-            (0..mc.t_s.len()).step_by(20).map(|k| format!("{:.0}:{:.1}", mc.t_s[k], mc.mean_nees[k])).collect();
-        println!("   nees {}", pick.join(" "));
     }
 }

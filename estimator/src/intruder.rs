@@ -46,8 +46,11 @@ pub struct IntruderEkfConfig {
     /// the attitude estimate's error, rad.
     pub direction_sigma_px: f64,
     pub direction_floor_rad: f64,
-    /// Subtended-angle noise, px.
+    /// Subtended-angle noise: px, plus a share of φ (the wingtips of a target
+    /// a few pixels across are found only so well: the rendered chain's
+    /// median relative error is 15–50 %).
     pub subtended_sigma_px: f64,
+    pub subtended_rel_sigma: f64,
     /// α as a measurement, and its noise (thesis 4.3: ±6…37° at 1 km).
     pub use_alpha: bool,
     pub alpha_sigma_deg: f64,
@@ -78,7 +81,12 @@ impl Default for IntruderEkfConfig {
             direction_sigma_px: 0.7,
             direction_floor_rad: 0.0,
             subtended_sigma_px: 0.7,
-            use_alpha: true,
+            subtended_rel_sigma: 0.25,
+            // Off by default: on rendered frames of a C172 a few pixels across the
+            // wingtips do not give its course yet (head-on, α read −55…−81° for a
+            // true 0°), and in the Monte Carlo α at 10° noise makes the filter
+            // over-confident for little range gain (README, estimator section).
+            use_alpha: false,
             alpha_sigma_deg: 10.0,
             alpha_min_speed_mps: 10.0,
             alpha_max_prior_sigma_deg: 15.0,
@@ -100,6 +108,8 @@ pub struct BearingMeasurement {
     pub subtended_rad: f64,
     /// One pixel as an angle for this camera (1 / focal length in px), rad.
     pub pixel_rad: f64,
+    /// σ of the own attitude estimate's tilt, rad: it shows in every line of sight.
+    pub attitude_sigma_rad: f64,
     /// α and the azimuth of the camera's horizontal boresight, rad.
     pub alpha: Option<AlphaMeasurement>,
 }
@@ -119,24 +129,28 @@ pub struct UpdateOutcome {
     pub alpha_used: bool,
 }
 
-/// Azimuth (from north, east positive), elevation (up positive) and
-/// subtended angle of a relative position and wingspan.
+/// Azimuth (from north, east positive), elevation (up positive) and the
+/// logarithm of the subtended angle of a relative position and wingspan.
+/// ln φ, not φ: the size error is relative, and in logarithms range and
+/// wingspan enter linearly (ln φ ≈ ln b − ln r), which keeps the EKF's
+/// linearisation honest while range is uncertain by tens of per cent.
 pub fn measure(x: &State) -> Vector3<f64> {
     let (n, e, d) = (x[0], x[1], x[2]);
     let rho = n.hypot(e);
     let r = (rho * rho + d * d).sqrt();
-    let b = x[6];
-    Vector3::new(e.atan2(n), (-d).atan2(rho), 2.0 * (b / (2.0 * r)).atan())
+    let b = x[6].max(1e-6);
+    Vector3::new(e.atan2(n), (-d).atan2(rho), (2.0 * (b / (2.0 * r)).atan()).ln())
 }
 
-/// ∂(az, el, φ)/∂x.
+/// ∂(az, el, ln φ)/∂x.
 pub fn measure_jacobian(x: &State) -> SMatrix<f64, 3, STATE_DIM> {
     let (n, e, d) = (x[0], x[1], x[2]);
     let rho2 = (n * n + e * e).max(1e-12);
     let rho = rho2.sqrt();
     let r2 = rho2 + d * d;
     let r = r2.sqrt();
-    let b = x[6];
+    let b = x[6].max(1e-6);
+    let phi = 2.0 * (b / (2.0 * r)).atan();
     let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
     h[(0, 0)] = -e / rho2;
     h[(0, 1)] = n / rho2;
@@ -144,11 +158,11 @@ pub fn measure_jacobian(x: &State) -> SMatrix<f64, 3, STATE_DIM> {
     h[(1, 1)] = d * e / (rho * r2);
     h[(1, 2)] = -rho / r2;
     let denom = r2 + b * b / 4.0;
-    let dphi_dr = -b / denom;
+    let dphi_dr = -b / denom / phi;
     h[(2, 0)] = dphi_dr * n / r;
     h[(2, 1)] = dphi_dr * e / r;
     h[(2, 2)] = dphi_dr * d / r;
-    h[(2, 6)] = r / denom;
+    h[(2, 6)] = r / denom / phi;
     h
 }
 
@@ -199,7 +213,7 @@ impl IntruderEkf {
     /// wingspan prior, the intruder's velocity unknown (zero mean).
     pub fn new(m: &BearingMeasurement, own_vel_ned_mps: &Vector3<f64>, cfg: IntruderEkfConfig) -> Self {
         let b0 = cfg.wingspan_prior_m;
-        let sigma_phi = (cfg.subtended_sigma_px * m.pixel_rad).max(1e-9);
+        let sigma_phi = Self::subtended_sigma(&cfg, m);
         let phi = m.subtended_rad.max(sigma_phi);
         let r0 = (b0 / (2.0 * (phi / 2.0).tan())).clamp(cfg.min_initial_range_m, cfg.max_initial_range_m);
         let rel_sigma_r = ((cfg.wingspan_sigma_m / b0).powi(2) + (sigma_phi / phi).powi(2)).sqrt().min(1.0);
@@ -209,7 +223,7 @@ impl IntruderEkf {
         x.fixed_rows_mut::<3>(3).copy_from(&(-own_vel_ned_mps));
         x[6] = b0;
         // Position: long along the line of sight, narrow across it.
-        let sd = Self::direction_sigma(&cfg, m.pixel_rad);
+        let sd = Self::direction_sigma(&cfg, m);
         let basis = los_basis(&u);
         let d = Matrix3::from_diagonal(&Vector3::new((r0 * rel_sigma_r).powi(2), (r0 * sd).powi(2), (r0 * sd).powi(2)));
         let mut p = Covariance::zeros();
@@ -226,8 +240,12 @@ impl IntruderEkf {
         Self { x, p, cfg, updates: 0, rejected: 0, alpha_updates: 0, restarts: 0, rejected_in_a_row: 0 }
     }
 
-    fn direction_sigma(cfg: &IntruderEkfConfig, pixel_rad: f64) -> f64 {
-        (cfg.direction_sigma_px * pixel_rad).hypot(cfg.direction_floor_rad).max(1e-7)
+    fn direction_sigma(cfg: &IntruderEkfConfig, m: &BearingMeasurement) -> f64 {
+        (cfg.direction_sigma_px * m.pixel_rad).hypot(cfg.direction_floor_rad).hypot(m.attitude_sigma_rad).max(1e-7)
+    }
+
+    fn subtended_sigma(cfg: &IntruderEkfConfig, m: &BearingMeasurement) -> f64 {
+        (cfg.subtended_sigma_px * m.pixel_rad).hypot(cfg.subtended_rel_sigma * m.subtended_rad).max(1e-9)
     }
 
     pub fn config(&self) -> &IntruderEkfConfig {
@@ -276,17 +294,20 @@ impl IntruderEkf {
 
     /// The measurement noise of (az, el, φ) at this state.
     fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
-        let sd = Self::direction_sigma(&self.cfg, m.pixel_rad);
+        let sd = Self::direction_sigma(&self.cfg, m);
         let el = measure(&self.x)[1];
         let s_az = sd / el.cos().max(0.05);
-        let s_phi = self.cfg.subtended_sigma_px * m.pixel_rad;
+        // σ of ln φ: the relative error of φ.
+        let phi_hat = measure(&self.x)[2].exp();
+        let s_phi = Self::subtended_sigma(&self.cfg, &BearingMeasurement { subtended_rad: phi_hat, ..*m }) / phi_hat;
         Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
     }
 
     /// Corrects with one measurement; `own_vel_ned_mps` is needed for α.
     pub fn update(&mut self, m: &BearingMeasurement, own_vel_ned_mps: &Vector3<f64>) -> UpdateOutcome {
         let u = m.u_ned.normalize();
-        let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad);
+        let phi_floor = 0.25 * m.pixel_rad; // a measured size of zero is a quarter pixel
+        let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad.max(phi_floor).ln());
         let zhat = measure(&self.x);
         let mut nu = z - zhat;
         nu[0] = wrap_pi(nu[0]);
@@ -472,13 +493,20 @@ mod tests {
     fn first_measurement_sets_range_from_the_wingspan_prior() {
         let u = Vector3::new(1.0, 0.2, -0.05).normalize();
         let pixel_rad = 1.0 / 614.0;
-        let m = BearingMeasurement { u_ned: u, subtended_rad: 11.0 / 2000.0, pixel_rad, alpha: None };
+        let m = BearingMeasurement {
+            u_ned: u,
+            subtended_rad: 11.0 / 2000.0,
+            pixel_rad,
+            attitude_sigma_rad: 0.0,
+            alpha: None,
+        };
         let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), IntruderEkfConfig::default());
         assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
         assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
         assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
         // Range σ combines the wingspan and φ uncertainty.
-        let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + (0.7 * pixel_rad / m.subtended_rad).powi(2)).sqrt();
+        let rel_phi = (0.7 * pixel_rad / m.subtended_rad).hypot(0.25);
+        let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + rel_phi.powi(2)).sqrt();
         assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
     }
 
@@ -489,6 +517,7 @@ mod tests {
             u_ned: Vector3::new(1.0, 0.0, 0.0),
             subtended_rad: 0.005,
             pixel_rad: 1.0 / 614.0,
+            attitude_sigma_rad: 0.0,
             alpha: None,
         };
         let mut f = IntruderEkf::new(&m, &own, IntruderEkfConfig::default());

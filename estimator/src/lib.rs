@@ -4,6 +4,7 @@
 
 pub mod avoid;
 pub mod intruder;
+pub mod nav;
 pub mod risk;
 pub mod synthetic;
 

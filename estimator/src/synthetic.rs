@@ -62,6 +62,8 @@ pub struct Sample {
     pub true_range_m: f64,
     pub range_error_m: f64,
     pub nees: f64,
+    /// NEES of position, velocity and wingspan alone (3, 3, 1 dof).
+    pub nees_parts: [f64; 3],
     pub alpha_used: bool,
 }
 
@@ -90,7 +92,7 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
     let (mut p_own, mut v_own) = (Vector3::zeros(), own_v0);
     let mut p_int = p_rel0;
     let sd = cfg.direction_sigma_px * spec.pixel_rad;
-    let sphi = cfg.subtended_sigma_px * spec.pixel_rad;
+
     let mut filter: Option<IntruderEkf> = None;
     let mut out = Vec::with_capacity(steps);
     for k in 0..=steps {
@@ -112,7 +114,10 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
         let (az, el) = (rel.y.atan2(rel.x), (-rel.z).atan2(rel.x.hypot(rel.y)));
         let (az_m, el_m) = (az + gauss(sd) / el.cos(), el + gauss(sd));
         let u = Vector3::new(el_m.cos() * az_m.cos(), el_m.cos() * az_m.sin(), -el_m.sin());
-        let phi = 2.0 * (wingspan / (2.0 * r)).atan() + gauss(sphi);
+        // Size errors are relative (the filter's model): log-normal.
+        let phi_true = 2.0 * (wingspan / (2.0 * r)).atan();
+        let size_sigma = (cfg.subtended_sigma_px * spec.pixel_rad / phi_true).hypot(cfg.subtended_rel_sigma);
+        let phi = phi_true * gauss(size_sigma).exp();
         let alpha = spec.alpha_from_height_px.filter(|h| el.abs() / spec.pixel_rad >= *h).map(|_| {
             let truth = fold_half_turn(0.0 - v_int.y.atan2(v_int.x));
             AlphaMeasurement {
@@ -120,7 +125,13 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
                 boresight_azimuth_rad: 0.0,
             }
         });
-        let m = BearingMeasurement { u_ned: u, subtended_rad: phi, pixel_rad: spec.pixel_rad, alpha };
+        let m = BearingMeasurement {
+            u_ned: u,
+            subtended_rad: phi,
+            pixel_rad: spec.pixel_rad,
+            attitude_sigma_rad: 0.0,
+            alpha,
+        };
         let mut alpha_used = false;
         match &mut filter {
             None => filter = Some(IntruderEkf::new(&m, &v_own, cfg.clone())),
@@ -141,6 +152,15 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
             true_range_m: r,
             range_error_m: f.range_m() - r,
             nees: f.nees(&truth).unwrap_or(f64::NAN),
+            nees_parts: {
+                let e = truth - f.x;
+                let part = |i: usize, n: usize| {
+                    let p = f.p.view((i, i), (n, n)).clone_owned();
+                    let e = e.rows(i, n).clone_owned();
+                    p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0])
+                };
+                [part(0, 3), part(3, 3), part(6, 1)]
+            },
             alpha_used,
         });
     }

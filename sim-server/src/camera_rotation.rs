@@ -10,8 +10,14 @@ use vision::features::{FeatureConfig, Pyramid, harris_corners, track};
 use vision::pose::{Algorithm, Correspondence, RobustConfig, attitude_change_body, estimate_rotation, euler_321_rad};
 use vision::{GrayImage, PinholeCamera};
 
+/// Five-point by default: its increments are unbiased, so the attitude EKF can
+/// take them as measurements. The homography's (the thesis's choice where
+/// computing is scarce) carry a translation-induced pitch bias — about 0.09°
+/// per 0.1 s pair in forward flight over rendered ground — that the EKF would
+/// read as a 0.9°/s gyro bias; it costs ~0.5 ms more per pair, against ~15 ms
+/// for the features.
 fn default_algorithm() -> Algorithm {
-    Algorithm::Homography
+    Algorithm::FivePoint
 }
 
 /// `[vision.rotation]`.
@@ -37,7 +43,7 @@ impl Default for RotationConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            algorithm: Algorithm::Homography,
+            algorithm: default_algorithm(),
             camera: None,
             horizon_margin_deg: 1.0,
             features: FeatureConfig::default(),
@@ -180,7 +186,8 @@ impl CameraRotation {
         own: Option<(Matrix3<f64>, f64)>,
         cam_from_ned_true: Matrix3<f64>,
         log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<()> {
+    ) -> crate::error::Result<Option<Matrix3<f64>>> {
+        let mut delta_body = None;
         #[allow(clippy::disallowed_methods)] // wall time for the report only
         let started = std::time::Instant::now();
         let t_s = t.seconds();
@@ -231,7 +238,9 @@ impl CameraRotation {
             };
             match est {
                 Ok(e) => {
-                    let d = euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body));
+                    let delta = attitude_change_body(&e.rotation_cam, &self.cam_from_body);
+                    delta_body = Some(delta.into_inner());
+                    let d = euler_321_rad(&delta);
                     self.errors.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
                     self.report.estimates += 1;
                     entry.delta_euler_rad = Some(d);
@@ -263,7 +272,7 @@ impl CameraRotation {
         };
         self.prev = Some(Previous { t_s, pyramid, corners, cam_from_ned_true });
         self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
-        Ok(())
+        Ok(delta_body)
     }
 
     pub fn finish(mut self) -> RotationReport {

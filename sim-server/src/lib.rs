@@ -3,6 +3,7 @@
 //! flight controller in the loop, separation metrics, telemetry and summaries.
 //! The `saa-sim` binary (src/main.rs) is its command line.
 
+pub mod attitude_experiment;
 pub mod camera_rotation;
 pub mod clock;
 pub mod detect;
@@ -14,6 +15,7 @@ pub mod own_aircraft;
 pub mod replay;
 pub mod rotation_experiment;
 pub mod runner;
+pub mod saa;
 pub mod scenario;
 pub mod sensors;
 pub mod summary;

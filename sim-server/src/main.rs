@@ -62,6 +62,10 @@ enum Command {
         /// also SAA_SIM_NO_VISION=true.
         #[arg(long, env = "SAA_SIM_NO_VISION")]
         no_vision: bool,
+        /// `on` or `off`: fly avoidance manoeuvres or only estimate and assess,
+        /// overriding `[avoidance] enabled`.
+        #[arg(long)]
+        avoidance: Option<String>,
     },
     /// The vision chain on image files.
     Vision {
@@ -124,6 +128,26 @@ enum ExperimentCommand {
         /// Spacing of the frame pairs' start times along the path, s [default: 0.2, quick: 1].
         #[arg(long)]
         pair_step_s: Option<f64>,
+    },
+    /// Chapter 7.3–7.4: the GPS/IMU/camera attitude EKF in its three modes
+    /// (GPS only, camera only, both) on the sinusoidal path, flown in the
+    /// closed loop with the 752×480 camera rendered; prints each mode's
+    /// roll/pitch/yaw error (bias, RMS) and writes attitude_errors.json and
+    /// the error figures into --out.
+    Attitude {
+        #[arg(long, default_value = "out/attitude")]
+        out: PathBuf,
+        /// Simulated seconds along the path.
+        #[arg(long, default_value_t = 90.0)]
+        duration_s: f64,
+        /// Camera frames per second (the thesis: 50).
+        #[arg(long, default_value_t = 25.0)]
+        rate_hz: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Modes run in parallel.
+        #[arg(long, default_value_t = 3)]
+        jobs: usize,
     },
 }
 
@@ -217,7 +241,19 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             sim_server::detect::detect_files(&images, &intrinsics, &mut out)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scenario, out, seed, fc, realtime, strict, json, frames_hz, frames_to, no_vision } => {
+        Command::Run {
+            scenario,
+            out,
+            seed,
+            fc,
+            realtime,
+            strict,
+            json,
+            frames_hz,
+            frames_to,
+            no_vision,
+            avoidance,
+        } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
             let mut parsed = Scenario::parse(&text, &scenario)?;
@@ -232,6 +268,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     "png" => FramesTo::Png,
                     "mcap" => FramesTo::Mcap,
                     other => anyhow::bail!("--frames-to {other}: must be png or mcap"),
+                };
+            }
+            if let Some(a) = avoidance {
+                parsed.avoidance.enabled = match a.as_str() {
+                    "on" => true,
+                    "off" => false,
+                    other => anyhow::bail!("--avoidance {other}: must be on or off"),
                 };
             }
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
@@ -294,6 +337,20 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     println!("wrote        {}", p.display());
                 }
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Experiment { command: ExperimentCommand::Attitude { out, duration_s, rate_hz, seed, jobs } } => {
+            use sim_server::attitude_experiment::{AttitudeOptions, run_attitude_experiment};
+            if !(duration_s.is_finite() && (15.0..=600.0).contains(&duration_s)) {
+                anyhow::bail!("--duration-s {duration_s}: must be 15…600");
+            }
+            if !(rate_hz.is_finite() && (1.0..=100.0).contains(&rate_hz)) {
+                anyhow::bail!("--rate-hz {rate_hz}: must be 1…100");
+            }
+            let opts = AttitudeOptions { out_dir: out.clone(), duration_s, rate_hz, seed, jobs: jobs.max(1) };
+            let report = run_attitude_experiment(&opts)?;
+            println!("{}", report.human());
+            println!("wrote        {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { scenarios } => {

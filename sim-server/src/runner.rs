@@ -65,6 +65,10 @@ struct FdmInputs<'a> {
 struct GuidanceLog {
     active: bool,
     guidance: saa_types::Guidance,
+    /// `scripted` (the scenario's `[[guidance]]`) or `saa` (the avoidance decision).
+    source: &'static str,
+    /// 0 clear, 1 traffic, 2 avoiding.
+    saa_status: u8,
 }
 
 #[derive(Serialize)]
@@ -253,7 +257,12 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         (Some(rec), true) => Some(VisionRun::new(rec.cameras(), &scenario.vision, &intruder_names)),
         _ => None,
     };
-    let mut own_estimate = OwnEstimator::new(fc.autopilot.mag_field_ned_ut);
+    let mut saa = vision_run
+        .as_ref()
+        .map(|_| crate::saa::SaaComputer::new(&scenario.estimator, &scenario.avoidance, &intruder_names));
+    // The attitude EKF runs with the vision (it feeds it and takes its rotation increments).
+    let nav_cfg = (vision_on && scenario.estimator.attitude_ekf).then(|| scenario.estimator.attitude.clone());
+    let mut own_estimate = OwnEstimator::new(fc.autopilot.mag_field_ned_ut, nav_cfg);
     let mut imu = Imu::new(sensors.imu.clone(), seed);
     let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
     let mut baro = Barometer::new(sensors.baro.clone(), seed);
@@ -266,6 +275,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
     let mut aborted: Option<String> = None;
     let mut guidance_sent: Option<saa_types::Guidance> = None;
+    let mut status_sent: u8 = 0;
     let mut cmd = initial_cmd;
     let mut counts = Counts::default();
     let mut fdm_step: u64 = 0;
@@ -322,7 +332,40 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 if due.0 || due.1 {
                     let frames = rec.record(t, &truth, &intruder_truths, due, &mut log)?;
                     if let (true, Some(v)) = (due.1, &mut vision_run) {
-                        v.process(t, frames, &own_estimate, scenario.scene.ground_alt_m, &intruder_truths, &mut log)?;
+                        let step = v.process(
+                            t,
+                            frames,
+                            &own_estimate,
+                            scenario.scene.ground_alt_m,
+                            &intruder_truths,
+                            &mut log,
+                        )?;
+                        if let Some(delta) = &step.rotation {
+                            own_estimate.camera_rotation(delta.as_ref());
+                        }
+                        if let Some(nav) = &own_estimate.nav {
+                            log.write_unhashed("/saa/own", t, &nav.estimate())?;
+                        }
+                        let results = step.cameras;
+                        if let (Some(s), Some(vel), Some(alt)) =
+                            (&mut saa, own_estimate.velocity_ned_mps(), own_estimate.baro_alt_m)
+                        {
+                            let own = crate::saa::OwnMotion {
+                                velocity_ned_mps: vel,
+                                altitude_m: alt,
+                                tilt_sigma_rad: own_estimate.tilt_sigma_rad(),
+                            };
+                            s.step(
+                                t,
+                                &results,
+                                &own,
+                                own_pos,
+                                Vector3::from(truth.vel_ned_mps),
+                                &intruder_truths,
+                                v.first_confirmed_t_s(),
+                                &mut log,
+                            )?;
+                        }
                     }
                 }
             }
@@ -361,6 +404,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         }
         if let Some(fix) = gps.deliver(t_s) {
             log.write("/sensors/gps", t, &fix)?;
+            own_estimate.gps(&fix);
             controller.gps(&fix).await;
             counts.gps_fixes += 1;
         }
@@ -368,25 +412,38 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         if tick.is_multiple_of(u64::from(clock.base_hz())) {
             controller.heartbeat(t_s).await;
         }
-        // Scripted guidance: sent when it changes, and refreshed once a second.
+        // Guidance: the avoidance decision's, else the scenario's scripted
+        // windows; sent when it changes, and refreshed once a second.
         if ctrl_group.due(tick) {
             let active = scenario.guidance.iter().find(|g| t_s >= g.start_s && t_s < g.end_s);
-            let wanted = active.map(|g| saa_types::Guidance {
+            let scripted = active.map(|g| saa_types::Guidance {
                 course_rad: g.course_deg.map(f64::to_radians),
                 altitude_m: g.altitude_m,
                 airspeed_mps: g.airspeed_mps,
             });
+            let level = saa.as_ref().map_or(0, |s| s.level() as u8);
+            let (wanted, status, source) = match saa.as_ref().and_then(|s| s.command()) {
+                Some((g, st)) => (Some(g), st, "saa"),
+                None => (scripted, if scripted.is_some() { 2 } else { level }, "scripted"),
+            };
             let refresh = tick.is_multiple_of(u64::from(clock.base_hz()));
-            if wanted != guidance_sent || (refresh && !scenario.guidance.is_empty()) {
-                controller.guidance(t_s, &wanted.unwrap_or_default(), if wanted.is_some() { 2 } else { 0 }).await;
-                if wanted != guidance_sent {
+            let changed = wanted != guidance_sent || status != status_sent;
+            if changed || (refresh && (!scenario.guidance.is_empty() || wanted.is_some())) {
+                controller.guidance(t_s, &wanted.unwrap_or_default(), status).await;
+                if changed {
                     log.write(
                         "/guidance",
                         t,
-                        &GuidanceLog { active: wanted.is_some(), guidance: wanted.unwrap_or_default() },
+                        &GuidanceLog {
+                            active: wanted.is_some(),
+                            guidance: wanted.unwrap_or_default(),
+                            source,
+                            saa_status: status,
+                        },
                     )?;
                 }
                 guidance_sent = wanted;
+                status_sent = status;
             }
         }
         if ctrl_group.due(tick) {
@@ -452,6 +509,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let telemetry = log.finish()?;
     let frames = recorder.map(FrameRecorder::finish).transpose()?.flatten();
     let vision = vision_run.map(VisionRun::finish);
+    let saa = saa.map(crate::saa::SaaComputer::finish);
     // The first confirmed track on any intruder.
     let first_confirmed = vision.as_ref().and_then(|v| {
         v.intruders
@@ -518,9 +576,12 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         first_detection_t_s: first_confirmed.map(|f| f.0),
         first_detection_range_m: first_confirmed.map(|f| f.1),
         vision,
-        avoidance_start_t_s: None,
-        estimator_range_error_m: None,
-        estimator_bearing_error_deg: None,
+        avoidance_start_t_s: saa.as_ref().and_then(|s| s.first_avoid_t_s),
+        estimator_range_error_m: saa.as_ref().and_then(|s| s.intruders.iter().find_map(|i| i.range_error_m.clone())),
+        estimator_bearing_error_deg: saa
+            .as_ref()
+            .and_then(|s| s.intruders.iter().find_map(|i| i.bearing_error_deg.clone())),
+        saa,
         telemetry_sha256: telemetry.sha256.clone(),
         telemetry,
         intruders: separations,

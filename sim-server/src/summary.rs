@@ -69,6 +69,8 @@ pub struct Summary {
     pub avoidance_start_t_s: Option<f64>,
     pub estimator_range_error_m: Option<ErrorStats>,
     pub estimator_bearing_error_deg: Option<ErrorStats>,
+    /// Estimation and avoidance: decisions, manoeuvres, per-intruder errors and NEES (with vision).
+    pub saa: Option<crate::saa::SaaReport>,
     pub telemetry_sha256: String,
     pub telemetry: TelemetryInfo,
     pub intruders: Vec<Separation>,
@@ -191,6 +193,40 @@ impl Summary {
                 }
             }
             None => s += "vision       off (--no-vision or [vision] enabled = false)\n",
+        }
+        if let Some(a) = &self.saa {
+            for iv in a.intruders.iter().filter(|i| i.first_estimate_t_s.is_some()) {
+                let at: Vec<String> =
+                    iv.range_rel_error_at_s.iter().map(|(k, v)| format!("{k} s {:.0} %", v * 100.0)).collect();
+                s += &format!(
+                    "estimate     {}: {} filter(s) from {}; range error {} after first estimate; NEES mean {}\n",
+                    iv.name,
+                    iv.filters,
+                    opt_s(iv.first_estimate_t_s),
+                    if at.is_empty() { "-".into() } else { at.join(", ") },
+                    iv.nees_mean.map_or("-".into(), |n| format!("{n:.1}")),
+                );
+            }
+            let mode = if a.avoidance_enabled { "on" } else { "off (assess only)" };
+            s += &format!(
+                "avoidance    {mode}; traffic from {}, avoid from {}{}\n",
+                opt_s(a.first_traffic_t_s),
+                opt_s(a.first_avoid_t_s),
+                a.detection_to_decision_s
+                    .map(|d| format!(" ({d:.1} s after first confirmed track)"))
+                    .unwrap_or_default()
+            );
+            for m in &a.manoeuvres {
+                s += &format!(
+                    "manoeuvre    t = {:.1}…{} s: course {:+.0}°, altitude {:+.0} m (predicted separation {:.2} vs {:.2} straight, × well clear)\n",
+                    m.start_t_s,
+                    m.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
+                    m.course_change_deg,
+                    m.altitude_change_m,
+                    m.predicted_separation,
+                    m.straight_separation
+                );
+            }
         }
         s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
         s += &format!("sha256       {}\n", self.telemetry_sha256);

@@ -84,24 +84,38 @@ impl VisionConfig {
     }
 }
 
-/// The SAA computer's own-state estimate from the raw sensors.
+/// The SAA computer's own-state estimate from the raw sensors: the
+/// GPS/IMU/camera attitude EKF (thesis 7.3) once a GPS fix has aligned it; a
+/// Mahony AHRS (IMU, magnetometer, airspeed) before that.
 #[derive(Debug)]
 pub struct OwnEstimator {
     attitude: AttitudeFilter,
+    nav_cfg: Option<estimator::nav::NavConfig>,
+    pub nav: Option<estimator::nav::NavEkf>,
     last_imu_t_s: Option<f64>,
+    last_accel: Option<Vector3<f64>>,
     last_mag: Option<Vector3<f64>>,
+    last_mag_for_nav: Option<Vector3<f64>>,
     airspeed_mps: f64,
     pub baro_alt_m: Option<f64>,
+    /// The latest GPS velocity, NED.
+    pub gps_vel_ned_mps: Option<Vector3<f64>>,
 }
 
 impl OwnEstimator {
-    pub fn new(mag_field_ned_ut: [f64; 3]) -> Self {
+    /// `nav`: the attitude EKF's configuration (`None`: the AHRS only).
+    pub fn new(mag_field_ned_ut: [f64; 3], nav: Option<estimator::nav::NavConfig>) -> Self {
         Self {
             attitude: AttitudeFilter::new(Vector3::from(mag_field_ned_ut)),
+            nav_cfg: nav.map(|c| estimator::nav::NavConfig { mag_field_ned_ut, ..c }),
+            nav: None,
             last_imu_t_s: None,
+            last_accel: None,
             last_mag: None,
+            last_mag_for_nav: None,
             airspeed_mps: 0.0,
             baro_alt_m: None,
+            gps_vel_ned_mps: None,
         }
     }
 
@@ -114,11 +128,47 @@ impl OwnEstimator {
         } else if let Some(t0) = self.last_imu_t_s {
             self.attitude.update(s.t_s - t0, g, a, self.last_mag.take(), self.airspeed_mps);
         }
+        if let Some(nav) = &mut self.nav {
+            nav.propagate(s.t_s, &g, &a);
+            if let Some(m) = self.last_mag_for_nav.take() {
+                nav.mag(&m);
+            }
+        }
         self.last_imu_t_s = Some(s.t_s);
+        self.last_accel = Some(a);
     }
 
     pub fn mag(&mut self, s: &MagSample) {
         self.last_mag = Some(Vector3::from(s.field_body_ut));
+        self.last_mag_for_nav = self.last_mag;
+    }
+
+    pub fn gps(&mut self, fix: &saa_types::GpsFix) {
+        if matches!(fix.fix, saa_types::GpsFixType::NoFix) {
+            return;
+        }
+        self.gps_vel_ned_mps = Some(Vector3::from(fix.vel_ned_mps));
+        let input = estimator::nav::GpsInput {
+            t_valid_s: fix.t_valid_s,
+            lat_rad: fix.lat_deg.to_radians(),
+            lon_rad: fix.lon_deg.to_radians(),
+            alt_m: fix.alt_m,
+            vel_ned_mps: Vector3::from(fix.vel_ned_mps),
+        };
+        match (&mut self.nav, &self.nav_cfg, self.last_accel, self.last_imu_t_s) {
+            (Some(nav), ..) => nav.gps(&input),
+            (None, Some(cfg), Some(a), Some(t)) => {
+                self.nav = Some(estimator::nav::NavEkf::align(cfg.clone(), t, &a, self.last_mag.as_ref(), &input));
+            }
+            _ => {}
+        }
+    }
+
+    /// A camera frame of the rotation camera: its increment (if any) for the EKF.
+    pub fn camera_rotation(&mut self, delta_body: Option<&Matrix3<f64>>) {
+        if let Some(nav) = &mut self.nav {
+            nav.camera_frame(delta_body);
+        }
     }
 
     pub fn pitot(&mut self, s: &PitotSample) {
@@ -129,10 +179,37 @@ impl OwnEstimator {
         self.baro_alt_m = Some(pressure_altitude_m(s.static_pa));
     }
 
-    /// NED ← body, once the filter has initialised.
+    /// NED ← body: the EKF's once aligned, else the AHRS's once initialised.
     pub fn ned_from_body(&self) -> Option<Matrix3<f64>> {
+        if let Some(nav) = &self.nav {
+            return Some(nav.ned_from_body());
+        }
         self.attitude.is_initialised().then(|| self.attitude.ned_from_body().to_rotation_matrix().into_inner())
     }
+
+    /// σ of the attitude's tilt (roll/pitch), rad: the EKF's; 2° for the AHRS.
+    /// Heading errors turn every line of sight alike, which the relative
+    /// geometry mostly tolerates, so they are left out.
+    pub fn tilt_sigma_rad(&self) -> f64 {
+        self.nav.as_ref().map_or(2f64.to_radians(), |n| {
+            let s = n.estimate().attitude_sigma_deg;
+            (s[0].hypot(s[1]) / std::f64::consts::SQRT_2).to_radians()
+        })
+    }
+
+    /// The own velocity, NED: the EKF's, else the latest GPS fix's.
+    pub fn velocity_ned_mps(&self) -> Option<Vector3<f64>> {
+        self.nav.as_ref().map(|n| n.velocity_ned_mps()).or(self.gps_vel_ned_mps)
+    }
+}
+
+/// What one vision step produced for the estimators.
+#[derive(Debug)]
+pub struct VisionStep {
+    pub cameras: Vec<crate::saa::CameraResult>,
+    /// The rotation camera's frame: `Some(increment)` when it was processed
+    /// (`Some(None)`: no increment from this pair), `None` when not.
+    pub rotation: Option<Option<Matrix3<f64>>>,
 }
 
 /// Per-intruder scoring against the truth (after the fact).
@@ -248,9 +325,10 @@ impl VisionRun {
         ground_alt_m: f64,
         intruders: &[IntruderTruth],
         log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<()> {
+    ) -> crate::error::Result<VisionStep> {
         let t_s = t.seconds();
         let ned_from_body = own.ned_from_body();
+        let mut out = VisionStep { cameras: Vec::with_capacity(frames.len()), rotation: None };
         let height = own.baro_alt_m.map(|a| a - ground_alt_m);
         // The frames are consumed: a gray frame's pixels become the image without a copy.
         for (k, frame) in frames.into_iter().enumerate() {
@@ -275,7 +353,7 @@ impl VisionRun {
             if let Some(rot) = self.rotation.as_mut().filter(|r| r.camera_index() == k) {
                 let truth_pose = Matrix3::from_fn(|i, j| frame.truth.pose.cam_from_ned[i][j]);
                 let own = own_est.as_ref().map(|o| (o.ned_from_cam, o.height_agl_m));
-                rot.process(t, &img, own, truth_pose, log)?;
+                out.rotation = Some(rot.process(t, &img, own, truth_pose, log)?);
             }
             // Image bytes depend on the adapter, and so does what is seen in
             // them: like the images, the results stay out of the fingerprint.
@@ -283,8 +361,19 @@ impl VisionRun {
             self.report.frames += 1;
             self.report.detections += result.detections.len() as u64;
             score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, &frame.truth, &result, intruders);
+            out.cameras.push(crate::saa::CameraResult {
+                camera: k,
+                ned_from_cam: own_est.as_ref().map(|o| o.ned_from_cam),
+                pixel_rad: 1.0 / pipe.camera.fx,
+                result,
+            });
         }
-        Ok(())
+        Ok(out)
+    }
+
+    /// The first confirmed track on any intruder so far, s.
+    pub fn first_confirmed_t_s(&self) -> Option<f64> {
+        self.report.intruders.iter().filter_map(|i| i.first_confirmed_t_s).reduce(f64::min)
     }
 
     pub fn finish(mut self) -> VisionReport {

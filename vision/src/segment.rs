@@ -586,22 +586,37 @@ fn wingtips(
                 break;
             }
         }
-        // The wing's row there, followed outward pixel by pixel (its row ± 1
-        // for a sloping wing) while the contrast stands above the noise.
-        let row = (band.0..=band.1).max_by(|a, b| contrast[a * w + c0].total_cmp(&contrast[b * w + c0])).unwrap_or(y);
-        let at =
-            |x: usize| (row.saturating_sub(1)..=(row + 1).min(h - 1)).map(|r| contrast[r * w + x]).fold(0.0, f64::max);
+        // The wing's row there, followed outward pixel by pixel while the
+        // contrast stands above the noise; the row moves by up to one per
+        // column, so a wing sloping with the own aircraft's roll (up to 45°)
+        // is followed to its end.
+        let mut row =
+            (band.0..=band.1).max_by(|a, b| contrast[a * w + c0].total_cmp(&contrast[b * w + c0])).unwrap_or(y);
+        let best_near = |x: usize, r: usize| {
+            (r.saturating_sub(1)..=(r + 1).min(h - 1))
+                .map(|rr| (rr, contrast[rr * w + x]))
+                .fold((r, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+        };
         let mut end = c0;
+        let mut rows = vec![row];
         for step in 1..=reach {
             let x = c0 as isize + outward * step as isize;
-            if x < 0 || x >= w as isize || at(x as usize) <= threshold {
+            if x < 0 || x >= w as isize {
+                break;
+            }
+            let (r, c) = best_near(x as usize, row);
+            if c <= threshold {
                 break;
             }
             end = x as usize;
+            row = r;
+            rows.push(row);
         }
+        let at_end = best_near(end, row).1;
         let inner = end as isize - outward;
-        let reference = if inner >= 0 && (inner as usize) < w { at(inner as usize) } else { 0.0 };
-        let cover = if reference > 0.0 { (at(end) / reference).clamp(0.0, 1.0) } else { 1.0 };
+        let inner_row = rows.get(rows.len().wrapping_sub(2)).copied().unwrap_or(row);
+        let reference = if inner >= 0 && (inner as usize) < w { best_near(inner as usize, inner_row).1 } else { 0.0 };
+        let cover = if reference > 0.0 { (at_end / reference).clamp(0.0, 1.0) } else { 1.0 };
         let edge = end as f64 + outward as f64 * (cover - 0.5);
         let band = if end == c0 { band } else { (row.saturating_sub(radius), (row + radius).min(h - 1)) };
         // Eq 4.10 on the row of the tip column.

@@ -90,6 +90,12 @@ pub struct Scenario {
     /// The detection and tracking chain on the rendered frames.
     #[serde(default)]
     pub vision: crate::vision::VisionConfig,
+    /// The intruder filters (and, later, the own-state estimator).
+    #[serde(default)]
+    pub estimator: crate::saa::EstimatorConfig,
+    /// Collision risk, the avoidance decision and its manoeuvres.
+    #[serde(default)]
+    pub avoidance: estimator::avoid::AvoidanceConfig,
 }
 
 /// Where frames rendered during `run` go.

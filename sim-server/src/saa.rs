@@ -1,0 +1,425 @@
+//! The SAA computer's estimation and decision stage in a run (thesis Fig 3.1):
+//! confirmed vision tracks → one intruder EKF each → collision risk → the
+//! avoidance decision → guidance for the flight controller.
+//!
+//! Everything here sees only what the SAA computer has: the vision results
+//! and the own-state estimate (attitude, GPS velocity, baro altitude). The
+//! truth is used afterwards, for the summary's error statistics and NEES.
+
+use crate::intruder::IntruderTruth;
+use estimator::avoid::{AvoidanceConfig, Avoider, Decision, Level, OwnState, Threat};
+pub use estimator::intruder::wrap_pi;
+use estimator::intruder::{STATE_DIM, State};
+use estimator::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use vision::FrameResult;
+
+/// `[estimator]` in a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    pub intruder: IntruderEkfConfig,
+    /// The GPS/IMU/camera attitude EKF (thesis 7.3); its magnetic field is
+    /// the flight controller's (`[flight_controller.autopilot] mag_field_ned_ut`).
+    pub attitude: estimator::nav::NavConfig,
+    /// Run the attitude EKF (off: the AHRS alone gives the vision its attitude).
+    pub attitude_ekf: bool,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self { intruder: IntruderEkfConfig::default(), attitude: Default::default(), attitude_ekf: true }
+    }
+}
+
+/// One camera's frame result with what the measurement needs.
+#[derive(Debug)]
+pub struct CameraResult {
+    pub camera: usize,
+    pub result: FrameResult,
+    /// NED ← camera through the own attitude estimate (`None` before it is ready).
+    pub ned_from_cam: Option<Matrix3<f64>>,
+    /// One pixel as an angle, rad.
+    pub pixel_rad: f64,
+}
+
+/// The own state the SAA computer works with.
+#[derive(Debug, Clone, Copy)]
+pub struct OwnMotion {
+    pub velocity_ned_mps: Vector3<f64>,
+    pub altitude_m: f64,
+    /// σ of the attitude estimate's tilt, rad.
+    pub tilt_sigma_rad: f64,
+}
+
+#[derive(Debug)]
+struct Filter {
+    id: u32,
+    ekf: IntruderEkf,
+    last_t_s: f64,
+    last_update_t_s: f64,
+    first_t_s: f64,
+    /// Tracks (camera, track id) feeding it.
+    tracks: Vec<(usize, u32)>,
+    /// Truth match for scoring (intruder index), decided at first sight.
+    truth: Option<usize>,
+    nees: Vec<f64>,
+}
+
+/// One filter's estimate, logged per vision frame (`/saa/estimates`).
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimateLog {
+    pub id: u32,
+    pub position_ned_m: [f64; 3],
+    pub velocity_ned_mps: [f64; 3],
+    pub wingspan_m: f64,
+    pub range_m: f64,
+    pub range_sigma_m: f64,
+    pub updates: u64,
+    pub rejected: u64,
+    pub alpha_updates: u64,
+    pub restarts: u64,
+}
+
+#[derive(Serialize)]
+struct SaaLog<'a> {
+    estimates: &'a [EstimateLog],
+    decision: &'a Decision,
+}
+
+/// Per intruder: estimation errors against the truth.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IntruderEstimate {
+    pub name: String,
+    /// First time a filter on this intruder existed.
+    pub first_estimate_t_s: Option<f64>,
+    /// |range error| / true range at these times after the first estimate.
+    pub range_rel_error_at_s: BTreeMap<String, f64>,
+    pub range_error_m: Option<crate::summary::ErrorStats>,
+    pub bearing_error_deg: Option<crate::summary::ErrorStats>,
+    pub velocity_error_mps: Option<crate::summary::ErrorStats>,
+    /// Mean NEES over the filter's life (7 states; consistent ≈ 7).
+    pub nees_mean: Option<f64>,
+    pub filters: u32,
+}
+
+/// The `saa` block of `summary.json`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SaaReport {
+    pub avoidance_enabled: bool,
+    pub first_traffic_t_s: Option<f64>,
+    pub first_avoid_t_s: Option<f64>,
+    /// From the first confirmed track to the avoidance decision, s.
+    pub detection_to_decision_s: Option<f64>,
+    /// Avoidance manoeuvres: start, end (None: still flying at the end), the manoeuvre.
+    pub manoeuvres: Vec<ManoeuvreRecord>,
+    pub intruders: Vec<IntruderEstimate>,
+    pub filters_started: u32,
+    pub measurements: u64,
+    pub rejected: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ManoeuvreRecord {
+    pub start_t_s: f64,
+    pub end_t_s: Option<f64>,
+    pub course_change_deg: f64,
+    pub altitude_change_m: f64,
+    pub predicted_separation: f64,
+    pub straight_separation: f64,
+}
+
+#[derive(Debug, Default)]
+struct Scoring {
+    range_err: Vec<f64>,
+    bearing_err_deg: Vec<f64>,
+    velocity_err: Vec<f64>,
+    nees: Vec<f64>,
+    rel_at: BTreeMap<String, f64>,
+}
+
+const REPORT_AT_S: [f64; 4] = [5.0, 10.0, 15.0, 20.0];
+
+/// The estimation and avoidance stage.
+#[derive(Debug)]
+pub struct SaaComputer {
+    cfg: IntruderEkfConfig,
+    filters: Vec<Filter>,
+    next_id: u32,
+    avoider: Avoider,
+    last_own_velocity: Option<Vector3<f64>>,
+    report: SaaReport,
+    scoring: Vec<Scoring>,
+    decision: Option<Decision>,
+}
+
+impl SaaComputer {
+    pub fn new(est: &EstimatorConfig, avoid: &AvoidanceConfig, intruder_names: &[String]) -> Self {
+        Self {
+            cfg: est.intruder.clone(),
+            filters: Vec::new(),
+            next_id: 1,
+            avoider: Avoider::new(avoid.clone()),
+            last_own_velocity: None,
+            report: SaaReport {
+                avoidance_enabled: avoid.enabled,
+                intruders: intruder_names
+                    .iter()
+                    .map(|n| IntruderEstimate { name: n.clone(), ..IntruderEstimate::default() })
+                    .collect(),
+                ..SaaReport::default()
+            },
+            scoring: intruder_names.iter().map(|_| Scoring::default()).collect(),
+            decision: None,
+        }
+    }
+
+    /// The latest decision's guidance, if avoiding.
+    pub fn command(&self) -> Option<(saa_types::Guidance, u8)> {
+        let d = self.decision.as_ref()?;
+        let status = d.level as u8;
+        Some((
+            d.command.map(|c| saa_types::Guidance {
+                course_rad: Some(c.course_rad),
+                altitude_m: Some(c.altitude_m),
+                airspeed_mps: None,
+            })?,
+            status,
+        ))
+    }
+
+    /// The alert level now.
+    pub fn level(&self) -> Level {
+        self.decision.as_ref().map_or(Level::Clear, |d| d.level)
+    }
+
+    /// One vision step: predict, associate, update, assess, decide, log.
+    #[allow(clippy::too_many_arguments)] // one step of the stage, inputs named
+    pub fn step(
+        &mut self,
+        t: saa_types::SimTime,
+        results: &[CameraResult],
+        own: &OwnMotion,
+        own_truth_pos_ned_m: Vector3<f64>,
+        own_truth_vel_ned_mps: Vector3<f64>,
+        intruders: &[IntruderTruth],
+        first_confirmed_t_s: Option<f64>,
+        log: &mut crate::telemetry::Telemetry,
+    ) -> crate::error::Result<()> {
+        let t_s = t.seconds();
+        let dv = self.last_own_velocity.map_or(Vector3::zeros(), |v| own.velocity_ned_mps - v);
+        self.last_own_velocity = Some(own.velocity_ned_mps);
+        for f in &mut self.filters {
+            f.ekf.predict(t_s - f.last_t_s, &dv);
+            f.last_t_s = t_s;
+        }
+        for cr in results {
+            let Some(ned_from_cam) = cr.ned_from_cam else { continue };
+            let boresight = ned_from_cam * Vector3::z();
+            let boresight_az = boresight.y.atan2(boresight.x);
+            for tr in cr.result.tracks.iter().filter(|t| t.confirmed) {
+                let Some(m) = &tr.measurement else { continue };
+                let Some(u) = m.u_ned else { continue };
+                let meas = BearingMeasurement {
+                    u_ned: Vector3::from(u),
+                    subtended_rad: m.subtended_angle_rad,
+                    pixel_rad: cr.pixel_rad,
+                    attitude_sigma_rad: own.tilt_sigma_rad,
+                    alpha: tr
+                        .alpha_mean_rad
+                        .map(|a| AlphaMeasurement { alpha_rad: a, boresight_azimuth_rad: boresight_az }),
+                };
+                self.report.measurements += 1;
+                let key = (cr.camera, tr.id);
+                let idx = match self.filters.iter().position(|f| f.tracks.contains(&key)) {
+                    Some(i) => Some(i),
+                    None => self.associate(&meas.u_ned).inspect(|&i| self.filters[i].tracks.push(key)),
+                };
+                match idx {
+                    Some(i) => {
+                        let f = &mut self.filters[i];
+                        let out = f.ekf.update(&meas, &own.velocity_ned_mps);
+                        if out.accepted {
+                            f.last_update_t_s = t_s;
+                        } else {
+                            self.report.rejected += 1;
+                        }
+                    }
+                    None => {
+                        let ekf = IntruderEkf::new(&meas, &own.velocity_ned_mps, self.cfg.clone());
+                        let truth = match_truth(&meas.u_ned, own_truth_pos_ned_m, intruders);
+                        self.filters.push(Filter {
+                            id: self.next_id,
+                            ekf,
+                            last_t_s: t_s,
+                            last_update_t_s: t_s,
+                            first_t_s: t_s,
+                            tracks: vec![key],
+                            truth,
+                            nees: Vec::new(),
+                        });
+                        self.next_id += 1;
+                        self.report.filters_started += 1;
+                        if let Some(k) = truth {
+                            let iv = &mut self.report.intruders[k];
+                            iv.filters += 1;
+                            iv.first_estimate_t_s.get_or_insert(t_s);
+                        }
+                    }
+                }
+            }
+        }
+        let coast = self.avoider.cfg.coast_s;
+        self.filters.retain(|f| t_s - f.last_update_t_s <= coast);
+
+        let threats: Vec<Threat> = self
+            .filters
+            .iter()
+            .map(|f| Threat {
+                id: f.id,
+                position_ned_m: f.ekf.position_ned_m(),
+                velocity_ned_mps: f.ekf.velocity_ned_mps(),
+                covariance: f.ekf.kinematic_covariance(),
+            })
+            .collect();
+        let own_state = OwnState { velocity_ned_mps: own.velocity_ned_mps, altitude_m: own.altitude_m };
+        let decision = self.avoider.step(t_s, &own_state, &threats);
+        if decision.level >= Level::Traffic {
+            self.report.first_traffic_t_s.get_or_insert(t_s);
+        }
+        if decision.started {
+            self.report.first_avoid_t_s.get_or_insert(t_s);
+            if self.report.detection_to_decision_s.is_none() {
+                self.report.detection_to_decision_s = first_confirmed_t_s.map(|d| t_s - d);
+            }
+            if let Some(m) = decision.manoeuvre {
+                self.report.manoeuvres.push(ManoeuvreRecord {
+                    start_t_s: t_s,
+                    end_t_s: None,
+                    course_change_deg: m.course_change_deg,
+                    altitude_change_m: m.altitude_change_m,
+                    predicted_separation: m.predicted_separation,
+                    straight_separation: m.straight_separation,
+                });
+            }
+        }
+        if let (Some(rec), Some(m)) = (self.report.manoeuvres.last_mut(), decision.manoeuvre) {
+            // Re-plans may change the manoeuvre: the record keeps the latest.
+            rec.course_change_deg = m.course_change_deg;
+            rec.altitude_change_m = m.altitude_change_m;
+        }
+        if decision.ended
+            && let Some(rec) = self.report.manoeuvres.last_mut()
+        {
+            rec.end_t_s = Some(t_s);
+        }
+        self.score(t_s, own_truth_pos_ned_m, own_truth_vel_ned_mps, intruders);
+        let estimates: Vec<EstimateLog> = self
+            .filters
+            .iter()
+            .map(|f| EstimateLog {
+                id: f.id,
+                position_ned_m: f.ekf.position_ned_m().into(),
+                velocity_ned_mps: f.ekf.velocity_ned_mps().into(),
+                wingspan_m: f.ekf.x[6],
+                range_m: f.ekf.range_m(),
+                range_sigma_m: f.ekf.range_sigma_m(),
+                updates: f.ekf.updates,
+                rejected: f.ekf.rejected,
+                alpha_updates: f.ekf.alpha_updates,
+                restarts: f.ekf.restarts,
+            })
+            .collect();
+        // Derived from the vision results, which depend on the render adapter: unhashed like them.
+        log.write_unhashed("/saa/estimates", t, &SaaLog { estimates: &estimates, decision: &decision })?;
+        self.decision = Some(decision);
+        Ok(())
+    }
+
+    /// The filter whose line of sight is within 3σ (+ 1°) of this one.
+    fn associate(&self, u_ned: &Vector3<f64>) -> Option<usize> {
+        let u = u_ned.normalize();
+        self.filters
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let p = f.ekf.position_ned_m();
+                let r = p.norm().max(1.0);
+                let angle = p.normalize().dot(&u).clamp(-1.0, 1.0).acos();
+                let sigma = (f.ekf.p.fixed_view::<3, 3>(0, 0).trace() / 3.0).sqrt() / r;
+                (i, angle, 3.0 * sigma + 1f64.to_radians())
+            })
+            .filter(|(_, a, gate)| a < gate)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, ..)| i)
+    }
+
+    fn score(&mut self, t_s: f64, own_pos: Vector3<f64>, own_vel: Vector3<f64>, intruders: &[IntruderTruth]) {
+        for f in &mut self.filters {
+            let Some(k) = f.truth else { continue };
+            let Some(it) = intruders.get(k) else { continue };
+            let rel = Vector3::from(it.pos_ned_m) - own_pos;
+            let vrel = Vector3::from(it.vel_ned_mps) - own_vel;
+            let s = &mut self.scoring[k];
+            let r = rel.norm();
+            let err = f.ekf.range_m() - r;
+            s.range_err.push(err);
+            s.bearing_err_deg
+                .push(f.ekf.position_ned_m().normalize().dot(&rel.normalize()).clamp(-1.0, 1.0).acos().to_degrees());
+            s.velocity_err.push((f.ekf.velocity_ned_mps() - vrel).norm());
+            let truth = State::from_iterator(rel.iter().chain(vrel.iter()).copied().chain([it.wingspan_m]));
+            if let Some(n) = f.ekf.nees(&truth) {
+                s.nees.push(n);
+                f.nees.push(n);
+            }
+            let age = t_s - f.first_t_s;
+            for at in REPORT_AT_S {
+                let key = format!("{at:.0}");
+                if age >= at - 1e-6 && !s.rel_at.contains_key(&key) {
+                    s.rel_at.insert(key, err.abs() / r);
+                }
+            }
+        }
+        debug_assert_eq!(STATE_DIM, 7);
+    }
+
+    pub fn finish(mut self) -> SaaReport {
+        for (iv, s) in self.report.intruders.iter_mut().zip(&self.scoring) {
+            iv.range_error_m = stats(&s.range_err);
+            iv.bearing_error_deg = stats(&s.bearing_err_deg);
+            iv.velocity_error_mps = stats(&s.velocity_err);
+            iv.nees_mean = (!s.nees.is_empty()).then(|| s.nees.iter().sum::<f64>() / s.nees.len() as f64);
+            iv.range_rel_error_at_s = s.rel_at.clone();
+        }
+        self.report
+    }
+}
+
+/// Mean (signed), RMS and max |·| of a series.
+pub fn stats(v: &[f64]) -> Option<crate::summary::ErrorStats> {
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as f64;
+    Some(crate::summary::ErrorStats {
+        mean: v.iter().sum::<f64>() / n,
+        rms: (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        max: v.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+    })
+}
+
+/// The intruder whose true line of sight is nearest (within 3°) to `u_ned`.
+fn match_truth(u_ned: &Vector3<f64>, own_pos: Vector3<f64>, intruders: &[IntruderTruth]) -> Option<usize> {
+    intruders
+        .iter()
+        .enumerate()
+        .filter_map(|(k, it)| {
+            let los = (Vector3::from(it.pos_ned_m) - own_pos).try_normalize(1e-9)?;
+            Some((k, los.dot(&u_ned.normalize()).clamp(-1.0, 1.0).acos()))
+        })
+        .filter(|(_, a)| *a < 3f64.to_radians())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(k, _)| k)
+}
