@@ -350,7 +350,8 @@ impl IntruderEkf {
         let prior = (h * self.p * h.transpose())[0];
         // While the course is barely known the linearisation of atan2 is
         // meaningless (and α is a line, two courses fit): wait for the bearings.
-        if !(prior.sqrt() <= self.cfg.alpha_max_prior_sigma_deg.to_radians()) {
+        let known = prior.sqrt() <= self.cfg.alpha_max_prior_sigma_deg.to_radians();
+        if !known {
             return false;
         }
         let r = self.cfg.alpha_sigma_deg.to_radians().powi(2);

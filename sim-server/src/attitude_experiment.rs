@@ -21,11 +21,12 @@ pub struct AttitudeOptions {
     pub seed: u64,
     /// Runs in parallel.
     pub jobs: usize,
+    pub modes: Vec<Mode>,
 }
 
 impl AttitudeOptions {
     pub fn new(out_dir: PathBuf) -> Self {
-        Self { out_dir, duration_s: 90.0, rate_hz: 25.0, seed: 1, jobs: 3 }
+        Self { out_dir, duration_s: 90.0, rate_hz: 25.0, seed: 1, jobs: 3, modes: Mode::ALL.to_vec() }
     }
 }
 
@@ -99,6 +100,8 @@ pub struct ModeResult {
     pub accel_bias_error_end_mps2: f64,
     pub camera_updates: u64,
     pub samples: usize,
+    /// Pitch bias from `settle_s` to `settle_s` + 20 s (before the path's turns separate the accelerometer bias), deg.
+    pub pitch_mean_first_20s_deg: f64,
     /// (t, roll, pitch, yaw error) per vision frame, deg.
     #[serde(skip)]
     pub series: Vec<(f64, [f64; 3])>,
@@ -217,6 +220,11 @@ fn run_mode(mode: Mode, opts: &AttitudeOptions) -> anyhow::Result<ModeResult> {
         pitch: angle_stats(&col(1)),
         yaw: angle_stats(&col(2)),
         pitch_mean_second_half_deg: second.iter().sum::<f64>() / second.len().max(1) as f64,
+        pitch_mean_first_20s_deg: {
+            let early: Vec<f64> =
+                series.iter().filter(|(t, _)| *t >= SETTLE_S && *t < SETTLE_S + 20.0).map(|(_, e)| e[1]).collect();
+            early.iter().sum::<f64>() / early.len().max(1) as f64
+        },
         gyro_bias_error_end_dps: gb,
         accel_bias_error_end_mps2: ab,
         camera_updates: if mode.flags().1 { camera_updates } else { 0 },
@@ -230,7 +238,7 @@ pub fn run_attitude_experiment(opts: &AttitudeOptions) -> anyhow::Result<Attitud
     std::fs::create_dir_all(&opts.out_dir)?;
     let results: Vec<anyhow::Result<ModeResult>> = std::thread::scope(|s| {
         let mut out = Vec::new();
-        for chunk in Mode::ALL.chunks(opts.jobs.max(1)) {
+        for chunk in opts.modes.chunks(opts.jobs.max(1)) {
             let handles: Vec<_> = chunk.iter().map(|&m| s.spawn(move || run_mode(m, opts))).collect();
             for h in handles {
                 out.push(h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a mode's run panicked"))));
@@ -282,10 +290,10 @@ impl AttitudeReport {
             "attitude EKF on the {} path, {:.0} s, camera {} Hz; errors from t = {:.0} s (estimate − truth, deg)\n",
             self.path, self.duration_s, self.camera_rate_hz, self.settle_s
         );
-        s += "mode             roll mean/rms    pitch mean/rms   yaw mean/rms     pitch bias 2nd half  gyro bias err  accel bias err\n";
+        s += "mode             roll mean/rms    pitch mean/rms   yaw mean/rms     pitch bias 10-30 s / 2nd half  gyro bias err  accel bias err\n";
         for m in &self.modes {
             s += &format!(
-                "{:16} {:+.3}/{:.3}     {:+.3}/{:.3}     {:+.3}/{:.3}     {:+.3}°              {:.4} °/s     {:.4} m/s²\n",
+                "{:16} {:+.3}/{:.3}     {:+.3}/{:.3}     {:+.3}/{:.3}     {:+.3}° / {:+.3}°               {:.4} °/s     {:.4} m/s²\n",
                 m.mode.name(),
                 m.roll.mean,
                 m.roll.rms,
@@ -293,6 +301,7 @@ impl AttitudeReport {
                 m.pitch.rms,
                 m.yaw.mean,
                 m.yaw.rms,
+                m.pitch_mean_first_20s_deg,
                 m.pitch_mean_second_half_deg,
                 m.gyro_bias_error_end_dps,
                 m.accel_bias_error_end_mps2

@@ -1,0 +1,62 @@
+//! The closed loop of thesis Fig 3.1 on rendered frames: the Orca rig sees a
+//! head-on intruder at 100 m/s closing, the vision confirms a track, the
+//! intruder EKF estimates it, the risk assessment decides, and the avoidance
+//! guidance flies the own aircraft clear — no NMAC, where the same encounter
+//! without the SAA pipeline ends in one (`cli.rs`: strict head-on exits 3).
+
+#[test]
+fn a_head_on_intruder_is_detected_estimated_and_avoided() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tmp.path().join("head-on.toml");
+    // CPA at 30 s (detection comes ~16 s before it), 36 s in all.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 36.0")
+        .replace("time_to_cpa_s = 40.0", "time_to_cpa_s = 30.0");
+    std::fs::write(&scenario, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json", "--strict"])
+        .env_remove("SAA_SIM_NO_VISION")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("summary JSON");
+    let saa = &s["saa"];
+    println!("{}", serde_json::to_string_pretty(saa).unwrap());
+    assert!(o.status.success(), "strict run failed: {}\n{}", s["pass"], String::from_utf8_lossy(&o.stderr));
+    assert_eq!(s["nmac"], false);
+    let first = s["first_detection_t_s"].as_f64().expect("a confirmed track");
+    let avoid = s["avoidance_start_t_s"].as_f64().expect("avoidance started");
+    assert!(avoid >= first && avoid - first < 3.0, "decision {avoid} s after the first confirmed track at {first} s");
+    assert!(s["min_separation_3d_m"].as_f64().unwrap() > 152.4);
+    let iv = &saa["intruders"][0];
+    assert_eq!(iv["filters"], 1, "one intruder, one filter");
+    let nees = iv["nees_mean"].as_f64().unwrap();
+    assert!(nees.is_finite(), "{nees}");
+    // The range 5 s after the first estimate: within half of the truth.
+    let rel5 = iv["range_rel_error_at_s"]["5"].as_f64().expect("estimated for 5 s");
+    assert!(rel5 < 0.5, "range error {rel5} at 5 s");
+    let bearing = iv["bearing_error_deg"]["rms"].as_f64().unwrap();
+    assert!(bearing < 3.0, "bearing error RMS {bearing}°");
+    assert!(!saa["manoeuvres"].as_array().unwrap().is_empty());
+
+    // The guidance went to the flight controller, marked as the SAA's, and the
+    // attitude EKF and the estimates are in the log.
+    let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+    let guidance: Vec<serde_json::Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/guidance")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert!(guidance.iter().any(|g| g["source"] == "saa" && g["saa_status"] == 2 && g["active"] == true), "{guidance:?}");
+    assert!(log.messages.iter().any(|m| m.topic == "/saa/estimates"));
+    let own: Vec<serde_json::Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/saa/own")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert!(own.iter().any(|o| o["mode"] == "gps_and_camera"), "the attitude EKF took GPS and camera data");
+}
