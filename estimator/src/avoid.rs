@@ -9,8 +9,9 @@
 //! the estimate's samples) miss distance; it is sent to the flight controller
 //! as guidance and re-planned every `replan_s` without reversing on a small
 //! gain. Once every intruder diverges and the well-clear loss probability
-//! has stayed low for `clear_hold_s`, guidance ends and the flight controller
-//! returns to its route.
+//! has stayed low for `clear_hold_s` — and no intruder lost from view while
+//! closing is still before its predicted CPA — guidance ends and the flight
+//! controller returns to its route.
 
 use crate::risk::{Risk, RiskAssessor, RiskConfig, Volume};
 use nalgebra::{SMatrix, Vector3};
@@ -177,6 +178,10 @@ struct Active {
     manoeuvre: Manoeuvre,
     last_plan_s: f64,
     clear_since_s: Option<f64>,
+    /// Per intruder, not before its latest predicted CPA while it was closing:
+    /// an intruder that leaves every camera (a climb or turn can take it out of
+    /// the rig's field) is not gone. Released when it is seen diverging.
+    hold_until_s: std::collections::BTreeMap<u32, f64>,
 }
 
 /// The decision state machine.
@@ -217,11 +222,23 @@ impl Avoider {
                     manoeuvre: m,
                     last_plan_s: t_s,
                     clear_since_s: None,
+                    hold_until_s: risks
+                        .iter()
+                        .filter(|(_, r)| r.range_rate_mps < 0.0)
+                        .map(|(id, r)| (*id, t_s + r.t_cpa_s.min(cfg.risk.lookahead_s)))
+                        .collect(),
                 });
                 started = true;
             }
             None => {}
             Some(a) => {
+                for (id, r) in &risks {
+                    if r.range_rate_mps < 0.0 {
+                        a.hold_until_s.insert(*id, t_s + r.t_cpa_s.min(cfg.risk.lookahead_s));
+                    } else {
+                        a.hold_until_s.remove(id);
+                    }
+                }
                 // Re-plan from where the manoeuvre started, against the current estimates.
                 if t_s - a.last_plan_s >= cfg.replan_s && !threats.is_empty() {
                     let (dc, dh) = (wrap(course - a.start_course_rad), own.altitude_m - a.start_altitude_m);
@@ -237,7 +254,8 @@ impl Avoider {
                 }
                 let diverging = risks.iter().all(|(_, r)| r.range_rate_mps > 0.0);
                 let quiet = risks.iter().all(|(_, r)| r.p_well_clear_loss < cfg.clear_probability);
-                if diverging && quiet {
+                let held = a.hold_until_s.values().any(|until| t_s < *until);
+                if diverging && quiet && !held {
                     let since = *a.clear_since_s.get_or_insert(t_s);
                     if t_s - since >= cfg.clear_hold_s {
                         self.active = None;
@@ -426,6 +444,19 @@ mod tests {
         let d2 = a.step(4.5, &own(), &[passed]);
         assert!(d2.ended && d2.command.is_none(), "{d2:?}");
         assert_eq!(d2.level, Level::Clear);
+    }
+
+    #[test]
+    fn an_intruder_lost_from_view_while_closing_holds_the_manoeuvre_to_its_predicted_cpa() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[head_on(2000.0, 30.0)]).started);
+        // Last seen at 1.5 s, 1850 m out at 130 m/s closing: CPA about 14 s later.
+        assert!(a.step(1.5, &own(), &[head_on(1850.0, 30.0)]).command.is_some());
+        for t in [2.0, 6.0, 12.0, 15.0] {
+            assert!(a.step(t, &own(), &[]).command.is_some(), "still avoiding at {t} s");
+        }
+        let d = (16..40).map(|k| a.step(k as f64, &own(), &[])).find(|d| d.ended).expect("ends");
+        assert!(d.command.is_none());
     }
 
     #[test]

@@ -347,7 +347,8 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             if !(rate_hz.is_finite() && (1.0..=100.0).contains(&rate_hz)) {
                 anyhow::bail!("--rate-hz {rate_hz}: must be 1…100");
             }
-            let opts = AttitudeOptions { duration_s, rate_hz, seed, jobs: jobs.max(1), ..AttitudeOptions::new(out.clone()) };
+            let opts =
+                AttitudeOptions { duration_s, rate_hz, seed, jobs: jobs.max(1), ..AttitudeOptions::new(out.clone()) };
             let report = run_attitude_experiment(&opts)?;
             println!("{}", report.human());
             println!("wrote        {}", out.display());

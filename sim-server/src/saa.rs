@@ -8,8 +8,8 @@
 
 use crate::intruder::IntruderTruth;
 use estimator::avoid::{AvoidanceConfig, Avoider, Decision, Level, OwnState, Threat};
+use estimator::intruder::State;
 pub use estimator::intruder::wrap_pi;
-use estimator::intruder::{STATE_DIM, State};
 use estimator::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -382,7 +382,6 @@ impl SaaComputer {
                 }
             }
         }
-        debug_assert_eq!(STATE_DIM, 7);
     }
 
     pub fn finish(mut self) -> SaaReport {

@@ -50,7 +50,10 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
         .filter(|m| m.topic == "/guidance")
         .map(|m| serde_json::from_slice(&m.data).unwrap())
         .collect();
-    assert!(guidance.iter().any(|g| g["source"] == "saa" && g["saa_status"] == 2 && g["active"] == true), "{guidance:?}");
+    assert!(
+        guidance.iter().any(|g| g["source"] == "saa" && g["saa_status"] == 2 && g["active"] == true),
+        "{guidance:?}"
+    );
     assert!(log.messages.iter().any(|m| m.topic == "/saa/estimates"));
     let own: Vec<serde_json::Value> = log
         .messages
