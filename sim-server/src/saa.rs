@@ -422,3 +422,87 @@ fn match_truth(u_ned: &Vector3<f64>, own_pos: Vector3<f64>, intruders: &[Intrude
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(k, _)| k)
 }
+
+fn in_range(name: &str, v: f64, lo: f64, hi: f64) -> Option<(String, String)> {
+    (!(v.is_finite() && v >= lo && v <= hi)).then(|| (name.to_owned(), format!("must be {lo}…{hi}, got {v}")))
+}
+
+/// The first invalid `[avoidance]` field and why.
+pub fn check_avoidance(a: &AvoidanceConfig) -> Option<(String, String)> {
+    let l = &a.limits;
+    let r = &a.risk;
+    in_range("traffic_probability", a.traffic_probability, 0.0, 1.0)
+        .or_else(|| in_range("avoid_probability", a.avoid_probability, 0.0, 1.0))
+        .or_else(|| in_range("nmac_probability", a.nmac_probability, 0.0, 1.0))
+        .or_else(|| in_range("clear_probability", a.clear_probability, 0.0, 1.0))
+        .or_else(|| in_range("alert_time_s", a.alert_time_s, 0.0, 600.0))
+        .or_else(|| in_range("clear_hold_s", a.clear_hold_s, 0.0, 600.0))
+        .or_else(|| in_range("replan_s", a.replan_s, 0.0, 600.0))
+        .or_else(|| in_range("replan_margin", a.replan_margin, 0.0, 100.0))
+        .or_else(|| in_range("manoeuvre_cost", a.manoeuvre_cost, 0.0, 100.0))
+        .or_else(|| in_range("coast_s", a.coast_s, 0.0, 600.0))
+        .or_else(|| in_range("plan_samples", a.plan_samples as f64, 1.0, 10_000.0))
+        .or_else(|| a.course_changes_deg.iter().find_map(|c| in_range("course_changes_deg", *c, -180.0, 180.0)))
+        .or_else(|| a.altitude_changes_m.iter().find_map(|h| in_range("altitude_changes_m", *h, -2000.0, 2000.0)))
+        .or_else(|| {
+            (a.course_changes_deg.is_empty() || a.altitude_changes_m.is_empty()).then(|| {
+                (
+                    "course_changes_deg".to_owned(),
+                    "needs at least one course and one altitude change (0 = none)".to_owned(),
+                )
+            })
+        })
+        .or_else(|| in_range("limits.max_bank_deg", l.max_bank_deg, 1.0, 80.0))
+        .or_else(|| in_range("limits.max_load_factor", l.max_load_factor, 1.0, 10.0))
+        .or_else(|| in_range("limits.climb_rate_mps", l.climb_rate_mps, 0.0, 100.0))
+        .or_else(|| in_range("limits.descent_rate_mps", l.descent_rate_mps, 0.0, 100.0))
+        .or_else(|| in_range("limits.course_time_constant_s", l.course_time_constant_s, 0.01, 60.0))
+        .or_else(|| in_range("limits.altitude_time_constant_s", l.altitude_time_constant_s, 0.01, 60.0))
+        .or_else(|| in_range("risk.lookahead_s", r.lookahead_s, 1.0, 600.0))
+        .or_else(|| in_range("risk.samples", r.samples as f64, 1.0, 100_000.0))
+        .or_else(|| in_range("risk.nmac.horizontal_m", r.nmac.horizontal_m, 0.0, 1e5))
+        .or_else(|| in_range("risk.nmac.vertical_m", r.nmac.vertical_m, 0.0, 1e5))
+        .or_else(|| in_range("risk.well_clear.horizontal_m", r.well_clear.horizontal_m, 0.0, 1e5))
+        .or_else(|| in_range("risk.well_clear.vertical_m", r.well_clear.vertical_m, 0.0, 1e5))
+}
+
+/// The first invalid `[estimator]` field and why.
+pub fn check_estimator(e: &EstimatorConfig) -> Option<(String, String)> {
+    let i = &e.intruder;
+    let n = &e.attitude;
+    in_range("intruder.wingspan_prior_m", i.wingspan_prior_m, 0.5, 100.0)
+        .or_else(|| in_range("intruder.wingspan_sigma_m", i.wingspan_sigma_m, 0.01, 100.0))
+        .or_else(|| in_range("intruder.speed_sigma_horizontal_mps", i.speed_sigma_horizontal_mps, 0.1, 1000.0))
+        .or_else(|| in_range("intruder.speed_sigma_vertical_mps", i.speed_sigma_vertical_mps, 0.1, 1000.0))
+        .or_else(|| in_range("intruder.accel_noise_mps2", i.accel_noise_mps2, 0.0, 100.0))
+        .or_else(|| in_range("intruder.direction_sigma_px", i.direction_sigma_px, 0.01, 100.0))
+        .or_else(|| in_range("intruder.subtended_sigma_px", i.subtended_sigma_px, 0.01, 100.0))
+        .or_else(|| in_range("intruder.subtended_rel_sigma", i.subtended_rel_sigma, 0.0, 10.0))
+        .or_else(|| in_range("intruder.alpha_sigma_deg", i.alpha_sigma_deg, 0.01, 90.0))
+        .or_else(|| in_range("intruder.gate_chi2", i.gate_chi2, 0.1, 1e6))
+        .or_else(|| in_range("intruder.min_initial_range_m", i.min_initial_range_m, 1.0, i.max_initial_range_m))
+        .or_else(|| in_range("attitude.gyro_noise_dps", n.gyro_noise_dps, 1e-6, 100.0))
+        .or_else(|| in_range("attitude.accel_noise_mps2", n.accel_noise_mps2, 1e-6, 100.0))
+        .or_else(|| in_range("attitude.gps_horizontal_sigma_m", n.gps_horizontal_sigma_m, 1e-3, 1e4))
+        .or_else(|| in_range("attitude.gps_vertical_sigma_m", n.gps_vertical_sigma_m, 1e-3, 1e4))
+        .or_else(|| in_range("attitude.gps_velocity_sigma_mps", n.gps_velocity_sigma_mps, 1e-4, 100.0))
+        .or_else(|| in_range("attitude.camera_sigma_deg", n.camera_sigma_deg, 1e-5, 90.0))
+        .or_else(|| in_range("attitude.mag_heading_sigma_deg", n.mag_heading_sigma_deg, 1e-3, 180.0))
+        .or_else(|| in_range("attitude.mag_rate_hz", n.mag_rate_hz, 0.01, 1000.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_nonsense_is_named() {
+        assert_eq!(check_avoidance(&AvoidanceConfig::default()), None);
+        assert_eq!(check_estimator(&EstimatorConfig::default()), None);
+        let bad = AvoidanceConfig { avoid_probability: 1.5, ..AvoidanceConfig::default() };
+        assert_eq!(check_avoidance(&bad).map(|b| b.0), Some("avoid_probability".into()));
+        let mut bad = EstimatorConfig::default();
+        bad.attitude.camera_sigma_deg = f64::NAN;
+        assert_eq!(check_estimator(&bad).map(|b| b.0), Some("attitude.camera_sigma_deg".into()));
+    }
+}

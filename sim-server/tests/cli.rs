@@ -149,6 +149,14 @@ fn malformed_scenarios_fail_with_file_line_and_field() {
             ":6:",
             "intruder[0].encounter.track_deg",
         ),
+        ("avoid.toml", format!("{base}[avoidance]\navoid_probability = 1.5\n"), ":6:", "avoidance.avoid_probability"),
+        (
+            "est.toml",
+            format!("{base}[estimator.attitude]\ncamera_sigma_deg = -1\n"),
+            ":6:",
+            "estimator.attitude.camera_sigma_deg",
+        ),
+        ("avoid-key.toml", format!("{base}[avoidance]\nalert_s = 20\n"), ":6:", "avoidance.alert_s"),
     ];
     for (name, text, line, field) in cases {
         let path = write(tmp.path(), name, &text);

@@ -582,6 +582,12 @@ impl Scenario {
         if let Some((field, message)) = self.vision.check() {
             return bad(&field, message);
         }
+        if let Some((field, message)) = crate::saa::check_avoidance(&self.avoidance) {
+            return bad(&format!("avoidance.{field}"), message);
+        }
+        if let Some((field, message)) = crate::saa::check_estimator(&self.estimator) {
+            return bad(&format!("estimator.{field}"), message);
+        }
         if !(self.render.frames_hz.is_finite() && (0.0..=1000.0).contains(&self.render.frames_hz)) {
             return bad("render.frames_hz", format!("must be 0…1000, got {}", self.render.frames_hz));
         }
