@@ -215,7 +215,7 @@ impl Avoider {
         let (mut started, mut ended) = (false, false);
         match &mut self.active {
             None if urgent && cfg.enabled => {
-                let m = self.plan(own, threats, 0.0, 0.0);
+                let m = plan(cfg, &self.risk, own, threats, 0.0, 0.0, course);
                 self.active = Some(Active {
                     start_course_rad: course,
                     start_altitude_m: own.altitude_m,
@@ -278,11 +278,6 @@ impl Avoider {
             Level::Clear
         };
         Decision { level, risks, manoeuvre: self.active.as_ref().map(|a| a.manoeuvre), command, started, ended }
-    }
-
-    fn plan(&self, own: &OwnState, threats: &[Threat], dc: f64, dh: f64) -> Manoeuvre {
-        let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
-        plan(&self.cfg, &self.risk, own, threats, dc, dh, course)
     }
 }
 

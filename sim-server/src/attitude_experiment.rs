@@ -77,12 +77,11 @@ pub struct AngleStats {
 }
 
 fn angle_stats(v: &[f64]) -> AngleStats {
-    let n = v.len().max(1) as f64;
-    AngleStats {
-        mean: v.iter().sum::<f64>() / n,
-        rms: (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
-        max_abs: v.iter().fold(0.0f64, |m, x| m.max(x.abs())),
-    }
+    crate::saa::stats(v).map_or(AngleStats { mean: 0.0, rms: 0.0, max_abs: 0.0 }, |s| AngleStats {
+        mean: s.mean,
+        rms: s.rms,
+        max_abs: s.max,
+    })
 }
 
 /// One mode's result.
