@@ -5,6 +5,7 @@
 use crate::camera::{BodyPose, Camera, ColorMode};
 use crate::mesh::{Mesh, Vertex};
 use crate::scene::{EARTH_RADIUS_M, SceneConfig};
+use crate::clouds::{CLOUD_TEXEL_M, CloudLayer};
 use crate::textures::{self, CLOUD_SIZE, MipChain, TERRAIN_SIZE};
 use crate::truth::{self, FrameTruth, IntruderPose, PoseTruth};
 use crate::{Frame, RenderError};
@@ -20,11 +21,9 @@ pub const MIN_SUPERSAMPLE: u32 = 4;
 const MAX_TILE_TEXELS: u32 = 1 << 16;
 /// Rotation of an intruder tile's sample grid against the pixel grid, rad (atan ½).
 const TILE_GRID_RAD: f64 = 0.463_647_609_000_806_1;
-const NEAR_M: f64 = 0.25;
+use crate::truth::NEAR_M;
 /// Triangles per horizon fan (`RING` in background.wgsl).
 const HORIZON_RING: u32 = 256;
-/// Cloud noise texel, m: the layer repeats every 8.2 km.
-const CLOUD_TEXEL_M: f64 = 16.0;
 
 /// A target texture with its readback buffer.
 struct Target {
@@ -52,7 +51,7 @@ pub struct Renderer {
     /// The mesh's bounding radius (once, not per tile).
     mesh_radius_m: f64,
     scene: SceneConfig,
-    cloud_noise: MipChain,
+    clouds: CloudLayer,
     ground_down_m: f64,
     /// Texture offset (north, east), m, from the scene seed.
     offset_m: [f64; 2],
@@ -289,21 +288,13 @@ impl Renderer {
             cache: None,
         });
 
+        let clouds = CloudLayer::new(scene, seed);
+        let offset_m = clouds.offset_m();
         let seed = scene.seed.unwrap_or(seed);
-        let period = scene.terrain_texel_m * TERRAIN_SIZE as f64;
-        let unit = |k: u64| {
-            // splitmix64: two well-mixed fractions of the seed.
-            let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15u64.wrapping_mul(k));
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let offset_m = [(0.2 + 0.6 * unit(1)) * period, (0.2 + 0.6 * unit(2)) * period];
         let terrain = textures::terrain(seed);
-        let cloud_noise = textures::clouds(seed);
         let terrain_view = upload(&device, &queue, &terrain, "terrain");
         let terrain_gray_view = upload(&device, &queue, &terrain.luminance(), "terrain luminance");
-        let cloud_view = upload(&device, &queue, &cloud_noise, "clouds");
+        let cloud_view = upload(&device, &queue, &clouds.noise, "clouds");
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             address_mode_u: wgpu::AddressMode::Repeat,
             address_mode_v: wgpu::AddressMode::Repeat,
@@ -334,7 +325,7 @@ impl Renderer {
             mesh_radius_m: mesh.radius_m(),
             mesh,
             scene: scene.clone(),
-            cloud_noise,
+            clouds,
             ground_down_m,
             offset_m,
             targets: HashMap::new(),
@@ -376,40 +367,6 @@ impl Renderer {
             });
             Target { view: texture.create_view(&Default::default()), texture, buffer, padded_row }
         })
-    }
-
-    /// Cloud opacity on the layer at a horizontal NED point (full-resolution
-    /// noise; the shader's formula).
-    fn cloud_alpha(&self, north_m: f64, east_m: f64, dist_m: f64) -> f64 {
-        let c = &self.scene.clouds;
-        let (a_max, _, _) = c.contrast.shading();
-        if a_max == 0.0 {
-            return 0.0;
-        }
-        let period = CLOUD_TEXEL_M * CLOUD_SIZE as f64;
-        let (u, v) = ((east_m + self.offset_m[1]) / period, (north_m + self.offset_m[0]) / period);
-        let n0 = textures::sample_wrapped(&self.cloud_noise, u, v);
-        let n1 = textures::sample_wrapped(&self.cloud_noise, u * 5.3, v * 5.3);
-        let n = n0 + 0.10 * (n1 - 0.5);
-        let thr = 1.0 - c.coverage;
-        let x = ((n - thr) / 0.12).clamp(0.0, 1.0);
-        f64::from(a_max) * x * x * (3.0 - 2.0 * x) * (-dist_m * self.cloud_fade_per_m()).exp()
-    }
-
-    fn cloud_fade_per_m(&self) -> f64 {
-        1.0 / (0.35 * self.scene.visibility_m)
-    }
-
-    /// Light passing the cloud layer between the camera and a point.
-    fn cloud_transmittance(&self, cam_ned: &Vector3<f64>, target_ned: &Vector3<f64>, h_agl_m: f64) -> f64 {
-        let hc = self.scene.clouds.base_agl_m - h_agl_m;
-        let rise = cam_ned.z - target_ned.z; // + when the target is higher
-        if hc == 0.0 || rise == 0.0 || !(hc / rise > 0.0 && hc / rise < 1.0) {
-            return 1.0;
-        }
-        let f = hc / rise;
-        let p = cam_ned + (target_ned - cam_ned) * f;
-        1.0 - self.cloud_alpha(p.x, p.y, (p - cam_ned).norm())
     }
 
     /// Renders only the intruders' resolved pixel coverage (0..1 as 0..255)
@@ -562,7 +519,7 @@ impl Renderer {
                 rgb4(zenith, scene.extinction_per_m() as f32),
                 rgb4(horizon_rgb, if gray { 1.0 } else { 0.0 }),
                 rgb4(sun_rgb, sun_up),
-                [k.fx as f32, self.cloud_fade_per_m() as f32, period as f32, truth::horizon_dip_rad(h_agl) as f32],
+                [k.fx as f32, self.clouds.fade_per_m() as f32, period as f32, truth::horizon_dip_rad(h_agl) as f32],
                 [cam.width as f32, cam.height as f32, 0.0, 0.0],
             ],
         );
@@ -593,7 +550,7 @@ impl Renderer {
         let mut draws = Vec::new();
         for intr in intruders {
             let placement = truth::place(cam, &pose, intr, &self.mesh, NEAR_M);
-            let tau = self.cloud_transmittance(&pose.position_ned_m, &intr.position_ned_m, h_agl);
+            let tau = self.clouds.transmittance(&pose.position_ned_m, &intr.position_ned_m, h_agl);
             let t = truth::intruder_truth(
                 cam,
                 &pose,

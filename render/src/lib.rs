@@ -11,6 +11,7 @@
 //! flicker.
 
 pub mod camera;
+pub mod clouds;
 pub mod effects;
 mod gpu;
 pub mod mesh;
@@ -20,6 +21,7 @@ pub mod textures;
 pub mod truth;
 
 pub use camera::{BodyPose, Camera, CameraPose, ColorMode, Intrinsics};
+pub use clouds::CloudLayer;
 pub use effects::SensorEffects;
 pub use gpu::{MAX_SUPERSAMPLE, Renderer};
 pub use mesh::{Mesh, ModelAxes};

@@ -8,6 +8,9 @@ use crate::scene::EARTH_RADIUS_M;
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
 
+/// The renderer's near plane, m: an intruder mesh crossing it has no box.
+pub const NEAR_M: f64 = 0.25;
+
 /// An intruder as the renderer places it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntruderPose {

@@ -4,12 +4,15 @@
 //! The `saa-sim` binary (src/main.rs) is its command line.
 
 pub mod attitude_experiment;
+pub mod campaign;
 pub mod camera_rotation;
 pub mod clock;
 pub mod detect;
+pub mod encounters;
 pub mod error;
 pub mod frames;
 pub mod intruder;
+pub mod measured;
 pub mod metrics;
 pub mod own_aircraft;
 pub mod replay;
@@ -18,6 +21,7 @@ pub mod runner;
 pub mod saa;
 pub mod scenario;
 pub mod sensors;
+pub mod suite;
 pub mod summary;
 pub mod svg_plot;
 pub mod telemetry;

@@ -66,6 +66,10 @@ enum Command {
         /// overriding `[avoidance] enabled`.
         #[arg(long)]
         avoidance: Option<String>,
+        /// `rendered` (frames → vision) or `measurement` (detections synthesised
+        /// from the true geometry, no rendering), overriding `[vision] fidelity`.
+        #[arg(long)]
+        fidelity: Option<sim_server::vision::Fidelity>,
     },
     /// The vision chain on image files.
     Vision {
@@ -90,6 +94,62 @@ enum Command {
     Experiment {
         #[command(subcommand)]
         command: ExperimentCommand,
+    },
+    /// Many runs: a folder of scenarios, a suite file (scenarios × sweeps ×
+    /// seeds × equipage) or a generated Monte Carlo encounter set; in
+    /// parallel, optionally one shard of N. Writes OUT/suite.json (totals and
+    /// campaign metrics), OUT/runs.jsonl, OUT/runs/<id>/ (summary, scenario,
+    /// telemetry of failed runs). Exit status 3 when any pass criterion fails.
+    Suite {
+        /// A folder of scenario files, a suite file, or one scenario file.
+        path: PathBuf,
+        /// Runs at once [default: the cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard I of N (runs with index ≡ I−1 mod N), e.g. 2/4.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Also write a JUnit XML report here.
+        #[arg(long)]
+        junit: Option<PathBuf>,
+        /// Output folder [default: out/suite-<name>, with -shard-I-of-N].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// `rendered` or `measurement` for every run, overriding the suite and scenarios.
+        #[arg(long)]
+        fidelity: Option<sim_server::vision::Fidelity>,
+        /// `on`, `off` or `both` (every run twice: the risk ratio), overriding the suite.
+        #[arg(long)]
+        avoidance: Option<String>,
+        /// Overrides the encounter set's size.
+        #[arg(long)]
+        count: Option<usize>,
+        /// Keep every run's telemetry.mcap (default: failed runs only).
+        #[arg(long)]
+        keep_telemetry: bool,
+        /// Print suite.json instead of the human summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Merge shard folders of one suite into one report (same totals as an unsharded run).
+    Merge {
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        junit: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a Monte Carlo encounter set's scenario files (see docs/suites.md).
+    Encounters {
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 100)]
+        count: usize,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Parse and validate scenario files without running them.
     Check {
@@ -241,6 +301,90 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             sim_server::detect::detect_files(&images, &intrinsics, &mut out)?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Suite { path, jobs, shard, junit, out, fidelity, avoidance, count, keep_telemetry, json } => {
+            use sim_server::suite::{self, Suite, SuiteOptions};
+            let shard = shard.as_deref().map(suite::parse_shard).transpose().map_err(anyhow::Error::msg)?;
+            let avoidance = match avoidance.as_deref() {
+                None => None,
+                Some("on") => Some(vec![true]),
+                Some("off") => Some(vec![false]),
+                Some("both") => Some(vec![true, false]),
+                Some(other) => anyhow::bail!("--avoidance {other}: must be on, off or both"),
+            };
+            if count == Some(0) {
+                anyhow::bail!("--count 0: a suite needs at least one encounter");
+            }
+            let stop = Arc::new(AtomicBool::new(false));
+            for signal in [SIGINT, SIGTERM] {
+                signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))?;
+                signal_hook::flag::register(signal, Arc::clone(&stop))?;
+            }
+            let mut opts = SuiteOptions {
+                jobs: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                shard,
+                out_dir: PathBuf::new(),
+                junit,
+                fidelity,
+                avoidance,
+                count,
+                keep_telemetry,
+                progress: std::io::stderr().is_terminal() && !json,
+                stop: Some(stop),
+            };
+            let loaded = Suite::load(&path, &opts)?;
+            opts.out_dir = out.unwrap_or_else(|| {
+                let shard = shard.map_or(String::new(), |(i, n)| format!("-shard-{i}-of-{n}"));
+                PathBuf::from("out").join(format!("suite-{}{shard}", loaded.name))
+            });
+            let outcome = suite::run(&loaded, &opts)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome.report)?);
+            } else {
+                print!("{}", suite::human(&outcome.report, &outcome.records));
+                println!("wrote        {}", opts.out_dir.join("suite.json").display());
+            }
+            let m = &outcome.report.metrics;
+            Ok(if outcome.report.interrupted {
+                ExitCode::from(130)
+            } else if m.failed > 0 {
+                ExitCode::from(3)
+            } else {
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Merge { shards, out, junit, json } => {
+            let outcome = sim_server::suite::merge(&shards, &out, junit.as_deref())?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome.report)?);
+            } else {
+                print!("{}", sim_server::suite::human(&outcome.report, &outcome.records));
+                println!("wrote        {}", out.join("suite.json").display());
+            }
+            if !outcome.report.complete {
+                eprintln!(
+                    "warning: the shards hold {} of the suite's {} runs",
+                    outcome.records.len(),
+                    outcome.report.total_runs
+                );
+            }
+            Ok(if outcome.report.metrics.failed > 0 { ExitCode::from(3) } else { ExitCode::SUCCESS })
+        }
+        Command::Encounters { seed, count, out } => {
+            let set = sim_server::encounters::EncounterSet {
+                seed,
+                count,
+                name: "mc".into(),
+                distributions: Default::default(),
+            };
+            std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+            for i in 0..count {
+                let e = set.sample(i);
+                let p = out.join(format!("{}.toml", e.name));
+                std::fs::write(&p, e.to_toml(seed)).with_context(|| format!("cannot write {}", p.display()))?;
+            }
+            println!("wrote        {count} encounters to {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Run {
             scenario,
             out,
@@ -253,6 +397,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             frames_to,
             no_vision,
             avoidance,
+            fidelity,
         } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
@@ -276,6 +421,9 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     "off" => false,
                     other => anyhow::bail!("--avoidance {other}: must be on or off"),
                 };
+            }
+            if let Some(f) = fidelity {
+                parsed.vision.fidelity = f;
             }
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
             // Ctrl-C stops the run cleanly (telemetry closed, summary written); a

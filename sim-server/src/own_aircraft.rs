@@ -20,7 +20,7 @@ pub enum InitOp {
 }
 
 /// The true state of the own aircraft at one instant (SI, NED origin frame).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct OwnTruth {
     pub t_s: f64,
     pub lat_deg: f64,

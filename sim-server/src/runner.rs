@@ -20,7 +20,8 @@ use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use crate::vision::{OwnEstimator, VisionRun};
+use crate::measured::MeasuredCameras;
+use crate::vision::{Fidelity, OwnEstimator, VisionRun};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
@@ -233,7 +234,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     log.metadata_unhashed("saa-hil.link", link_meta)?;
     let frame_request = opts.frames.clone().or_else(|| FrameRequest::from_scenario(scenario, &opts.out_dir));
     let vision_on = scenario.vision.enabled && !opts.no_vision;
-    let vision_period_s = vision_on.then(|| 1.0 / scenario.vision.rate_hz);
+    let measurement = vision_on && scenario.vision.fidelity == Fidelity::Measurement;
+    // Rendered frames feed the vision only at rendered fidelity.
+    let vision_period_s = (vision_on && !measurement).then(|| 1.0 / scenario.vision.rate_hz);
     let mut recorder = match (frame_request, vision_period_s) {
         (None, None) => None,
         (req, vision_period_s) => {
@@ -253,8 +256,28 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         }
     };
     let intruder_names: Vec<String> = intruders.iter().map(|i| i.name.clone()).collect();
-    let mut vision_run = match (&recorder, vision_on) {
-        (Some(rec), true) => Some(VisionRun::new(rec.cameras(), &scenario.vision, &intruder_names)),
+    let mut measured = match measurement {
+        true => {
+            let cameras = scenario.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
+            let mesh = crate::frames::intruder_mesh(scenario, scenario_path)
+                .map_err(|m| located("render.model", m))?;
+            Some(MeasuredCameras::new(
+                cameras,
+                mesh,
+                &scenario.scene,
+                scenario.vision.measurement.clone(),
+                seed,
+                origin.alt_m - scenario.scene.ground_alt_m,
+                scenario.vision.rate_hz,
+                intruders.len(),
+            ))
+        }
+        false => None,
+    };
+    let vision_cfg = &scenario.vision;
+    let mut vision_run = match (&recorder, &measured, vision_on) {
+        (_, Some(m), true) => Some(VisionRun::new(m.cameras(), vision_cfg, &intruder_names)),
+        (Some(rec), None, true) => Some(VisionRun::new(rec.cameras(), vision_cfg, &intruder_names)),
         _ => None,
     };
     let mut saa = vision_run
@@ -327,46 +350,49 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
             }
+            let mut step = None;
             if let Some(rec) = &mut recorder {
                 let due = rec.due(t_s, tick >= end_tick);
                 if due.0 || due.1 {
                     let frames = rec.record(t, &truth, &intruder_truths, due, &mut log)?;
-                    if let (true, Some(v)) = (due.1, &mut vision_run) {
-                        let step = v.process(
-                            t,
-                            frames,
-                            &own_estimate,
-                            scenario.scene.ground_alt_m,
-                            &intruder_truths,
-                            &mut log,
-                        )?;
-                        if let Some(delta) = &step.rotation {
-                            own_estimate.camera_rotation(delta.as_ref());
-                        }
-                        if let Some(nav) = &own_estimate.nav {
-                            log.write_unhashed("/saa/own", t, &nav.estimate())?;
-                        }
-                        let results = step.cameras;
-                        if let (Some(s), Some(vel), Some(alt)) =
-                            (&mut saa, own_estimate.velocity_ned_mps(), own_estimate.baro_alt_m)
-                        {
-                            let own = crate::saa::OwnMotion {
-                                velocity_ned_mps: vel,
-                                altitude_m: alt,
-                                tilt_sigma_rad: own_estimate.tilt_sigma_rad(),
-                            };
-                            s.step(
-                                t,
-                                &results,
-                                &own,
-                                own_pos,
-                                Vector3::from(truth.vel_ned_mps),
-                                &intruder_truths,
-                                v.first_confirmed_t_s(),
-                                &mut log,
-                            )?;
-                        }
+                    if let (true, Some(v)) = (due.1 && !measurement, &mut vision_run) {
+                        let ground = scenario.scene.ground_alt_m;
+                        step = Some(v.process(t, frames, &own_estimate, ground, &intruder_truths, &mut log)?);
                     }
+                }
+            }
+            if let (Some(m), Some(v)) = (&mut measured, &mut vision_run)
+                && m.due(t_s)
+            {
+                let frames = m.frame(t_s, &truth, &intruder_truths);
+                let ground = scenario.scene.ground_alt_m;
+                step = Some(v.process_measured(t, frames, &own_estimate, ground, &intruder_truths, &mut log)?);
+            }
+            if let (Some(step), Some(v)) = (step, &vision_run) {
+                if let Some(delta) = &step.rotation {
+                    own_estimate.camera_rotation(delta.as_ref());
+                }
+                if let Some(nav) = &own_estimate.nav {
+                    log.write_unhashed("/saa/own", t, &nav.estimate())?;
+                }
+                if let (Some(s), Some(vel), Some(alt)) =
+                    (&mut saa, own_estimate.velocity_ned_mps(), own_estimate.baro_alt_m)
+                {
+                    let own = crate::saa::OwnMotion {
+                        velocity_ned_mps: vel,
+                        altitude_m: alt,
+                        tilt_sigma_rad: own_estimate.tilt_sigma_rad(),
+                    };
+                    s.step(
+                        t,
+                        &step.cameras,
+                        &own,
+                        own_pos,
+                        Vector3::from(truth.vel_ned_mps),
+                        &intruder_truths,
+                        v.first_confirmed_t_s(),
+                        &mut log,
+                    )?;
                 }
             }
         }

@@ -22,6 +22,11 @@ pub struct VisionConfig {
     pub enabled: bool,
     /// Camera frames per second of simulation time fed to the pipeline.
     pub rate_hz: f64,
+    /// `rendered` (frames → detection and segmentation) or `measurement`
+    /// (detections synthesised from the true geometry, no frames).
+    pub fidelity: Fidelity,
+    /// The detection model of `measurement` fidelity.
+    pub measurement: crate::measured::MeasurementModel,
     /// The camera as an attitude sensor: rotation increments between frames.
     pub rotation: crate::camera_rotation::RotationConfig,
     #[serde(flatten)]
@@ -37,10 +42,43 @@ impl Default for VisionConfig {
         Self {
             enabled: true,
             rate_hz: 10.0,
+            fidelity: Fidelity::Rendered,
+            measurement: Default::default(),
             rotation: Default::default(),
             pipeline: PipelineConfig::default(),
             unknown: Default::default(),
         }
+    }
+}
+
+/// How much of the camera chain a run simulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fidelity {
+    /// Rendered frames through detection, segmentation and tracking.
+    #[default]
+    Rendered,
+    /// Detections synthesised from the true geometry (crate::measured), then tracking.
+    Measurement,
+}
+
+impl std::str::FromStr for Fidelity {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rendered" => Ok(Self::Rendered),
+            "measurement" => Ok(Self::Measurement),
+            other => Err(format!("`{other}`: the fidelity is `rendered` or `measurement`")),
+        }
+    }
+}
+
+impl std::fmt::Display for Fidelity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Rendered => "rendered",
+            Self::Measurement => "measurement",
+        })
     }
 }
 
@@ -50,6 +88,9 @@ impl VisionConfig {
         let bad = |f: &str, m: String| Some((format!("vision.{f}"), m));
         if let Some(key) = self.unknown.keys().next() {
             return bad(key, "unknown field".into());
+        }
+        if let Some(found) = self.measurement.check() {
+            return Some(found);
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return bad("rate_hz", format!("must be in (0, 1000], got {}", self.rate_hz));
@@ -249,6 +290,114 @@ pub struct VisionReport {
     pub ms_per_frame_median: Option<f64>,
     /// The rotation increments between frames (`[vision.rotation]`).
     pub rotation: Option<crate::camera_rotation::RotationReport>,
+    /// How detection and φ depend on the intruder's size in pixels: the
+    /// measurement-fidelity model's calibration data.
+    pub calibration: Calibration,
+}
+
+/// Upper edges of the apparent-size bins, px (the last bin is open).
+const SIZE_EDGES_PX: [f64; 16] = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0, 40.0, 80.0];
+/// Upper edges of the true-span bins, px.
+const SPAN_EDGES_PX: [f64; 12] = [1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0, 64.0, 128.0];
+
+/// Per frame of a camera with an intruder on its image: was it detected, by
+/// apparent size (`measured::apparent_size_px`); and for the detections,
+/// how the measured span compares with the truth, by true span. Sums, so
+/// that runs merge (`saa-sim calibrate`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Calibration {
+    pub detection: Vec<DetectionBin>,
+    pub span: Vec<SpanBin>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct DetectionBin {
+    pub size_px_min: f64,
+    pub size_px_max: Option<f64>,
+    pub frames: u64,
+    pub detected: u64,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SpanBin {
+    pub span_px_min: f64,
+    pub span_px_max: Option<f64>,
+    pub detections: u64,
+    /// Σ ln(measured span / true span) and Σ of its square.
+    pub ln_ratio_sum: f64,
+    pub ln_ratio_sq_sum: f64,
+    /// Σ centroid error², px².
+    pub centroid_err_sq_sum: f64,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        let bins = |edges: &[f64]| -> Vec<(f64, Option<f64>)> {
+            let mut lo = 0.0;
+            let mut v: Vec<(f64, Option<f64>)> = edges
+                .iter()
+                .map(|&hi| {
+                    let b = (lo, Some(hi));
+                    lo = hi;
+                    b
+                })
+                .collect();
+            v.push((lo, None));
+            v
+        };
+        Self {
+            detection: bins(&SIZE_EDGES_PX)
+                .into_iter()
+                .map(|(a, b)| DetectionBin { size_px_min: a, size_px_max: b, ..Default::default() })
+                .collect(),
+            span: bins(&SPAN_EDGES_PX)
+                .into_iter()
+                .map(|(a, b)| SpanBin { span_px_min: a, span_px_max: b, ..Default::default() })
+                .collect(),
+        }
+    }
+}
+
+impl Calibration {
+    fn bin(edges: &[f64], v: f64) -> usize {
+        edges.iter().position(|&hi| v < hi).unwrap_or(edges.len())
+    }
+
+    pub fn add_frame(&mut self, size_px: f64, detected: bool) {
+        let b = &mut self.detection[Self::bin(&SIZE_EDGES_PX, size_px)];
+        b.frames += 1;
+        b.detected += u64::from(detected);
+    }
+
+    pub fn add_detection(&mut self, true_span_px: f64, measured_span_px: f64, centroid_err_px: f64) {
+        if !(true_span_px > 0.0 && measured_span_px > 0.0) {
+            return;
+        }
+        let b = &mut self.span[Self::bin(&SPAN_EDGES_PX, true_span_px)];
+        let l = (measured_span_px / true_span_px).ln();
+        b.detections += 1;
+        b.ln_ratio_sum += l;
+        b.ln_ratio_sq_sum += l * l;
+        b.centroid_err_sq_sum += centroid_err_px * centroid_err_px;
+    }
+
+    /// Adds another run's sums (bins must match: same build).
+    pub fn merge(&mut self, other: &Calibration) -> Result<(), String> {
+        if self.detection.len() != other.detection.len() || self.span.len() != other.span.len() {
+            return Err("calibration bins differ (summaries from another version)".into());
+        }
+        for (a, b) in self.detection.iter_mut().zip(&other.detection) {
+            a.frames += b.frames;
+            a.detected += b.detected;
+        }
+        for (a, b) in self.span.iter_mut().zip(&other.span) {
+            a.detections += b.detections;
+            a.ln_ratio_sum += b.ln_ratio_sum;
+            a.ln_ratio_sq_sum += b.ln_ratio_sq_sum;
+            a.centroid_err_sq_sum += b.centroid_err_sq_sum;
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Default)]
@@ -312,7 +461,11 @@ impl VisionRun {
             tracks: Default::default(),
             times_ms: Vec::new(),
             topics,
-            rotation: crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
+            // Rotation increments need images: none in measurement fidelity.
+            rotation: match cfg.fidelity {
+                Fidelity::Rendered => crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
+                Fidelity::Measurement => None,
+            },
         }
     }
 
@@ -332,7 +485,7 @@ impl VisionRun {
         let height = own.baro_alt_m.map(|a| a - ground_alt_m);
         // The frames are consumed: a gray frame's pixels become the image without a copy.
         for (k, frame) in frames.into_iter().enumerate() {
-            let Some((name, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
+            let Some((_, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
             let img = match frame.color {
                 render::ColorMode::Gray => {
                     GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels)
@@ -355,20 +508,64 @@ impl VisionRun {
                 let own = own_est.as_ref().map(|o| (o.ned_from_cam, o.height_agl_m));
                 out.rotation = Some(rot.process(t, &img, own, truth_pose, log)?);
             }
-            // Image bytes depend on the adapter, and so does what is seen in
-            // them: like the images, the results stay out of the fingerprint.
-            log.write_unhashed(self.topics[k], t, &VisionLog { camera: name, result: &result })?;
-            self.report.frames += 1;
-            self.report.detections += result.detections.len() as u64;
-            score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, &frame.truth, &result, intruders);
-            out.cameras.push(crate::saa::CameraResult {
-                camera: k,
-                ned_from_cam: own_est.as_ref().map(|o| o.ned_from_cam),
-                pixel_rad: 1.0 / pipe.camera.fx,
-                result,
-            });
+            self.camera_done(k, t, &frame.truth, result, own_est.as_ref(), intruders, log, &mut out)?;
         }
         Ok(out)
+    }
+
+    /// Measurement fidelity: every camera's synthesised detections through
+    /// its tracker, measured and scored as in `process`.
+    pub fn process_measured(
+        &mut self,
+        t: saa_types::SimTime,
+        frames: Vec<crate::measured::MeasuredFrame>,
+        own: &OwnEstimator,
+        ground_alt_m: f64,
+        intruders: &[IntruderTruth],
+        log: &mut crate::telemetry::Telemetry,
+    ) -> crate::error::Result<VisionStep> {
+        let ned_from_body = own.ned_from_body();
+        let height = own.baro_alt_m.map(|a| a - ground_alt_m);
+        let mut out = VisionStep { cameras: Vec::with_capacity(frames.len()), rotation: None };
+        for (k, frame) in frames.into_iter().enumerate() {
+            let Some((_, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
+            let own_est = match (ned_from_body, height) {
+                (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
+                _ => None,
+            };
+            let result = pipe.process_detections(frame.detections, t.seconds(), own_est.as_ref());
+            self.camera_done(k, t, &frame.truth, result, own_est.as_ref(), intruders, log, &mut out)?;
+        }
+        Ok(out)
+    }
+
+    /// Logs, counts and scores one camera's result and hands it on.
+    #[allow(clippy::too_many_arguments)] // one camera's result with what scoring it needs
+    fn camera_done(
+        &mut self,
+        k: usize,
+        t: saa_types::SimTime,
+        truth: &render::FrameTruth,
+        result: FrameResult,
+        own_est: Option<&vision::OwnEstimate>,
+        intruders: &[IntruderTruth],
+        log: &mut crate::telemetry::Telemetry,
+        out: &mut VisionStep,
+    ) -> crate::error::Result<()> {
+        let (name, pipe, _) = &self.pipelines[k];
+        // Image bytes depend on the adapter, and so does what is seen in
+        // them: like the images, the results stay out of the fingerprint.
+        log.write_unhashed(self.topics[k], t, &VisionLog { camera: name, result: &result })?;
+        self.report.frames += 1;
+        self.report.detections += result.detections.len() as u64;
+        score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, truth, &result, intruders);
+        out.cameras.push(crate::saa::CameraResult {
+            camera: k,
+            ned_from_cam: own_est.map(|o| o.ned_from_cam),
+            pixel_rad: 1.0 / pipe.camera.fx,
+            result,
+        });
+        Ok(())
     }
 
     /// The first confirmed track on any intruder so far, s.
@@ -412,6 +609,22 @@ fn score(
             })
     };
     let range_of = |name: &str| truth.intruders.iter().find(|i| i.name == name).map(|i| i.range_m);
+    let fx = truth.intrinsics.fx;
+    for it in &truth.intruders {
+        let on_image = it.centroid_px.is_some_and(|c| {
+            c[0] >= -0.5 && c[1] >= -0.5 && c[0] <= f64::from(truth.width) - 0.5 && c[1] <= f64::from(truth.height) - 0.5
+        });
+        if !(it.visible && on_image) {
+            continue;
+        }
+        let hit = result.detections.iter().find(|d| on(d.detection.bbox_px.map(f64::from), it));
+        report.calibration.add_frame(crate::measured::apparent_size_px(it, fx), hit.is_some());
+        if let (Some(d), Some(c)) = (hit, it.centroid_px) {
+            let measured_span_px = d.measurement.subtended_angle_rad * fx;
+            let e = (d.detection.centroid_px[0] - c[0]).hypot(d.detection.centroid_px[1] - c[1]);
+            report.calibration.add_detection(it.subtended_angle_rad * fx, measured_span_px, e);
+        }
+    }
     for d in &result.detections {
         let b = d.detection.bbox_px.map(f64::from);
         for (k, it) in truth.intruders.iter().enumerate() {
@@ -436,7 +649,6 @@ fn score(
                 scoring[idx].centroid_err.push(e);
             }
             // Scored for targets ≥ 5 px across (their true size, not the measured one).
-            let fx = truth.intrinsics.fx;
             if it.subtended_angle_rad > 0.0 && it.subtended_angle_rad * fx >= 5.0 {
                 let rel = (d.measurement.subtended_angle_rad - it.subtended_angle_rad).abs() / it.subtended_angle_rad;
                 scoring[idx].phi_err.push(rel);

@@ -127,11 +127,7 @@ impl CameraPipeline {
         let cam = self.camera;
         let dt_s = self.last.map_or(0.1, |(t, _)| (t_s - t).max(1e-3));
         let ned_from_cam = own.map(|o| o.ned_from_cam);
-        // Ego-motion: a track's image position under the rotation since the last frame.
-        if let (Some((_, Some(prev))), Some(now)) = (self.last, ned_from_cam) {
-            let cam_now_from_prev = now.transpose() * prev;
-            self.tracker.compensate(|p| cam.project(&(cam_now_from_prev * cam.ray_cam(p))));
-        }
+        self.compensate_ego_motion(ned_from_cam);
         let full_frame = !self.config.foveal
             || self.tracker.tracks().is_empty()
             || self.frames.is_multiple_of(self.config.full_frame_every.max(1));
@@ -164,6 +160,38 @@ impl CameraPipeline {
             None => true,
         };
         let detections = self.detector.detect(img, &plan, keep);
+        self.track(t_s, dt_s, detections, ned_from_cam, below.get(), full_frame)
+    }
+
+    /// Detections that come from elsewhere than this pipeline's detector (the
+    /// measurement-fidelity model synthesises them from the true geometry):
+    /// ego-motion compensation, tracking, measurement and α as in `process`.
+    pub fn process_detections(&mut self, detections: Vec<Detection>, t_s: f64, own: Option<&OwnEstimate>) -> FrameResult {
+        let dt_s = self.last.map_or(0.1, |(t, _)| (t_s - t).max(1e-3));
+        let ned_from_cam = own.map(|o| o.ned_from_cam);
+        self.compensate_ego_motion(ned_from_cam);
+        self.track(t_s, dt_s, detections, ned_from_cam, 0, true)
+    }
+
+    /// Ego-motion: a track's image position under the rotation since the last frame.
+    fn compensate_ego_motion(&mut self, ned_from_cam: Option<Matrix3<f64>>) {
+        let cam = self.camera;
+        if let (Some((_, Some(prev))), Some(now)) = (self.last, ned_from_cam) {
+            let cam_now_from_prev = now.transpose() * prev;
+            self.tracker.compensate(|p| cam.project(&(cam_now_from_prev * cam.ray_cam(p))));
+        }
+    }
+
+    fn track(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        detections: Vec<Detection>,
+        ned_from_cam: Option<Matrix3<f64>>,
+        below_horizon: u32,
+        full_frame: bool,
+    ) -> FrameResult {
+        let cam = self.camera;
         self.tracker.step(dt_s, &detections);
         let min_h = self.config.alpha_min_height_px;
         let reports: Vec<DetectionReport> = detections
@@ -195,6 +223,6 @@ impl CameraPipeline {
         self.alphas.retain(|id, _| live.contains(id));
         self.last = Some((t_s, ned_from_cam));
         self.frames += 1;
-        FrameResult { t_s, detections: reports, tracks, below_horizon: below.get(), full_frame }
+        FrameResult { t_s, detections: reports, tracks, below_horizon, full_frame }
     }
 }

@@ -522,6 +522,11 @@ impl Scenario {
 
     /// An error about `field` (a TOML path such as `own.model`) found after
     /// loading, e.g. by JSBSim, located in the scenario text.
+    /// A TOML deserialisation error of any file of ours, with file, line and field.
+    pub fn toml_error(text: &str, path: &Path, err: &toml::de::Error) -> ScenarioError {
+        locate::from_toml_error(text, path, err)
+    }
+
     pub fn error_at(text: &str, path: &Path, field: &str, message: impl Into<String>) -> ScenarioError {
         locate::from_field(text, path, field, message.into())
     }

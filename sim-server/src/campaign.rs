@@ -1,0 +1,345 @@
+//! Campaign metrics over a suite's runs: NMAC probability with and without
+//! avoidance and their risk ratio, well-clear loss, alert and avoidance
+//! rates, the detection-range distribution and estimation errors — each with
+//! a 95 % interval. Computed from the per-run records alone, in index order,
+//! so that shards merged give exactly the numbers of an unsharded run.
+
+use serde::{Deserialize, Serialize};
+
+/// What a suite keeps of one run (`runs.jsonl`, one per line).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub index: usize,
+    pub id: String,
+    pub scenario: String,
+    /// The run's encounter without the equipage: runs sharing it pair up
+    /// for the risk ratio.
+    pub group: String,
+    pub seed: u64,
+    /// Avoidance flown (equipped) or not.
+    pub avoidance: bool,
+    pub fidelity: String,
+    /// Index in the generated encounter set, if it came from one.
+    pub encounter: Option<usize>,
+    pub passed: bool,
+    pub failures: Vec<String>,
+    /// The run could not start or died (scenario error, FDM failure).
+    pub error: Option<String>,
+    pub nmac: bool,
+    pub well_clear_lost: bool,
+    /// The SAA reached the traffic level (an alert), and began an avoidance manoeuvre.
+    pub alerted: bool,
+    pub avoided: bool,
+    pub min_separation_3d_m: Option<f64>,
+    pub min_separation_horizontal_m: Option<f64>,
+    pub min_separation_vertical_m: Option<f64>,
+    pub first_detection_t_s: Option<f64>,
+    pub first_detection_range_m: Option<f64>,
+    pub detection_to_decision_s: Option<f64>,
+    /// |range error| / range at 10 s and 20 s after the first estimate.
+    pub range_rel_error_10s: Option<f64>,
+    pub range_rel_error_20s: Option<f64>,
+    pub simulated_s: f64,
+    pub telemetry_sha256: Option<String>,
+    /// Wall time: reported, never part of the metrics (they must not depend on the machine).
+    pub wall_s: f64,
+}
+
+/// A proportion with its Wilson 95 % score interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Proportion {
+    pub count: usize,
+    pub n: usize,
+    pub p: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+}
+
+const Z95: f64 = 1.959_963_984_540_054;
+
+impl Proportion {
+    pub fn new(count: usize, n: usize) -> Self {
+        if n == 0 {
+            return Self { count, n, p: None, ci95: None };
+        }
+        let (k, n_f) = (count as f64, n as f64);
+        let p = k / n_f;
+        let z2 = Z95 * Z95;
+        let centre = (p + z2 / (2.0 * n_f)) / (1.0 + z2 / n_f);
+        let half = Z95 / (1.0 + z2 / n_f) * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt();
+        Self { count, n, p: Some(p), ci95: Some([(centre - half).max(0.0), (centre + half).min(1.0)]) }
+    }
+}
+
+/// P(NMAC | equipped) / P(NMAC | unequipped) with the Katz log interval
+/// (0.5 added to every cell when one of them is zero, the usual correction).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RiskRatio {
+    pub ratio: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+    pub method: String,
+}
+
+pub fn risk_ratio(equipped: &Proportion, unequipped: &Proportion) -> RiskRatio {
+    let method = "Katz log interval, +0.5 per cell when a cell is zero".to_owned();
+    let (a, n1, c, n2) = (equipped.count as f64, equipped.n as f64, unequipped.count as f64, unequipped.n as f64);
+    if n1 == 0.0 || n2 == 0.0 || c == 0.0 && a == 0.0 {
+        return RiskRatio { ratio: None, ci95: None, method };
+    }
+    let ratio = (c > 0.0).then(|| (a / n1) / (c / n2));
+    let zero = a == 0.0 || c == 0.0 || a == n1 || c == n2;
+    let (a, n1, c, n2) = if zero { (a + 0.5, n1 + 1.0, c + 0.5, n2 + 1.0) } else { (a, n1, c, n2) };
+    let log_rr = ((a / n1) / (c / n2)).ln();
+    let se = (1.0 / a - 1.0 / n1 + 1.0 / c - 1.0 / n2).sqrt();
+    RiskRatio { ratio, ci95: Some([(log_rr - Z95 * se).exp(), (log_rr + Z95 * se).exp()]), method }
+}
+
+/// A sample's mean with a normal 95 % interval, and its quantiles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    pub n: usize,
+    pub mean: Option<f64>,
+    pub mean_ci95: Option<[f64; 2]>,
+    pub p10: Option<f64>,
+    pub median: Option<f64>,
+    pub p90: Option<f64>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+/// Linear-interpolated quantile of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    Some(sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64))
+}
+
+impl Sample {
+    pub fn new(values: impl IntoIterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let mean = (n > 0).then(|| v.iter().sum::<f64>() / n as f64);
+        let mean_ci95 = match (mean, n) {
+            (Some(m), n) if n >= 2 => {
+                let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+                let half = Z95 * (var / n as f64).sqrt();
+                Some([m - half, m + half])
+            }
+            _ => None,
+        };
+        Self {
+            n,
+            mean,
+            mean_ci95,
+            p10: quantile(&v, 0.1),
+            median: quantile(&v, 0.5),
+            p90: quantile(&v, 0.9),
+            min: v.first().copied(),
+            max: v.last().copied(),
+        }
+    }
+}
+
+/// One equipage's numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Arm {
+    pub runs: usize,
+    pub nmac: Proportion,
+    pub well_clear_loss: Proportion,
+    pub alert: Proportion,
+    pub avoid: Proportion,
+    pub min_separation_3d_m: Sample,
+    pub detection_range_m: Sample,
+    pub detection_to_decision_s: Sample,
+    pub range_rel_error_10s: Sample,
+    pub range_rel_error_20s: Sample,
+}
+
+impl Arm {
+    fn new(runs: &[&RunRecord]) -> Self {
+        let n = runs.len();
+        let count = |f: fn(&RunRecord) -> bool| runs.iter().filter(|r| f(r)).count();
+        Self {
+            runs: n,
+            nmac: Proportion::new(count(|r| r.nmac), n),
+            well_clear_loss: Proportion::new(count(|r| r.well_clear_lost), n),
+            alert: Proportion::new(count(|r| r.alerted), n),
+            avoid: Proportion::new(count(|r| r.avoided), n),
+            min_separation_3d_m: Sample::new(runs.iter().filter_map(|r| r.min_separation_3d_m)),
+            detection_range_m: Sample::new(runs.iter().filter_map(|r| r.first_detection_range_m)),
+            detection_to_decision_s: Sample::new(runs.iter().filter_map(|r| r.detection_to_decision_s)),
+            range_rel_error_10s: Sample::new(runs.iter().filter_map(|r| r.range_rel_error_10s)),
+            range_rel_error_20s: Sample::new(runs.iter().filter_map(|r| r.range_rel_error_20s)),
+        }
+    }
+}
+
+/// A histogram with fixed bins.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Histogram {
+    pub bin_width: f64,
+    /// (bin start, count), ascending, bins with counts only.
+    pub bins: Vec<(f64, usize)>,
+}
+
+impl Histogram {
+    pub fn new(values: impl IntoIterator<Item = f64>, bin_width: f64) -> Self {
+        let mut counts = std::collections::BTreeMap::<i64, usize>::new();
+        for v in values.into_iter().filter(|v| v.is_finite()) {
+            *counts.entry((v / bin_width).floor() as i64).or_default() += 1;
+        }
+        Self { bin_width, bins: counts.into_iter().map(|(k, c)| (k as f64 * bin_width, c)).collect() }
+    }
+}
+
+/// The `metrics` block of suite.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignMetrics {
+    pub runs: usize,
+    pub passed: usize,
+    pub failed: usize,
+    /// Runs that could not start or died.
+    pub errors: usize,
+    pub equipped: Arm,
+    pub unequipped: Arm,
+    /// Encounters flown both ways.
+    pub paired_encounters: usize,
+    pub risk_ratio: RiskRatio,
+    /// Of the paired encounters: NMAC unequipped and avoided equipped, and
+    /// the other way round (induced).
+    pub nmac_resolved: usize,
+    pub nmac_induced: usize,
+    pub detection_range_histogram_m: Histogram,
+    pub min_separation_histogram_m: Histogram,
+}
+
+pub fn compute(records: &[RunRecord]) -> CampaignMetrics {
+    let ok: Vec<&RunRecord> = records.iter().filter(|r| r.error.is_none()).collect();
+    let equipped: Vec<&RunRecord> = ok.iter().copied().filter(|r| r.avoidance).collect();
+    let unequipped: Vec<&RunRecord> = ok.iter().copied().filter(|r| !r.avoidance).collect();
+    let eq = Arm::new(&equipped);
+    let un = Arm::new(&unequipped);
+    let mut by_group = std::collections::BTreeMap::<&str, (Option<&RunRecord>, Option<&RunRecord>)>::new();
+    for r in &ok {
+        let e = by_group.entry(r.group.as_str()).or_default();
+        if r.avoidance {
+            e.0 = Some(r);
+        } else {
+            e.1 = Some(r);
+        }
+    }
+    let pairs: Vec<(&RunRecord, &RunRecord)> = by_group.values().filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
+    CampaignMetrics {
+        runs: records.len(),
+        passed: records.iter().filter(|r| r.passed).count(),
+        failed: records.iter().filter(|r| !r.passed).count(),
+        errors: records.len() - ok.len(),
+        risk_ratio: risk_ratio(&eq.nmac, &un.nmac),
+        equipped: eq,
+        unequipped: un,
+        paired_encounters: pairs.len(),
+        nmac_resolved: pairs.iter().filter(|(e, u)| u.nmac && !e.nmac).count(),
+        nmac_induced: pairs.iter().filter(|(e, u)| e.nmac && !u.nmac).count(),
+        detection_range_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.first_detection_range_m), 250.0),
+        min_separation_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.min_separation_3d_m), 50.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_matches_published_values() {
+        // Newcombe (1998), Table I: 15/148 → 0.0624…0.1605; 0/20 → 0…0.1611.
+        let p = Proportion::new(15, 148);
+        let [lo, hi] = p.ci95.unwrap();
+        assert!((lo - 0.0624).abs() < 5e-4 && (hi - 0.1605).abs() < 5e-4, "{lo} {hi}");
+        let [lo, hi] = Proportion::new(0, 20).ci95.unwrap();
+        assert!(lo == 0.0 && (hi - 0.1611).abs() < 5e-4, "{hi}");
+        assert_eq!(Proportion::new(0, 0).p, None);
+    }
+
+    #[test]
+    fn risk_ratio_with_and_without_zero_cells() {
+        // 10/100 vs 40/100: RR 0.25, Katz: exp(ln 0.25 ± 1.96 √(1/10 − 1/100 + 1/40 − 1/100)) = 0.1325…0.4718.
+        let rr = risk_ratio(&Proportion::new(10, 100), &Proportion::new(40, 100));
+        assert!((rr.ratio.unwrap() - 0.25).abs() < 1e-12);
+        let [lo, hi] = rr.ci95.unwrap();
+        assert!((lo - 0.1325).abs() < 2e-4 && (hi - 0.4718).abs() < 2e-4, "{lo} {hi}");
+        // No equipped NMAC: the ratio is 0, the interval comes from the corrected cells.
+        let rr = risk_ratio(&Proportion::new(0, 100), &Proportion::new(60, 100));
+        assert_eq!(rr.ratio, Some(0.0));
+        let [lo, hi] = rr.ci95.unwrap();
+        assert!(lo > 0.0 && lo < 0.01 && hi > 0.05 && hi < 0.2, "{lo} {hi}");
+        // Nothing to compare.
+        assert_eq!(risk_ratio(&Proportion::new(0, 10), &Proportion::new(0, 10)).ratio, None);
+    }
+
+    fn record(index: usize, group: &str, avoidance: bool, nmac: bool) -> RunRecord {
+        RunRecord {
+            index,
+            id: format!("{index}"),
+            scenario: group.into(),
+            group: group.into(),
+            seed: 1,
+            avoidance,
+            fidelity: "measurement".into(),
+            encounter: None,
+            passed: !nmac,
+            failures: vec![],
+            error: None,
+            nmac,
+            well_clear_lost: nmac,
+            alerted: avoidance,
+            avoided: avoidance,
+            min_separation_3d_m: Some(if nmac { 20.0 } else { 300.0 }),
+            min_separation_horizontal_m: None,
+            min_separation_vertical_m: None,
+            first_detection_t_s: Some(10.0),
+            first_detection_range_m: Some(1500.0 + index as f64),
+            detection_to_decision_s: None,
+            range_rel_error_10s: None,
+            range_rel_error_20s: None,
+            simulated_s: 60.0,
+            telemetry_sha256: None,
+            wall_s: index as f64,
+        }
+    }
+
+    #[test]
+    fn pairs_and_resolved_nmacs_are_counted() {
+        let recs = vec![
+            record(0, "a", true, false),
+            record(1, "a", false, true),
+            record(2, "b", true, true),
+            record(3, "b", false, false),
+            record(4, "c", true, false),
+            record(5, "c", false, true),
+        ];
+        let m = compute(&recs);
+        assert_eq!(m.paired_encounters, 3);
+        assert_eq!((m.nmac_resolved, m.nmac_induced), (2, 1));
+        assert_eq!((m.equipped.nmac.count, m.unequipped.nmac.count), (1, 2));
+        assert!((m.risk_ratio.ratio.unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(m.failed, 3);
+        // Wall time never enters the metrics.
+        let mut other = recs.clone();
+        for r in &mut other {
+            r.wall_s += 100.0;
+        }
+        assert_eq!(compute(&other), m);
+    }
+
+    #[test]
+    fn sample_quantiles() {
+        let s = Sample::new([5.0, 1.0, 3.0, 2.0, 4.0]);
+        assert_eq!((s.median, s.min, s.max, s.mean), (Some(3.0), Some(1.0), Some(5.0), Some(3.0)));
+        assert!((s.p10.unwrap() - 1.4).abs() < 1e-12);
+        let h = Histogram::new([10.0, 260.0, 240.0, 499.0], 250.0);
+        assert_eq!(h.bins, vec![(0.0, 2), (250.0, 2)]);
+    }
+}

@@ -1,0 +1,454 @@
+//! Measurement fidelity: the cameras' detections synthesised from the true
+//! geometry instead of rendered and segmented, so that thousand-encounter
+//! campaigns fit on one machine. Everything after the detections is the
+//! rendered chain's own code: the tracker (fade-in, gates, ego-motion
+//! compensation through the *estimated* attitude), the measurement of u(t)
+//! and φ(t), the intruder filters, risk and avoidance.
+//!
+//! Per camera frame and intruder: the intruder's projection through the same
+//! camera model and mesh as the renderer (field of view, ground occlusion,
+//! the cloud layer's transmittance, haze), then
+//! - detection when the *apparent size* (wingspan in pixels × the contrast
+//!   left after haze and cloud) beats a threshold that wanders log-normally
+//!   with a correlation time: P(detect) = Φ(ln(size / size₅₀) / σ) per frame,
+//!   with runs of hits and misses like a real detector near its limit;
+//! - the centroid with Gaussian pixel noise;
+//! - the wingspan in pixels rounded to whole pixels (segmented silhouettes
+//!   end on pixel edges), scaled by the φ-ratio table — the rendered chain
+//!   measures small targets short — with log-normal scatter.
+//!
+//! The defaults are calibrated against the rendered chain (`vision.calibration`
+//! in a rendered run's summary.json; `scripts/calibrate-measurement` merges
+//! them and prints this table); docs/measurement-fidelity.md shows the fit.
+
+use crate::intruder::IntruderTruth;
+use crate::own_aircraft::OwnTruth;
+use nalgebra::{Vector2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use render::truth::{self, FrameTruth, IntruderPose, PoseTruth};
+use render::{BodyPose, Camera, CloudLayer, Mesh, SceneConfig};
+use serde::{Deserialize, Serialize};
+use vision::{Detection, Polarity, Rect};
+
+/// `[vision.measurement]`: the detection model of measurement fidelity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeasurementModel {
+    /// Apparent size (px) detected in half of the frames.
+    pub detect_size_px_50: f64,
+    /// σ of ln(size) of the detection threshold (the probit's width).
+    pub detect_log_sigma: f64,
+    /// Correlation time of the threshold's wander, s (0: independent frames).
+    pub detect_correlation_s: f64,
+    /// Centroid noise per axis, px.
+    pub centroid_sigma_px: f64,
+    /// Measured / true wingspan in pixels, by true span: rows of
+    /// [true span px, median ratio, σ of ln ratio], ascending in span;
+    /// linear in between, the end rows beyond.
+    pub phi_ratio: Vec<[f64; 3]>,
+}
+
+impl Default for MeasurementModel {
+    fn default() -> Self {
+        // Fitted to the rendered chain on the standard encounter set (docs/measurement-fidelity.md).
+        Self {
+            detect_size_px_50: 2.4,
+            detect_log_sigma: 0.35,
+            detect_correlation_s: 1.0,
+            centroid_sigma_px: 0.35,
+            phi_ratio: vec![[2.0, 0.75, 0.30], [4.0, 0.80, 0.22], [8.0, 0.90, 0.15], [16.0, 0.95, 0.10], [32.0, 0.98, 0.06]],
+        }
+    }
+}
+
+impl MeasurementModel {
+    /// The first invalid field and why.
+    pub fn check(&self) -> Option<(String, String)> {
+        let bad = |f: &str, m: String| Some((format!("vision.measurement.{f}"), m));
+        if !(self.detect_size_px_50.is_finite() && self.detect_size_px_50 > 0.0) {
+            return bad("detect_size_px_50", format!("must be positive, got {}", self.detect_size_px_50));
+        }
+        if !(self.detect_log_sigma.is_finite() && self.detect_log_sigma > 0.0) {
+            return bad("detect_log_sigma", format!("must be positive, got {}", self.detect_log_sigma));
+        }
+        if !(self.detect_correlation_s.is_finite() && self.detect_correlation_s >= 0.0) {
+            return bad("detect_correlation_s", format!("must be ≥ 0, got {}", self.detect_correlation_s));
+        }
+        if !(self.centroid_sigma_px.is_finite() && self.centroid_sigma_px >= 0.0) {
+            return bad("centroid_sigma_px", format!("must be ≥ 0, got {}", self.centroid_sigma_px));
+        }
+        if self.phi_ratio.is_empty() {
+            return bad("phi_ratio", "needs at least one row [span px, ratio, σ ln]".into());
+        }
+        for (i, r) in self.phi_ratio.iter().enumerate() {
+            if !(r.iter().all(|v| v.is_finite()) && r[0] >= 0.0 && r[1] > 0.0 && r[2] >= 0.0) {
+                return bad(&format!("phi_ratio[{i}]"), format!("needs span ≥ 0, ratio > 0, σ ≥ 0, got {r:?}"));
+            }
+            if i > 0 && r[0] <= self.phi_ratio[i - 1][0] {
+                return bad(&format!("phi_ratio[{i}]"), "rows must ascend in span".into());
+            }
+        }
+        None
+    }
+
+    /// P(detect) in one frame for an apparent size.
+    pub fn detect_probability(&self, size_px: f64) -> f64 {
+        if size_px <= 0.0 {
+            return 0.0;
+        }
+        normal_cdf((size_px / self.detect_size_px_50).ln() / self.detect_log_sigma)
+    }
+
+    /// (median ratio, σ ln ratio) of the measured span at a true span.
+    pub fn phi_ratio_at(&self, span_px: f64) -> (f64, f64) {
+        let rows = &self.phi_ratio;
+        let Some(first) = rows.first() else { return (1.0, 0.0) };
+        if span_px <= first[0] {
+            return (first[1], first[2]);
+        }
+        for w in rows.windows(2) {
+            if span_px <= w[1][0] {
+                let f = (span_px - w[0][0]) / (w[1][0] - w[0][0]);
+                return (w[0][1] + f * (w[1][1] - w[0][1]), w[0][2] + f * (w[1][2] - w[0][2]));
+            }
+        }
+        rows.last().map_or((1.0, 0.0), |r| (r[1], r[2]))
+    }
+}
+
+/// Φ, the standard normal CDF (Abramowitz–Stegun 7.1.26 through erf; |ε| < 1.5e-7).
+pub fn normal_cdf(x: f64) -> f64 {
+    let z = x.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * z);
+    let poly = t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-z * z).exp();
+    if x >= 0.0 { 0.5 * (1.0 + erf) } else { 0.5 * (1.0 - erf) }
+}
+
+/// What the synthesis produced for one camera.
+#[derive(Debug)]
+pub struct MeasuredFrame {
+    pub truth: FrameTruth,
+    pub detections: Vec<Detection>,
+}
+
+/// The synthetic cameras of a run.
+#[derive(Debug)]
+pub struct MeasuredCameras {
+    cameras: Vec<Camera>,
+    mesh: Mesh,
+    clouds: CloudLayer,
+    extinction_per_m: f64,
+    ground_down_m: f64,
+    model: MeasurementModel,
+    rng: ChaCha8Rng,
+    /// The detection threshold's wander per (camera, intruder): AR(1), unit variance.
+    wander: Vec<Vec<f64>>,
+    last_t_s: Option<f64>,
+    period_s: f64,
+    next: u64,
+}
+
+impl MeasuredCameras {
+    pub fn new(
+        cameras: Vec<Camera>,
+        mesh: Mesh,
+        scene: &SceneConfig,
+        model: MeasurementModel,
+        seed: u64,
+        ground_down_m: f64,
+        rate_hz: f64,
+        intruders: usize,
+    ) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d65_6173_7572_6564); // "measured"
+        let wander = (0..cameras.len())
+            .map(|_| (0..intruders).map(|_| StandardNormal.sample(&mut rng)).collect())
+            .collect();
+        Self {
+            clouds: CloudLayer::new(scene, seed),
+            extinction_per_m: scene.extinction_per_m(),
+            cameras,
+            mesh,
+            ground_down_m,
+            model,
+            rng,
+            wander,
+            last_t_s: None,
+            period_s: 1.0 / rate_hz,
+            next: 0,
+        }
+    }
+
+    pub fn cameras(&self) -> &[Camera] {
+        &self.cameras
+    }
+
+    /// Whether a frame is due at `t_s`.
+    pub fn due(&self, t_s: f64) -> bool {
+        t_s + 1e-9 >= self.next as f64 * self.period_s
+    }
+
+    /// Every camera's truth and detections at this instant.
+    pub fn frame(&mut self, t_s: f64, own: &OwnTruth, intruders: &[IntruderTruth]) -> Vec<MeasuredFrame> {
+        self.next += 1;
+        let dt = self.last_t_s.map_or(0.0, |t| t_s - t);
+        self.last_t_s = Some(t_s);
+        let rho = match self.model.detect_correlation_s {
+            c if c > 0.0 => (-dt / c).exp(),
+            _ => 0.0,
+        };
+        let body = BodyPose::from_euler(Vector3::from(own.pos_ned_m), own.euler_rad);
+        let poses: Vec<IntruderPose> = intruders
+            .iter()
+            .map(|i| IntruderPose {
+                name: i.name.clone(),
+                position_ned_m: Vector3::from(i.pos_ned_m),
+                euler_rad: i.euler_rad,
+                wingspan_m: i.wingspan_m,
+            })
+            .collect();
+        let mut out = Vec::with_capacity(self.cameras.len());
+        for (k, cam) in self.cameras.iter().enumerate() {
+            let pose = cam.pose(&body);
+            let h_agl = self.ground_down_m - pose.position_ned_m.z;
+            let mut truths = Vec::with_capacity(poses.len());
+            let mut detections = Vec::new();
+            for (j, intr) in poses.iter().enumerate() {
+                let placement = truth::place(cam, &pose, intr, &self.mesh, truth::NEAR_M);
+                let tau = self.clouds.transmittance(&pose.position_ned_m, &intr.position_ned_m, h_agl);
+                let t =
+                    truth::intruder_truth(cam, &pose, intr, &self.mesh, &placement, h_agl, tau, self.extinction_per_m);
+                // The wander advances every frame, seen or not: its correlation is in time.
+                let w = &mut self.wander[k][j];
+                let e: f64 = StandardNormal.sample(&mut self.rng);
+                *w = rho * *w + (1.0 - rho * rho).sqrt() * e;
+                if let Some(d) = synthesise(cam, &t, &self.model, *w, &mut self.rng) {
+                    detections.push(d);
+                }
+                truths.push(t);
+            }
+            out.push(MeasuredFrame {
+                truth: FrameTruth {
+                    camera: cam.name.clone(),
+                    t_s,
+                    width: cam.width,
+                    height: cam.height,
+                    intrinsics: cam.intrinsics,
+                    pose: PoseTruth {
+                        position_ned_m: pose.position_ned_m.into(),
+                        cam_from_ned: std::array::from_fn(|r| std::array::from_fn(|c| pose.cam_from_ned[(r, c)])),
+                    },
+                    height_agl_m: h_agl,
+                    horizon: truth::horizon(cam, &pose, h_agl),
+                    intruders: truths,
+                },
+                detections,
+            });
+        }
+        out
+    }
+}
+
+/// The apparent size that decides detection: the wingspan in pixels times
+/// the contrast left after haze and cloud.
+pub fn apparent_size_px(t: &truth::IntruderFrameTruth, fx: f64) -> f64 {
+    t.subtended_angle_rad * fx * (1.0 - t.haze) * t.cloud_transmittance
+}
+
+/// One intruder's detection in one frame, if it is detected.
+fn synthesise(
+    cam: &Camera,
+    t: &truth::IntruderFrameTruth,
+    model: &MeasurementModel,
+    wander: f64,
+    rng: &mut ChaCha8Rng,
+) -> Option<Detection> {
+    let centroid = t.centroid_px?;
+    if !t.visible || !cam.contains(&Vector2::new(centroid[0], centroid[1])) {
+        return None;
+    }
+    let fx = cam.intrinsics.fx;
+    let size = apparent_size_px(t, fx);
+    // Detected when the size beats the wandering threshold size₅₀·exp(σ w).
+    if size <= 0.0 || (size / model.detect_size_px_50).ln() < model.detect_log_sigma * wander {
+        return None;
+    }
+    let mut gauss = || -> f64 { StandardNormal.sample(&mut *rng) };
+    let c = [
+        centroid[0] + model.centroid_sigma_px * gauss(),
+        centroid[1] + model.centroid_sigma_px * gauss(),
+    ];
+    let true_span_px = t.subtended_angle_rad * fx;
+    let (ratio, sigma_ln) = model.phi_ratio_at(true_span_px);
+    let span_px = (true_span_px * ratio * (sigma_ln * gauss()).exp()).round().max(1.0);
+    // Along the projected wing (banked intruders tilt it), else the image rows.
+    let dir = match t.wingtips_px {
+        [Some(a), Some(b)] => Vector2::new(b[0] - a[0], b[1] - a[1]).try_normalize(1e-9),
+        _ => None,
+    }
+    .unwrap_or_else(|| Vector2::new(1.0, 0.0));
+    let half = dir * (span_px / 2.0);
+    let tips = [[c[0] - half.x, c[1] - half.y], [c[0] + half.x, c[1] + half.y]];
+    let (w, h) = (f64::from(cam.width), f64::from(cam.height));
+    let bb = t.bbox_px.unwrap_or([c[0] - span_px / 2.0, c[1] - 0.5, c[0] + span_px / 2.0, c[1] + 0.5]);
+    let clip = |v: f64, hi: f64| v.round().clamp(0.0, hi - 1.0) as u32;
+    let bbox_px = [clip(bb[0], w), clip(bb[1], h), clip(bb[2], w), clip(bb[3], h)];
+    let at_image_border = bbox_px[0] == 0 || bbox_px[1] == 0 || bbox_px[2] + 1 >= cam.width || bbox_px[3] + 1 >= cam.height;
+    let bw = (bbox_px[2] - bbox_px[0] + 1) as usize;
+    let bh = (bbox_px[3] - bbox_px[1] + 1) as usize;
+    let margin = 20usize;
+    let roi = Rect {
+        x0: (bbox_px[0] as usize).saturating_sub(margin),
+        y0: (bbox_px[1] as usize).saturating_sub(margin),
+        x1: (bbox_px[2] as usize + 1 + margin).min(cam.width as usize),
+        y1: (bbox_px[3] as usize + 1 + margin).min(cam.height as usize),
+    };
+    // A hard-edged dark silhouette with the contrast the haze leaves (grey levels).
+    let contrast = 60.0 * (1.0 - t.haze) * t.cloud_transmittance;
+    Some(Detection {
+        centroid_px: c,
+        binary_centroid_px: c,
+        bbox_px,
+        pixels: ((bw * bh) as f64 * 0.35).ceil().max(1.0) as u32,
+        wingtips_px: tips,
+        span_px,
+        contrast: contrast * 0.6,
+        peak_contrast: contrast,
+        noise_sigma: 2.0,
+        sharpness: 1.0,
+        polarity: Polarity::Dark,
+        roi,
+        at_image_border,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_cdf_matches_known_values() {
+        for (x, p) in [(0.0, 0.5), (1.0, 0.841_344_7), (-1.96, 0.024_997_9), (2.5, 0.993_790_3)] {
+            assert!((normal_cdf(x) - p).abs() < 2e-7, "Φ({x}) = {} vs {p}", normal_cdf(x));
+        }
+    }
+
+    #[test]
+    fn detection_probability_is_half_at_the_50_percent_size_and_grows() {
+        let m = MeasurementModel::default();
+        assert!((m.detect_probability(m.detect_size_px_50) - 0.5).abs() < 1e-9);
+        assert!(m.detect_probability(1.0) < 0.1);
+        assert!(m.detect_probability(6.0) > 0.99);
+        assert_eq!(m.detect_probability(0.0), 0.0);
+    }
+
+    #[test]
+    fn phi_ratio_interpolates_and_holds_the_ends() {
+        let m = MeasurementModel { phi_ratio: vec![[2.0, 0.6, 0.3], [4.0, 0.8, 0.1]], ..Default::default() };
+        assert_eq!(m.phi_ratio_at(1.0), (0.6, 0.3));
+        let (r, s) = m.phi_ratio_at(3.0);
+        assert!((r - 0.7).abs() < 1e-12 && (s - 0.2).abs() < 1e-12);
+        assert_eq!(m.phi_ratio_at(10.0), (0.8, 0.1));
+    }
+
+    #[test]
+    fn check_names_the_bad_field() {
+        let m = MeasurementModel { phi_ratio: vec![[4.0, 0.8, 0.1], [2.0, 0.6, 0.3]], ..Default::default() };
+        assert_eq!(m.check().map(|c| c.0), Some("vision.measurement.phi_ratio[1]".into()));
+        let m = MeasurementModel { detect_log_sigma: 0.0, ..Default::default() };
+        assert_eq!(m.check().map(|c| c.0), Some("vision.measurement.detect_log_sigma".into()));
+        assert!(MeasurementModel::default().check().is_none());
+    }
+
+    fn rig() -> Vec<Camera> {
+        render::RigConfig::default().cameras().unwrap()
+    }
+
+    fn own_at(north_m: f64) -> OwnTruth {
+        OwnTruth { pos_ned_m: [north_m, 0.0, 0.0], ..OwnTruth::default() }
+    }
+
+    fn intruder_at(north_m: f64) -> IntruderTruth {
+        IntruderTruth {
+            name: "C172".into(),
+            pos_ned_m: [north_m, 0.0, 0.0],
+            vel_ned_mps: [-70.0, 0.0, 0.0],
+            euler_rad: [0.0, 0.0, std::f64::consts::PI],
+            wingspan_m: 11.0,
+        }
+    }
+
+    /// The fraction of frames with a detection of an intruder dead ahead at this range.
+    fn detected_fraction(range_m: f64, frames: usize) -> f64 {
+        let model = MeasurementModel { detect_correlation_s: 0.0, ..Default::default() };
+        let mut m = MeasuredCameras::new(
+            rig(),
+            Mesh::cessna172(11.0, 8.3),
+            &SceneConfig::default(),
+            model,
+            7,
+            1000.0,
+            10.0,
+            1,
+        );
+        let hits = (0..frames)
+            .filter(|&i| {
+                let f = m.frame(i as f64 * 0.1, &own_at(0.0), &[intruder_at(range_m)]);
+                f.iter().any(|c| !c.detections.is_empty())
+            })
+            .count();
+        hits as f64 / frames as f64
+    }
+
+    #[test]
+    fn near_intruders_are_always_seen_far_ones_never() {
+        assert_eq!(detected_fraction(500.0, 50), 1.0);
+        assert_eq!(detected_fraction(20_000.0, 50), 0.0);
+    }
+
+    #[test]
+    fn the_detection_rate_follows_the_model_near_its_limit() {
+        // The range at which the apparent size is size₅₀ gives half the frames.
+        let cam = &rig()[2];
+        let fx = cam.intrinsics.fx;
+        let m = MeasurementModel::default();
+        let ext = SceneConfig::default().extinction_per_m();
+        // Solve 11 fx / r · exp(−ext r) = size₅₀ by bisection.
+        let (mut lo, mut hi) = (100.0_f64, 20_000.0_f64);
+        for _ in 0..60 {
+            let r = 0.5 * (lo + hi);
+            let size = 2.0 * (11.0 / (2.0 * r)).atan() * fx * (-ext * r).exp();
+            if size > m.detect_size_px_50 { lo = r } else { hi = r }
+        }
+        let f = detected_fraction(lo, 400);
+        assert!((f - 0.5).abs() < 0.08, "{f} of the frames at the 50 % range {lo:.0} m");
+    }
+
+    #[test]
+    fn detections_measure_close_to_the_truth_and_repeat_with_the_seed() {
+        let run = || {
+            let mut m = MeasuredCameras::new(
+                rig(),
+                Mesh::cessna172(11.0, 8.3),
+                &SceneConfig::default(),
+                MeasurementModel::default(),
+                3,
+                1000.0,
+                10.0,
+                1,
+            );
+            m.frame(0.0, &own_at(0.0), &[intruder_at(800.0)])
+        };
+        let (a, b) = (run(), run());
+        let (da, db) = (&a[2].detections, &b[2].detections);
+        assert_eq!(da.len(), 1, "the centre camera sees it");
+        assert_eq!(da[0], db[0], "same seed, same detection");
+        let t = a[2].truth.intruders[0].centroid_px.unwrap();
+        let c = da[0].centroid_px;
+        assert!((c[0] - t[0]).hypot(c[1] - t[1]) < 2.0, "{c:?} vs {t:?}");
+        let true_span = a[2].truth.intruders[0].subtended_angle_rad * rig()[2].intrinsics.fx;
+        assert!(da[0].span_px >= 1.0 && (da[0].span_px / true_span - 1.0).abs() < 0.6);
+    }
+}
