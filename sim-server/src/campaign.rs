@@ -43,6 +43,10 @@ pub struct RunRecord {
     pub telemetry_sha256: Option<String>,
     /// Wall time: reported, never part of the metrics (they must not depend on the machine).
     pub wall_s: f64,
+    /// A rendered-fidelity reference run of an encounter the suite also runs
+    /// at measurement fidelity: compared, not counted in the metrics.
+    #[serde(default)]
+    pub reference: bool,
 }
 
 /// A proportion with its Wilson 95 % score interval.
@@ -214,10 +218,80 @@ pub struct CampaignMetrics {
     pub nmac_induced: usize,
     pub detection_range_histogram_m: Histogram,
     pub min_separation_histogram_m: Histogram,
+    /// Rendered reference runs against their measurement-fidelity twins.
+    pub agreement: Option<Agreement>,
 }
 
-pub fn compute(records: &[RunRecord]) -> CampaignMetrics {
-    let ok: Vec<&RunRecord> = records.iter().filter(|r| r.error.is_none()).collect();
+/// How measurement fidelity agrees with the rendered chain on the same encounters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Agreement {
+    pub pairs: usize,
+    pub nmac_agree: usize,
+    pub well_clear_agree: usize,
+    pub alert_agree: usize,
+    /// (measurement − rendered) / rendered first-detection range.
+    pub detection_range_rel_diff: Sample,
+    /// measurement − rendered minimum 3-D separation, m.
+    pub min_separation_diff_m: Sample,
+    pub rows: Vec<AgreementRow>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgreementRow {
+    pub group: String,
+    pub avoidance: bool,
+    /// [rendered, measurement].
+    pub detection_range_m: [Option<f64>; 2],
+    pub detection_t_s: [Option<f64>; 2],
+    pub min_separation_3d_m: [Option<f64>; 2],
+    pub nmac: [bool; 2],
+    pub well_clear_lost: [bool; 2],
+    pub alerted: [bool; 2],
+}
+
+fn agreement(records: &[RunRecord]) -> Option<Agreement> {
+    let rows: Vec<AgreementRow> = records
+        .iter()
+        .filter(|r| r.reference && r.error.is_none())
+        .filter_map(|rend| {
+            let meas = records
+                .iter()
+                .find(|m| !m.reference && m.error.is_none() && m.group == rend.group && m.avoidance == rend.avoidance)?;
+            Some(AgreementRow {
+                group: rend.group.clone(),
+                avoidance: rend.avoidance,
+                detection_range_m: [rend.first_detection_range_m, meas.first_detection_range_m],
+                detection_t_s: [rend.first_detection_t_s, meas.first_detection_t_s],
+                min_separation_3d_m: [rend.min_separation_3d_m, meas.min_separation_3d_m],
+                nmac: [rend.nmac, meas.nmac],
+                well_clear_lost: [rend.well_clear_lost, meas.well_clear_lost],
+                alerted: [rend.alerted, meas.alerted],
+            })
+        })
+        .collect();
+    if rows.is_empty() {
+        return None;
+    }
+    Some(Agreement {
+        pairs: rows.len(),
+        nmac_agree: rows.iter().filter(|r| r.nmac[0] == r.nmac[1]).count(),
+        well_clear_agree: rows.iter().filter(|r| r.well_clear_lost[0] == r.well_clear_lost[1]).count(),
+        alert_agree: rows.iter().filter(|r| r.alerted[0] == r.alerted[1]).count(),
+        detection_range_rel_diff: Sample::new(rows.iter().filter_map(|r| match r.detection_range_m {
+            [Some(a), Some(b)] if a > 0.0 => Some((b - a) / a),
+            _ => None,
+        })),
+        min_separation_diff_m: Sample::new(rows.iter().filter_map(|r| match r.min_separation_3d_m {
+            [Some(a), Some(b)] => Some(b - a),
+            _ => None,
+        })),
+        rows,
+    })
+}
+
+pub fn compute(all: &[RunRecord]) -> CampaignMetrics {
+    let records: Vec<&RunRecord> = all.iter().filter(|r| !r.reference).collect();
+    let ok: Vec<&RunRecord> = records.iter().copied().filter(|r| r.error.is_none()).collect();
     let equipped: Vec<&RunRecord> = ok.iter().copied().filter(|r| r.avoidance).collect();
     let unequipped: Vec<&RunRecord> = ok.iter().copied().filter(|r| !r.avoidance).collect();
     let eq = Arm::new(&equipped);
@@ -245,6 +319,7 @@ pub fn compute(records: &[RunRecord]) -> CampaignMetrics {
         nmac_induced: pairs.iter().filter(|(e, u)| e.nmac && !u.nmac).count(),
         detection_range_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.first_detection_range_m), 250.0),
         min_separation_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.min_separation_3d_m), 50.0),
+        agreement: agreement(all),
     }
 }
 
@@ -307,6 +382,7 @@ mod tests {
             simulated_s: 60.0,
             telemetry_sha256: None,
             wall_s: index as f64,
+            reference: false,
         }
     }
 

@@ -16,6 +16,7 @@ pub mod measured;
 pub mod metrics;
 pub mod own_aircraft;
 pub mod replay;
+pub mod report;
 pub mod rotation_experiment;
 pub mod runner;
 pub mod saa;

@@ -151,6 +151,16 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Fit the measurement-fidelity model to rendered runs: merges the
+    /// `vision.calibration` of their summary.json files and prints the
+    /// `[vision.measurement]` table with the detection rates it reproduces.
+    Calibrate {
+        #[arg(required = true)]
+        summaries: Vec<PathBuf>,
+        /// Also write the fit (model, per-bin rates) as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Parse and validate scenario files without running them.
     Check {
         #[arg(required = true)]
@@ -368,6 +378,50 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 );
             }
             Ok(if outcome.report.metrics.failed > 0 { ExitCode::from(3) } else { ExitCode::SUCCESS })
+        }
+        Command::Calibrate { summaries, out } => {
+            let mut cal: Option<sim_server::vision::Calibration> = None;
+            for p in &summaries {
+                let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+                let v: serde_json::Value =
+                    serde_json::from_str(&text).with_context(|| format!("{}: not JSON", p.display()))?;
+                let Some(c) = v.pointer("/vision/calibration") else {
+                    eprintln!("{}: no vision.calibration (not a rendered run with vision): skipped", p.display());
+                    continue;
+                };
+                let c: sim_server::vision::Calibration = serde_json::from_value(c.clone())
+                    .with_context(|| format!("{}: vision.calibration", p.display()))?;
+                match &mut cal {
+                    None => cal = Some(c),
+                    Some(acc) => acc.merge(&c).map_err(|m| anyhow::anyhow!("{}: {m}", p.display()))?,
+                }
+            }
+            let cal = cal.ok_or_else(|| anyhow::anyhow!("no summary had calibration data"))?;
+            let fit = sim_server::measured::fit(&cal, &Default::default()).map_err(anyhow::Error::msg)?;
+            println!("# {} summaries, {} detections; paste into a scenario or keep as the default", summaries.len(), fit.detections);
+            println!("[vision.measurement]");
+            println!("detect_size_px_50 = {:.3}", fit.model.detect_size_px_50);
+            println!("detect_log_sigma = {:.3}", fit.model.detect_log_sigma);
+            println!("detect_max = {:.3}", fit.model.detect_max);
+            println!("detect_correlation_s = {}", fit.model.detect_correlation_s);
+            println!("centroid_sigma_px = {:.3}", fit.model.centroid_sigma_px);
+            let rows: Vec<String> =
+                fit.model.phi_ratio.iter().map(|r| format!("[{:.2}, {:.3}, {:.3}]", r[0], r[1], r[2])).collect();
+            println!("phi_ratio = [{}]", rows.join(", "));
+            println!();
+            println!("apparent size px   frames   rendered   model");
+            for r in &fit.detection {
+                let hi = r.size_px_max.map_or("…".into(), |h| format!("{h:.1}"));
+                println!(
+                    "{:>6.1} – {:<6}  {:>7}   {:>7.3}   {:>6.3}",
+                    r.size_px_min, hi, r.frames, r.rendered_rate, r.model_rate
+                );
+            }
+            if let Some(o) = out {
+                std::fs::write(&o, serde_json::to_string_pretty(&fit)? + "\n")
+                    .with_context(|| format!("cannot write {}", o.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Encounters { seed, count, out } => {
             let set = sim_server::encounters::EncounterSet {

@@ -23,8 +23,8 @@
 
 use crate::intruder::IntruderTruth;
 use crate::own_aircraft::OwnTruth;
-use nalgebra::{Vector2, Vector3};
-use rand::SeedableRng;
+use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use render::truth::{self, FrameTruth, IntruderPose, PoseTruth};
@@ -40,6 +40,10 @@ pub struct MeasurementModel {
     pub detect_size_px_50: f64,
     /// σ of ln(size) of the detection threshold (the probit's width).
     pub detect_log_sigma: f64,
+    /// Largest share of frames with a detection, however large the target
+    /// (the rendered chain loses targets against terrain and cloud): a second
+    /// wander, with the same correlation time, drops the rest.
+    pub detect_max: f64,
     /// Correlation time of the threshold's wander, s (0: independent frames).
     pub detect_correlation_s: f64,
     /// Centroid noise per axis, px.
@@ -48,17 +52,36 @@ pub struct MeasurementModel {
     /// [true span px, median ratio, σ of ln ratio], ascending in span;
     /// linear in between, the end rows beyond.
     pub phi_ratio: Vec<[f64; 3]>,
+    /// The rotation camera's attitude increments between frames (for the
+    /// attitude EKF, as the rendered chain's five-point gives them): the true
+    /// increment times a random rotation of this σ per body axis (roll, pitch, yaw), deg …
+    pub rotation_sigma_deg: [f64; 3],
+    /// … with this share of frame pairs giving none.
+    pub rotation_failure_share: f64,
 }
 
 impl Default for MeasurementModel {
     fn default() -> Self {
-        // Fitted to the rendered chain on the standard encounter set (docs/measurement-fidelity.md).
+        // Fitted to the rendered chain on the standard encounter set
+        // (`saa-sim calibrate`, 7 rendered runs, 1366 detections; docs/suites.md).
         Self {
-            detect_size_px_50: 2.4,
-            detect_log_sigma: 0.35,
+            detect_size_px_50: 2.365,
+            detect_log_sigma: 0.239,
+            detect_max: 0.876,
             detect_correlation_s: 1.0,
-            centroid_sigma_px: 0.35,
-            phi_ratio: vec![[2.0, 0.75, 0.30], [4.0, 0.80, 0.22], [8.0, 0.90, 0.15], [16.0, 0.95, 0.10], [32.0, 0.98, 0.06]],
+            centroid_sigma_px: 0.218,
+            phi_ratio: vec![
+                [2.45, 0.491, 0.572],
+                [3.46, 0.521, 0.533],
+                [4.90, 0.580, 0.396],
+                [6.93, 0.792, 0.268],
+                [9.80, 0.817, 0.178],
+                [13.86, 0.763, 0.198],
+            ],
+            // The rendered five-point's median errors 0.003/0.008/0.003° at 10 Hz
+            // (README, rotation) are 0.674 σ of a normal.
+            rotation_sigma_deg: [0.005, 0.012, 0.005],
+            rotation_failure_share: 0.06,
         }
     }
 }
@@ -73,11 +96,20 @@ impl MeasurementModel {
         if !(self.detect_log_sigma.is_finite() && self.detect_log_sigma > 0.0) {
             return bad("detect_log_sigma", format!("must be positive, got {}", self.detect_log_sigma));
         }
+        if !(self.detect_max > 0.0 && self.detect_max <= 1.0) {
+            return bad("detect_max", format!("must be in (0, 1], got {}", self.detect_max));
+        }
         if !(self.detect_correlation_s.is_finite() && self.detect_correlation_s >= 0.0) {
             return bad("detect_correlation_s", format!("must be ≥ 0, got {}", self.detect_correlation_s));
         }
         if !(self.centroid_sigma_px.is_finite() && self.centroid_sigma_px >= 0.0) {
             return bad("centroid_sigma_px", format!("must be ≥ 0, got {}", self.centroid_sigma_px));
+        }
+        if self.rotation_sigma_deg.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("rotation_sigma_deg", "three σ ≥ 0, deg".into());
+        }
+        if !(0.0..=1.0).contains(&self.rotation_failure_share) {
+            return bad("rotation_failure_share", format!("must be 0…1, got {}", self.rotation_failure_share));
         }
         if self.phi_ratio.is_empty() {
             return bad("phi_ratio", "needs at least one row [span px, ratio, σ ln]".into());
@@ -98,7 +130,7 @@ impl MeasurementModel {
         if size_px <= 0.0 {
             return 0.0;
         }
-        normal_cdf((size_px / self.detect_size_px_50).ln() / self.detect_log_sigma)
+        self.detect_max * normal_cdf((size_px / self.detect_size_px_50).ln() / self.detect_log_sigma)
     }
 
     /// (median ratio, σ ln ratio) of the measured span at a true span.
@@ -144,11 +176,23 @@ pub struct MeasuredCameras {
     ground_down_m: f64,
     model: MeasurementModel,
     rng: ChaCha8Rng,
-    /// The detection threshold's wander per (camera, intruder): AR(1), unit variance.
-    wander: Vec<Vec<f64>>,
+    /// The detection threshold's and the dropout's wander per (camera,
+    /// intruder): AR(1) processes, unit variance.
+    wander: Vec<Vec<[f64; 2]>>,
     last_t_s: Option<f64>,
     period_s: f64,
     next: u64,
+    /// The rotation camera (the most nearly forward one) and its last true pose.
+    rotation_camera: Option<usize>,
+    prev_cam_from_ned: Option<Matrix3<f64>>,
+}
+
+/// What one synthetic frame time gives.
+#[derive(Debug)]
+pub struct MeasuredStep {
+    pub frames: Vec<MeasuredFrame>,
+    /// The rotation camera's increment, as `VisionStep::rotation`.
+    pub rotation: Option<Option<Matrix3<f64>>>,
 }
 
 impl MeasuredCameras {
@@ -161,10 +205,17 @@ impl MeasuredCameras {
         ground_down_m: f64,
         rate_hz: f64,
         intruders: usize,
+        rotation: bool,
     ) -> Self {
+        let rotation_camera = rotation
+            .then(|| {
+                (0..cameras.len())
+                    .max_by(|&a, &b| cameras[a].cam_from_body()[(2, 0)].total_cmp(&cameras[b].cam_from_body()[(2, 0)]))
+            })
+            .flatten();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d65_6173_7572_6564); // "measured"
         let wander = (0..cameras.len())
-            .map(|_| (0..intruders).map(|_| StandardNormal.sample(&mut rng)).collect())
+            .map(|_| (0..intruders).map(|_| [StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng)]).collect())
             .collect();
         Self {
             clouds: CloudLayer::new(scene, seed),
@@ -178,6 +229,8 @@ impl MeasuredCameras {
             last_t_s: None,
             period_s: 1.0 / rate_hz,
             next: 0,
+            rotation_camera,
+            prev_cam_from_ned: None,
         }
     }
 
@@ -191,7 +244,7 @@ impl MeasuredCameras {
     }
 
     /// Every camera's truth and detections at this instant.
-    pub fn frame(&mut self, t_s: f64, own: &OwnTruth, intruders: &[IntruderTruth]) -> Vec<MeasuredFrame> {
+    pub fn frame(&mut self, t_s: f64, own: &OwnTruth, intruders: &[IntruderTruth]) -> MeasuredStep {
         self.next += 1;
         let dt = self.last_t_s.map_or(0.0, |t| t_s - t);
         self.last_t_s = Some(t_s);
@@ -222,8 +275,10 @@ impl MeasuredCameras {
                     truth::intruder_truth(cam, &pose, intr, &self.mesh, &placement, h_agl, tau, self.extinction_per_m);
                 // The wander advances every frame, seen or not: its correlation is in time.
                 let w = &mut self.wander[k][j];
-                let e: f64 = StandardNormal.sample(&mut self.rng);
-                *w = rho * *w + (1.0 - rho * rho).sqrt() * e;
+                for w in w.iter_mut() {
+                    let e: f64 = StandardNormal.sample(&mut self.rng);
+                    *w = rho * *w + (1.0 - rho * rho).sqrt() * e;
+                }
                 if let Some(d) = synthesise(cam, &t, &self.model, *w, &mut self.rng) {
                     detections.push(d);
                 }
@@ -247,7 +302,22 @@ impl MeasuredCameras {
                 detections,
             });
         }
-        out
+        let rotation = self.rotation_camera.map(|k| {
+            let cam = &self.cameras[k];
+            let now = cam.pose(&body).cam_from_ned;
+            let prev = self.prev_cam_from_ned.replace(now)?;
+            if self.rng.random::<f64>() < self.model.rotation_failure_share {
+                return None;
+            }
+            let r_cam = Rotation3::from_matrix_unchecked(now * prev.transpose());
+            let cam_from_body = Rotation3::from_matrix_unchecked(cam.cam_from_body());
+            let delta = vision::pose::attitude::attitude_change_body(&r_cam, &cam_from_body);
+            let s = self.model.rotation_sigma_deg.map(f64::to_radians);
+            let mut g = || -> f64 { StandardNormal.sample(&mut self.rng) };
+            let noise = Rotation3::new(Vector3::new(s[0] * g(), s[1] * g(), s[2] * g()));
+            Some((noise * delta).into_inner())
+        });
+        MeasuredStep { frames: out, rotation }
     }
 }
 
@@ -262,7 +332,7 @@ fn synthesise(
     cam: &Camera,
     t: &truth::IntruderFrameTruth,
     model: &MeasurementModel,
-    wander: f64,
+    [wander, dropout]: [f64; 2],
     rng: &mut ChaCha8Rng,
 ) -> Option<Detection> {
     let centroid = t.centroid_px?;
@@ -273,6 +343,10 @@ fn synthesise(
     let size = apparent_size_px(t, fx);
     // Detected when the size beats the wandering threshold size₅₀·exp(σ w).
     if size <= 0.0 || (size / model.detect_size_px_50).ln() < model.detect_log_sigma * wander {
+        return None;
+    }
+    // Dropped in a share 1 − detect_max of the frames: Φ(dropout) > detect_max.
+    if model.detect_max < 1.0 && normal_cdf(dropout) > model.detect_max {
         return None;
     }
     let mut gauss = || -> f64 { StandardNormal.sample(&mut *rng) };
@@ -324,6 +398,127 @@ fn synthesise(
     })
 }
 
+/// A fitted model and how well it describes the calibration data.
+#[derive(Debug, Clone, Serialize)]
+pub struct Fit {
+    pub model: MeasurementModel,
+    /// Per apparent-size bin: frames, the rendered chain's detection rate, the model's.
+    pub detection: Vec<FitRow>,
+    /// Detections behind the φ table and the centroid σ.
+    pub detections: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FitRow {
+    pub size_px_min: f64,
+    pub size_px_max: Option<f64>,
+    pub frames: u64,
+    pub rendered_rate: f64,
+    pub model_rate: f64,
+}
+
+/// A bin's representative size: the geometric middle (the open bin: 1.25 × its start).
+fn bin_size(lo: f64, hi: Option<f64>) -> f64 {
+    match hi {
+        Some(h) if lo > 0.0 => (lo * h).sqrt(),
+        Some(h) => 0.7 * h,
+        None => 1.25 * lo,
+    }
+}
+
+/// Fits the detection probit (maximum likelihood on a grid, then refined),
+/// the φ-ratio table (bins with ≥ 20 detections) and the centroid σ to the
+/// rendered chain's calibration sums. Keeps `base`'s correlation time (not
+/// identifiable from per-frame sums).
+pub fn fit(cal: &crate::vision::Calibration, base: &MeasurementModel) -> Result<Fit, String> {
+    let bins: Vec<(f64, f64, f64)> = cal
+        .detection
+        .iter()
+        .filter(|b| b.frames > 0)
+        .map(|b| (bin_size(b.size_px_min, b.size_px_max).ln(), b.frames as f64, b.detected as f64))
+        .collect();
+    if bins.iter().map(|b| b.1).sum::<f64>() < 50.0 {
+        return Err("fewer than 50 frames with an intruder on the image: nothing to fit".into());
+    }
+    let log_lik = |mu: f64, sigma: f64, top: f64| -> f64 {
+        bins.iter()
+            .map(|&(x, n, k)| {
+                let p = (top * normal_cdf((x - mu) / sigma)).clamp(1e-12, 1.0 - 1e-12);
+                k * p.ln() + (n - k) * (1.0 - p).ln()
+            })
+            .sum()
+    };
+    let (mut best, mut best_ll) = ((0.0, 0.5, 1.0), f64::NEG_INFINITY);
+    for t in 0..=10 {
+        let top = 0.5 + 0.05 * f64::from(t);
+        for i in 0..=60 {
+            let mu = (0.3f64).ln() + (40.0f64 / 0.3).ln() * f64::from(i) / 60.0;
+            for j in 1..=40 {
+                let sigma = 0.05 * f64::from(j);
+                let ll = log_lik(mu, sigma, top);
+                if ll > best_ll {
+                    (best, best_ll) = ((mu, sigma, top), ll);
+                }
+            }
+        }
+    }
+    // Refine by shrinking coordinate steps.
+    let mut step = [0.04, 0.025, 0.025];
+    for _ in 0..80 {
+        let mut moved = false;
+        for axis in 0..3 {
+            for sign in [1.0, -1.0] {
+                let mut c = [best.0, best.1, best.2];
+                c[axis] += sign * step[axis];
+                let cand = (c[0], c[1].max(1e-3), c[2].clamp(0.01, 1.0));
+                let ll = log_lik(cand.0, cand.1, cand.2);
+                if ll > best_ll {
+                    (best, best_ll, moved) = (cand, ll, true);
+                }
+            }
+        }
+        if !moved {
+            step = step.map(|s| s / 2.0);
+        }
+    }
+    let mut model = base.clone();
+    model.detect_size_px_50 = best.0.exp();
+    model.detect_log_sigma = best.1;
+    model.detect_max = best.2;
+    let rows: Vec<[f64; 3]> = cal
+        .span
+        .iter()
+        .filter(|b| b.detections >= 20)
+        .map(|b| {
+            let n = b.detections as f64;
+            let mean = b.ln_ratio_sum / n;
+            let var = (b.ln_ratio_sq_sum / n - mean * mean).max(0.0) * n / (n - 1.0);
+            [bin_size(b.span_px_min, b.span_px_max), mean.exp(), var.sqrt()]
+        })
+        .collect();
+    if !rows.is_empty() {
+        model.phi_ratio = rows;
+    }
+    let detections: u64 = cal.span.iter().map(|b| b.detections).sum();
+    if detections > 0 {
+        let sq: f64 = cal.span.iter().map(|b| b.centroid_err_sq_sum).sum();
+        model.centroid_sigma_px = (sq / (2.0 * detections as f64)).sqrt();
+    }
+    let detection = cal
+        .detection
+        .iter()
+        .filter(|b| b.frames > 0)
+        .map(|b| FitRow {
+            size_px_min: b.size_px_min,
+            size_px_max: b.size_px_max,
+            frames: b.frames,
+            rendered_rate: b.detected as f64 / b.frames as f64,
+            model_rate: model.detect_probability(bin_size(b.size_px_min, b.size_px_max)),
+        })
+        .collect();
+    Ok(Fit { model, detection, detections })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -338,9 +533,9 @@ mod tests {
     #[test]
     fn detection_probability_is_half_at_the_50_percent_size_and_grows() {
         let m = MeasurementModel::default();
-        assert!((m.detect_probability(m.detect_size_px_50) - 0.5).abs() < 1e-9);
+        assert!((m.detect_probability(m.detect_size_px_50) - 0.5 * m.detect_max).abs() < 1e-9);
         assert!(m.detect_probability(1.0) < 0.1);
-        assert!(m.detect_probability(6.0) > 0.99);
+        assert!(m.detect_probability(6.0) > 0.99 * m.detect_max);
         assert_eq!(m.detect_probability(0.0), 0.0);
     }
 
@@ -362,6 +557,33 @@ mod tests {
         assert!(MeasurementModel::default().check().is_none());
     }
 
+    #[test]
+    fn fit_recovers_a_known_probit() {
+        let truth =
+            MeasurementModel { detect_size_px_50: 3.0, detect_log_sigma: 0.4, detect_max: 0.85, ..Default::default() };
+        let mut cal = crate::vision::Calibration::default();
+        for b in &mut cal.detection {
+            let p = truth.detect_probability(bin_size(b.size_px_min, b.size_px_max));
+            b.frames = 10_000;
+            b.detected = (p * 10_000.0).round() as u64;
+        }
+        for b in &mut cal.span {
+            b.detections = 100;
+            b.ln_ratio_sum = 100.0 * 0.9f64.ln();
+            b.ln_ratio_sq_sum = 100.0 * (0.9f64.ln().powi(2) + 0.01);
+            b.centroid_err_sq_sum = 100.0 * 2.0 * 0.25;
+        }
+        let f = fit(&cal, &MeasurementModel::default()).unwrap();
+        assert!((f.model.detect_size_px_50 - 3.0).abs() < 0.03, "{}", f.model.detect_size_px_50);
+        assert!((f.model.detect_log_sigma - 0.4).abs() < 0.01, "{}", f.model.detect_log_sigma);
+        assert!((f.model.detect_max - 0.85).abs() < 0.005, "{}", f.model.detect_max);
+        assert!((f.model.phi_ratio[0][1] - 0.9).abs() < 1e-9);
+        assert!((f.model.phi_ratio[0][2] - 0.1).abs() < 2e-3);
+        assert!((f.model.centroid_sigma_px - 0.5).abs() < 1e-9);
+        assert!(f.model.check().is_none());
+        assert!(fit(&crate::vision::Calibration::default(), &MeasurementModel::default()).is_err());
+    }
+
     fn rig() -> Vec<Camera> {
         render::RigConfig::default().cameras().unwrap()
     }
@@ -381,8 +603,8 @@ mod tests {
     }
 
     /// The fraction of frames with a detection of an intruder dead ahead at this range.
-    fn detected_fraction(range_m: f64, frames: usize) -> f64 {
-        let model = MeasurementModel { detect_correlation_s: 0.0, ..Default::default() };
+    fn detected_fraction(range_m: f64, frames: usize, detect_max: f64) -> f64 {
+        let model = MeasurementModel { detect_correlation_s: 0.0, detect_max, ..Default::default() };
         let mut m = MeasuredCameras::new(
             rig(),
             Mesh::cessna172(11.0, 8.3),
@@ -392,11 +614,12 @@ mod tests {
             1000.0,
             10.0,
             1,
+            false,
         );
         let hits = (0..frames)
             .filter(|&i| {
                 let f = m.frame(i as f64 * 0.1, &own_at(0.0), &[intruder_at(range_m)]);
-                f.iter().any(|c| !c.detections.is_empty())
+                f.frames.iter().any(|c| !c.detections.is_empty())
             })
             .count();
         hits as f64 / frames as f64
@@ -404,8 +627,11 @@ mod tests {
 
     #[test]
     fn near_intruders_are_always_seen_far_ones_never() {
-        assert_eq!(detected_fraction(500.0, 50), 1.0);
-        assert_eq!(detected_fraction(20_000.0, 50), 0.0);
+        assert_eq!(detected_fraction(500.0, 50, 1.0), 1.0);
+        assert_eq!(detected_fraction(20_000.0, 50, 1.0), 0.0);
+        // The dropouts take their share however near.
+        let f = detected_fraction(500.0, 400, 0.8);
+        assert!((f - 0.8).abs() < 0.06, "{f}");
     }
 
     #[test]
@@ -422,8 +648,9 @@ mod tests {
             let size = 2.0 * (11.0 / (2.0 * r)).atan() * fx * (-ext * r).exp();
             if size > m.detect_size_px_50 { lo = r } else { hi = r }
         }
-        let f = detected_fraction(lo, 400);
-        assert!((f - 0.5).abs() < 0.08, "{f} of the frames at the 50 % range {lo:.0} m");
+        let f = detected_fraction(lo, 400, m.detect_max);
+        let want = 0.5 * m.detect_max;
+        assert!((f - want).abs() < 0.08, "{f} of the frames at the 50 % range {lo:.0} m, want {want}");
     }
 
     #[test]
@@ -438,8 +665,9 @@ mod tests {
                 1000.0,
                 10.0,
                 1,
+                false,
             );
-            m.frame(0.0, &own_at(0.0), &[intruder_at(800.0)])
+            m.frame(0.0, &own_at(0.0), &[intruder_at(800.0)]).frames
         };
         let (a, b) = (run(), run());
         let (da, db) = (&a[2].detections, &b[2].detections);

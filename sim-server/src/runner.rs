@@ -270,6 +270,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 origin.alt_m - scenario.scene.ground_alt_m,
                 scenario.vision.rate_hz,
                 intruders.len(),
+                scenario.vision.rotation.enabled,
             ))
         }
         false => None,
@@ -277,7 +278,10 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let vision_cfg = &scenario.vision;
     let mut vision_run = match (&recorder, &measured, vision_on) {
         (_, Some(m), true) => Some(VisionRun::new(m.cameras(), vision_cfg, &intruder_names)),
-        (Some(rec), None, true) => Some(VisionRun::new(rec.cameras(), vision_cfg, &intruder_names)),
+        (Some(rec), None, true) => Some(
+            VisionRun::new(rec.cameras(), vision_cfg, &intruder_names)
+                .with_snapshots(opts.out_dir.join("first-detection")),
+        ),
         _ => None,
     };
     let mut saa = vision_run
@@ -364,9 +368,11 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             if let (Some(m), Some(v)) = (&mut measured, &mut vision_run)
                 && m.due(t_s)
             {
-                let frames = m.frame(t_s, &truth, &intruder_truths);
+                let m = m.frame(t_s, &truth, &intruder_truths);
                 let ground = scenario.scene.ground_alt_m;
-                step = Some(v.process_measured(t, frames, &own_estimate, ground, &intruder_truths, &mut log)?);
+                let mut s = v.process_measured(t, m.frames, &own_estimate, ground, &intruder_truths, &mut log)?;
+                s.rotation = m.rotation;
+                step = Some(s);
             }
             if let (Some(step), Some(v)) = (step, &vision_run) {
                 if let Some(delta) = &step.rotation {
@@ -621,6 +627,11 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let path = opts.out_dir.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;
     std::fs::write(&path, text + "\n").map_err(|source| SimError::Io { path, source })?;
+    // The report is a view of the files just written: a failure to make it
+    // costs the run nothing.
+    if let Err(e) = crate::report::write_run_report(&opts.out_dir, &summary) {
+        tracing::warn!("report.html: {e}");
+    }
     Ok(summary)
 }
 

@@ -59,6 +59,11 @@ pub struct SuiteTable {
     /// Parameter sweeps: their cartesian product applies to every scenario.
     #[serde(default)]
     pub sweep: Vec<Sweep>,
+    /// The first K runs (with avoidance on, or the first equipage) run once
+    /// more at rendered fidelity, as references for measurement fidelity's
+    /// agreement (suite.json `metrics.agreement`); not counted in the metrics.
+    #[serde(default)]
+    pub rendered_sample: usize,
 }
 
 /// One swept scenario field: a dotted path (`intruder[0].encounter.speed_mps`) and its values.
@@ -109,6 +114,8 @@ pub struct RunSpec {
     pub avoidance: Option<bool>,
     pub fidelity: Option<Fidelity>,
     pub encounter: Option<usize>,
+    /// A rendered reference run (see `SuiteTable::rendered_sample`).
+    pub reference: bool,
 }
 
 /// A suite's identity and its run list.
@@ -336,10 +343,27 @@ impl Suite {
                             avoidance: *avoid,
                             fidelity,
                             encounter: *enc,
+                            reference: false,
                         });
                     }
                 }
             }
+        }
+        // References after every main run: the main runs' indices (and so the
+        // shards) do not depend on the sample's size.
+        let first_equipage = equipage.first().copied().flatten();
+        let sample: Vec<RunSpec> = runs
+            .iter()
+            .filter(|r| r.avoidance == first_equipage)
+            .take(table.rendered_sample)
+            .cloned()
+            .collect();
+        for mut r in sample {
+            r.index = runs.len();
+            r.id = format!("{:05}-{}-rendered", r.index, &r.id[6..]);
+            r.fidelity = Some(Fidelity::Rendered);
+            r.reference = true;
+            runs.push(r);
         }
         Ok(Self { name, description: table.description, source: source.to_owned(), runs })
     }
@@ -400,6 +424,7 @@ fn record_of(spec: &RunSpec, s: &Summary, scenario: &Scenario) -> RunRecord {
         simulated_s: s.simulated_s,
         telemetry_sha256: Some(s.telemetry_sha256.clone()),
         wall_s: s.wall_s,
+        reference: spec.reference,
     }
 }
 
@@ -431,6 +456,7 @@ fn error_record(spec: &RunSpec, message: String) -> RunRecord {
         simulated_s: 0.0,
         telemetry_sha256: None,
         wall_s: 0.0,
+        reference: spec.reference,
     }
 }
 
@@ -577,6 +603,9 @@ fn write_outputs(dir: &Path, report: &SuiteReport, records: &[RunRecord], junit:
     let p = dir.join("suite.json");
     let text = serde_json::to_string_pretty(report).map_err(|e| SuiteError::Invalid(e.to_string()))?;
     std::fs::write(&p, text + "\n").map_err(io(&p))?;
+    let p = dir.join("index.html");
+    std::fs::write(&p, crate::report::suite_report(&report.name, &report.description, &report.metrics, records))
+        .map_err(io(&p))?;
     if let Some(j) = junit {
         if let Some(parent) = j.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(io(parent))?;
@@ -758,6 +787,23 @@ pub fn human(report: &SuiteReport, records: &[RunRecord]) -> String {
     let d = &m.equipped.detection_range_m;
     if let (Some(p10), Some(med), Some(p90)) = (d.p10, d.median, d.p90) {
         s.push_str(&format!("detection    range p10/median/p90 {p10:.0} / {med:.0} / {p90:.0} m ({} runs)\n", d.n));
+    }
+    if let Some(a) = &m.agreement {
+        let d = &a.detection_range_rel_diff;
+        let sep = &a.min_separation_diff_m;
+        s.push_str(&format!(
+            "fidelity     {} encounters rendered vs measurement: NMAC agree {}/{}, well clear {}/{}, alert {}/{}; \
+             detection range (meas − rend)/rend median {}, min separation Δ median {}\n",
+            a.pairs,
+            a.nmac_agree,
+            a.pairs,
+            a.well_clear_agree,
+            a.pairs,
+            a.alert_agree,
+            a.pairs,
+            d.median.map_or("—".into(), |v| format!("{:+.0} %", v * 100.0)),
+            sep.median.map_or("—".into(), |v| format!("{v:+.0} m")),
+        ));
     }
     let failed: Vec<&RunRecord> = records.iter().filter(|r| !r.passed).collect();
     for r in failed.iter().take(20) {

@@ -168,7 +168,11 @@ impl Summary {
             Some(v) => {
                 let first = v.intruders.iter().filter_map(|i| Some((i.first_confirmed_range_m?, &i.name))).next();
                 s += &format!(
-                    "vision       {} camera frames, {} detections, {} confirmed tracks ({} false){}\n",
+                    "vision       {}{} camera frames, {} detections, {} confirmed tracks ({} false){}\n",
+                    match v.fidelity {
+                        crate::vision::Fidelity::Rendered => "",
+                        crate::vision::Fidelity::Measurement => "measurement fidelity: ",
+                    },
                     v.frames,
                     v.detections,
                     v.confirmed_tracks,

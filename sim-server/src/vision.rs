@@ -278,6 +278,8 @@ pub struct IntruderVision {
 /// The `vision` block of `summary.json`.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct VisionReport {
+    /// `rendered` or `measurement` (detections synthesised, no frames).
+    pub fidelity: Fidelity,
     pub cameras: Vec<String>,
     pub frames: u64,
     pub detections: u64,
@@ -418,6 +420,60 @@ pub struct VisionRun {
     times_ms: Vec<f64>,
     topics: Vec<&'static str>,
     rotation: Option<crate::camera_rotation::CameraRotation>,
+    snapshots: Option<Snapshots>,
+}
+
+/// Crops of the frames around the first confirmed track, for the run report.
+#[derive(Debug)]
+struct Snapshots {
+    dir: std::path::PathBuf,
+    /// Each camera's previous frame.
+    previous: Vec<Option<GrayImage>>,
+    /// After the first confirmation: (camera, centre px, box size px, times still to save).
+    pending: Option<(usize, [f64; 2], [f64; 2], Vec<f64>)>,
+    done: bool,
+}
+
+/// Writes a 4× crop of `img` around `centre` with the track's box drawn.
+fn save_crop(dir: &std::path::Path, name: &str, img: &GrayImage, centre: [f64; 2], size: [f64; 2]) {
+    const HALF: i64 = 48;
+    const ZOOM: u32 = 4;
+    let side = (2 * HALF) as u32 * ZOOM;
+    let mut out = image::RgbImage::new(side, side);
+    let (cx, cy) = (centre[0].round() as i64, centre[1].round() as i64);
+    for y in 0..side {
+        for x in 0..side {
+            let (sx, sy) = (cx - HALF + i64::from(x / ZOOM), cy - HALF + i64::from(y / ZOOM));
+            let v = if sx >= 0 && sy >= 0 && (sx as usize) < img.width && (sy as usize) < img.height {
+                img.get(sx as usize, sy as usize)
+            } else {
+                0
+            };
+            out.put_pixel(x, y, image::Rgb([v, v, v]));
+        }
+    }
+    // The box, 3 px outside the track's extent, in red.
+    let to_out = |v: f64, c: i64| ((v - (c - HALF) as f64) * f64::from(ZOOM)).round() as i64;
+    let (x0, x1) = (to_out(centre[0] - size[0] / 2.0 - 3.0, cx), to_out(centre[0] + size[0] / 2.0 + 3.0, cx));
+    let (y0, y1) = (to_out(centre[1] - size[1] / 2.0 - 3.0, cy), to_out(centre[1] + size[1] / 2.0 + 3.0, cy));
+    let mut put = |x: i64, y: i64| {
+        if x >= 0 && y >= 0 && (x as u32) < side && (y as u32) < side {
+            out.put_pixel(x as u32, y as u32, image::Rgb([230, 30, 30]));
+        }
+    };
+    for x in x0..=x1 {
+        put(x, y0);
+        put(x, y1);
+    }
+    for y in y0..=y1 {
+        put(x0, y);
+        put(x1, y);
+    }
+    if std::fs::create_dir_all(dir).is_ok()
+        && let Err(e) = out.save(dir.join(name))
+    {
+        tracing::warn!("first-detection frame {name}: {e}");
+    }
 }
 
 fn median(v: &mut [f64]) -> Option<f64> {
@@ -450,6 +506,7 @@ impl VisionRun {
         Self {
             pipelines,
             report: VisionReport {
+                fidelity: cfg.fidelity,
                 cameras: cameras.iter().map(|c| c.name.clone()).collect(),
                 intruders: intruder_names
                     .iter()
@@ -462,11 +519,20 @@ impl VisionRun {
             times_ms: Vec::new(),
             topics,
             // Rotation increments need images: none in measurement fidelity.
+            snapshots: None,
             rotation: match cfg.fidelity {
                 Fidelity::Rendered => crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
                 Fidelity::Measurement => None,
             },
         }
+    }
+
+    /// Saves crops of the frames around the first confirmed track into `dir`
+    /// (the frame before, the first confirmed, 0.5 s and 1 s after).
+    pub fn with_snapshots(mut self, dir: std::path::PathBuf) -> Self {
+        let previous = vec![None; self.pipelines.len()];
+        self.snapshots = Some(Snapshots { dir, previous, pending: None, done: false });
+        self
     }
 
     /// Runs every camera's frame through its pipeline; logs and scores the results.
@@ -508,9 +574,51 @@ impl VisionRun {
                 let own = own_est.as_ref().map(|o| (o.ned_from_cam, o.height_agl_m));
                 out.rotation = Some(rot.process(t, &img, own, truth_pose, log)?);
             }
+            let confirmed_before = self.first_confirmed_t_s().is_some();
             self.camera_done(k, t, &frame.truth, result, own_est.as_ref(), intruders, log, &mut out)?;
+            self.snapshot(k, t_s, confirmed_before, &img, out.cameras.last().map(|c| &c.result));
         }
         Ok(out)
+    }
+
+    fn snapshot(&mut self, k: usize, t_s: f64, confirmed_before: bool, img: &GrayImage, result: Option<&FrameResult>) {
+        let first_now = !confirmed_before && self.first_confirmed_t_s().is_some();
+        let Some(snap) = &mut self.snapshots else { return };
+        if first_now
+            && !snap.done
+            && let Some(tr) = result.and_then(|r| r.tracks.iter().find(|t| t.confirmed))
+        {
+            let (c, size) = (tr.position_px, tr.size_px);
+            if let Some(prev) = &snap.previous[k] {
+                save_crop(&snap.dir, &format!("1-t{:07.2}-before.png", t_s - 0.1), prev, c, size);
+            }
+            save_crop(&snap.dir, &format!("2-t{t_s:07.2}-first-confirmed.png"), img, c, size);
+            snap.pending = Some((k, c, size, vec![t_s + 0.5, t_s + 1.0]));
+            snap.done = true;
+        }
+        if let Some((cam, c, size, times)) = &mut snap.pending
+            && *cam == k
+            && times.first().is_some_and(|&at| t_s + 1e-6 >= at)
+        {
+            // Follow the track if it is still there.
+            let tr = result.and_then(|r| r.tracks.iter().filter(|t| t.confirmed).min_by(|a, b| {
+                let d = |t: &vision::TrackReport| (t.position_px[0] - c[0]).hypot(t.position_px[1] - c[1]);
+                d(a).total_cmp(&d(b))
+            }));
+            if let Some(tr) = tr {
+                (*c, *size) = (tr.position_px, tr.size_px);
+            }
+            let n = 5 - times.len();
+            save_crop(&snap.dir, &format!("{n}-t{t_s:07.2}-after.png"), img, *c, *size);
+            times.remove(0);
+        }
+        if snap.pending.as_ref().is_some_and(|p| p.3.is_empty()) {
+            snap.pending = None;
+        }
+        // The previous frames are needed only until the first confirmation.
+        if !snap.done {
+            snap.previous[k] = Some(img.clone());
+        }
     }
 
     /// Measurement fidelity: every camera's synthesised detections through

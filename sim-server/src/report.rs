@@ -1,0 +1,512 @@
+//! HTML reports, one self-contained file each (inline SVG plots by the
+//! `plotters` crate, images as data URIs): per run from its telemetry and
+//! summary; per suite from its records and metrics. Viewable offline.
+
+use crate::campaign::{CampaignMetrics, Histogram, Proportion, RunRecord};
+use crate::summary::Summary;
+use crate::telemetry::LogContents;
+use plotters::prelude::*;
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+const W: u32 = 640;
+const H: u32 = 360;
+const INTRUDER_COLOURS: [RGBColor; 4] = [RED, RGBColor(230, 120, 0), MAGENTA, RGBColor(0, 150, 0)];
+
+#[derive(Deserialize)]
+struct OwnPoint {
+    t_s: f64,
+    pos_ned_m: [f64; 3],
+}
+
+#[derive(Deserialize)]
+struct IntruderPoint {
+    pos_ned_m: [f64; 3],
+}
+
+#[derive(Deserialize)]
+struct Intruders {
+    intruders: Vec<IntruderPoint>,
+}
+
+#[derive(Deserialize)]
+struct SepSample {
+    horizontal_m: f64,
+    vertical_m: f64,
+}
+
+#[derive(Deserialize)]
+struct Seps {
+    intruders: Vec<SepSample>,
+}
+
+#[derive(Deserialize)]
+struct Estimate {
+    id: u32,
+    position_ned_m: [f64; 3],
+    range_sigma_m: f64,
+}
+
+#[derive(Deserialize)]
+struct Estimates {
+    estimates: Vec<Estimate>,
+}
+
+#[derive(Deserialize)]
+struct VisionFrame {
+    tracks: Vec<VisionTrack>,
+}
+
+#[derive(Deserialize)]
+struct VisionTrack {
+    confirmed: bool,
+}
+
+type Series = Vec<(f64, f64)>;
+
+fn ns_to_s(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+fn bounds(points: impl Iterator<Item = (f64, f64)>) -> Option<((f64, f64), (f64, f64))> {
+    let mut b = ((f64::INFINITY, f64::NEG_INFINITY), (f64::INFINITY, f64::NEG_INFINITY));
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        b.0 = (b.0.0.min(x), b.0.1.max(x));
+        b.1 = (b.1.0.min(y), b.1.1.max(y));
+    }
+    (b.0.0.is_finite() && b.1.0.is_finite()).then_some(b)
+}
+
+/// Pads a range by 5 % (and to a minimum width).
+fn padded((lo, hi): (f64, f64), min_width: f64) -> std::ops::Range<f64> {
+    let w = (hi - lo).max(min_width);
+    let mid = 0.5 * (lo + hi);
+    (mid - 0.55 * w)..(mid + 0.55 * w)
+}
+
+/// A line chart: named series (and dashed horizontal reference lines) → SVG.
+fn line_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, RGBColor, Series)],
+    refs: &[(String, f64)],
+    equal_aspect: bool,
+) -> String {
+    let Some((xr, yr)) = bounds(series.iter().flat_map(|s| s.2.iter().copied())) else {
+        return format!("<p>{title}: no data</p>");
+    };
+    let yr = refs.iter().fold(yr, |(lo, hi), r| (lo.min(r.1), hi.max(r.1)));
+    let (mut xr, mut yr) = (padded(xr, 1.0), padded(yr, 1.0));
+    if equal_aspect {
+        // Same metres per pixel on both axes (a top view must not distort the geometry).
+        let plot_w = f64::from(W - 80);
+        let plot_h = f64::from(H - 70);
+        let scale = ((xr.end - xr.start) / plot_w).max((yr.end - yr.start) / plot_h);
+        let (cx, cy) = (0.5 * (xr.start + xr.end), 0.5 * (yr.start + yr.end));
+        xr = (cx - scale * plot_w / 2.0)..(cx + scale * plot_w / 2.0);
+        yr = (cy - scale * plot_h / 2.0)..(cy + scale * plot_h / 2.0);
+    }
+    let mut svg = String::new();
+    let drawn = (|| -> Result<(), Box<dyn std::error::Error + '_>> {
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(xr.clone(), yr.clone())?;
+        chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw()?;
+        for (name, y) in refs {
+            let c = BLACK.mix(0.5);
+            chart
+                .draw_series(DashedLineSeries::new([(xr.start, *y), (xr.end, *y)], 6, 4, c.stroke_width(1)))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c));
+        }
+        // In reverse: the first series (the own aircraft) ends on top.
+        for (name, colour, pts) in series.iter().rev() {
+            let c = *colour;
+            let drawn = chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+            if !name.is_empty() {
+                drawn.label(name.as_str()).legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));
+            }
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.3)).draw()?;
+        root.present()?;
+        Ok(())
+    })();
+    match drawn {
+        Ok(()) => svg,
+        Err(e) => format!("<p>{title}: {e}</p>"),
+    }
+}
+
+/// A histogram (counts per fixed bin) → SVG.
+fn histogram_chart(title: &str, x_label: &str, h: &Histogram) -> String {
+    let (Some(first), Some(last)) = (h.bins.first(), h.bins.last()) else {
+        return format!("<p>{title}: no data</p>");
+    };
+    let x = first.0..(last.0 + h.bin_width);
+    let top = h.bins.iter().map(|b| b.1).max().unwrap_or(1) as f64 * 1.1;
+    let mut svg = String::new();
+    let drawn = (|| -> Result<(), Box<dyn std::error::Error + '_>> {
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(x, 0.0..top)?;
+        chart.configure_mesh().x_desc(x_label).y_desc("runs").draw()?;
+        chart.draw_series(h.bins.iter().map(|&(start, n)| {
+            Rectangle::new([(start, 0.0), (start + h.bin_width * 0.95, n as f64)], BLUE.mix(0.6).filled())
+        }))?;
+        root.present()?;
+        Ok(())
+    })();
+    match drawn {
+        Ok(()) => svg,
+        Err(e) => format!("<p>{title}: {e}</p>"),
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn opt(v: Option<f64>, unit: &str, digits: usize) -> String {
+    v.map_or("—".into(), |v| format!("{v:.digits$} {unit}"))
+}
+
+const STYLE: &str = "<style>body{font-family:sans-serif;max-width:1320px;margin:1em auto;color:#222}\
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}\
+.fail{color:#b00;font-weight:bold}.pass{color:#070}.grid{display:flex;flex-wrap:wrap;gap:8px}\
+figure{margin:0}figcaption{font-size:90%}</style>";
+
+/// The per-run report: what happened, from the run's telemetry and summary.
+pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path>) -> String {
+    let mut own: Vec<OwnPoint> = Vec::new();
+    let mut intr: Vec<(f64, Vec<[f64; 3]>)> = Vec::new();
+    let mut seps: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
+    let mut est: Vec<(f64, Vec<Estimate>)> = Vec::new();
+    let mut confirmed: Series = Vec::new();
+    for m in &log.messages {
+        let t = ns_to_s(m.log_time_ns);
+        match m.topic.as_str() {
+            "/own/truth" => {
+                if let Ok(p) = serde_json::from_slice::<OwnPoint>(&m.data) {
+                    own.push(p);
+                }
+            }
+            "/intruders/truth" => {
+                if let Ok(p) = serde_json::from_slice::<Intruders>(&m.data) {
+                    intr.push((t, p.intruders.into_iter().map(|i| i.pos_ned_m).collect()));
+                }
+            }
+            "/separation" => {
+                if let Ok(p) = serde_json::from_slice::<Seps>(&m.data) {
+                    seps.push((t, p.intruders.into_iter().map(|s| (s.horizontal_m, s.vertical_m)).collect()));
+                }
+            }
+            "/saa/estimates" => {
+                if let Ok(p) = serde_json::from_slice::<Estimates>(&m.data) {
+                    est.push((t, p.estimates));
+                }
+            }
+            topic if topic.starts_with("/vision/") => {
+                if let Ok(f) = serde_json::from_slice::<VisionFrame>(&m.data) {
+                    let n = f.tracks.iter().filter(|t| t.confirmed).count();
+                    if n > 0 {
+                        confirmed.push((t, n as f64));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    // Decimate the 120 Hz truth to ~10 Hz for the plots.
+    let every = 12;
+    let names: Vec<&str> = summary.intruders.iter().map(|s| s.intruder.as_str()).collect();
+    let n_intr = names.len();
+    let own_top: Series = own.iter().step_by(every).map(|p| (p.pos_ned_m[1], p.pos_ned_m[0])).collect();
+    let own_alt: Series = own.iter().step_by(every).map(|p| (p.t_s, -p.pos_ned_m[2])).collect();
+    let mut top = vec![("own".to_owned(), BLUE, own_top)];
+    let mut side = vec![("own".to_owned(), BLUE, own_alt)];
+    let mut horiz = Vec::new();
+    let mut vert = Vec::new();
+    for (k, name) in names.iter().enumerate() {
+        let c = INTRUDER_COLOURS[k % INTRUDER_COLOURS.len()];
+        let pts = intr.iter().step_by(every).filter_map(|(t, v)| v.get(k).map(|p| (*t, *p)));
+        let (tp, sp): (Series, Series) = pts.map(|(t, p)| ((p[1], p[0]), (t, -p[2]))).unzip();
+        top.push((name.to_string(), c, tp));
+        side.push((name.to_string(), c, sp));
+        let s = seps.iter().step_by(every).filter_map(|(t, v)| v.get(k).map(|s| (*t, *s)));
+        let (h, v): (Series, Series) = s.map(|(t, (h, v))| ((t, h), (t, v))).unzip();
+        horiz.push((format!("{name} horizontal"), c, h));
+        vert.push((format!("{name} vertical"), c, v));
+    }
+    // Estimated range (and its ±σ) against the true range, per filter.
+    let true_range = |t: f64, k: usize| -> Option<f64> {
+        let i = intr.partition_point(|(ti, _)| *ti < t - 1e-9);
+        let o = own.partition_point(|p| p.t_s < t - 1e-9);
+        let (ip, op) = (intr.get(i)?.1.get(k)?, own.get(o)?);
+        let d = [ip[0] - op.pos_ned_m[0], ip[1] - op.pos_ned_m[1], ip[2] - op.pos_ned_m[2]];
+        Some((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+    };
+    let mut by_filter: std::collections::BTreeMap<u32, (Series, Series, Series)> = Default::default();
+    for (t, es) in &est {
+        for e in es {
+            let r = e.position_ned_m.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let f = by_filter.entry(e.id).or_default();
+            f.0.push((*t, r));
+            f.1.push((*t, r + e.range_sigma_m));
+            f.2.push((*t, (r - e.range_sigma_m).max(0.0)));
+        }
+    }
+    let mut range_series = Vec::new();
+    for k in 0..n_intr {
+        let c = INTRUDER_COLOURS[k % INTRUDER_COLOURS.len()];
+        let t0 = est.iter().find(|e| !e.1.is_empty()).map_or(0.0, |e| e.0 - 5.0);
+        let truth: Series = intr
+            .iter()
+            .step_by(every)
+            .filter(|(t, _)| *t >= t0)
+            .filter_map(|(t, _)| Some((*t, true_range(*t, k)?)))
+            .collect();
+        range_series.push((format!("{} true", names[k]), c, truth));
+    }
+    for (id, (r, hi, lo)) in by_filter {
+        range_series.push((format!("filter {id}"), BLACK, r));
+        range_series.push((format!("filter {id} ±σ"), RGBColor(150, 150, 150), hi));
+        range_series.push((String::new(), RGBColor(150, 150, 150), lo));
+    }
+    let crit_h = [("NMAC 500 ft".to_owned(), 152.4), ("well clear 2000 ft".to_owned(), 609.6)];
+    let crit_v = [("NMAC 100 ft".to_owned(), 30.48), ("well clear 250 ft".to_owned(), 76.2)];
+
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{} — saa-sim run</title>{STYLE}</head><body>",
+        esc(&summary.scenario)
+    );
+    let verdict = if summary.pass.passed { "<span class=pass>PASS</span>" } else { "<span class=fail>FAIL</span>" };
+    let _ = write!(h, "<h1>{} {verdict}</h1>", esc(&summary.scenario));
+    let fidelity = summary.vision.as_ref().map_or("vision off".into(), |v| v.fidelity.to_string());
+    let saa = summary.saa.as_ref();
+    let rows = [
+        ("seed", summary.seed.to_string()),
+        ("fidelity", fidelity.clone()),
+        ("simulated", format!("{:.1} s in {:.1} s wall ({:.1}× real time)", summary.simulated_s, summary.wall_s, summary.real_time_factor)),
+        ("min 3-D / horizontal / vertical separation", format!(
+            "{} / {} / {}",
+            opt(summary.min_separation_3d_m, "m", 0),
+            opt(summary.min_separation_horizontal_m, "m", 0),
+            opt(summary.min_separation_vertical_m, "m", 0)
+        )),
+        ("NMAC / well clear lost", format!("{} / {}", summary.nmac, summary.well_clear_lost)),
+        ("first confirmed track", format!(
+            "{} at {}",
+            opt(summary.first_detection_t_s, "s", 1),
+            opt(summary.first_detection_range_m, "m", 0)
+        )),
+        ("avoidance", match saa {
+            Some(s) if s.avoidance_enabled => format!(
+                "on; decision {} ({} after the first track)",
+                opt(s.first_avoid_t_s, "s", 1),
+                opt(s.detection_to_decision_s, "s", 1)
+            ),
+            Some(_) => "off (estimated and assessed only)".into(),
+            None => "—".into(),
+        }),
+        ("failures", if summary.pass.failures.is_empty() { "none".into() } else { esc(&summary.pass.failures.join("; ")) }),
+        ("telemetry sha256", summary.telemetry_sha256.clone()),
+    ];
+    h.push_str("<table>");
+    for (k, v) in rows {
+        let _ = write!(h, "<tr><th>{k}</th><td>{v}</td></tr>");
+    }
+    h.push_str("</table>");
+    if let Some(s) = saa {
+        for m in &s.manoeuvres {
+            let _ = write!(
+                h,
+                "<p>manoeuvre {:.1}…{} s: course {:+.0}°, altitude {:+.0} m (predicted separation {:.2} vs {:.2} straight, × well clear)</p>",
+                m.start_t_s,
+                m.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
+                m.course_change_deg,
+                m.altitude_change_m,
+                m.predicted_separation,
+                m.straight_separation
+            );
+        }
+    }
+    h.push_str("<div class=grid>");
+    h.push_str(&line_chart("Top view", "east, m", "north, m", &top, &[], true));
+    h.push_str(&line_chart("Side view", "t, s", "altitude above the origin, m", &side, &[], false));
+    h.push_str(&line_chart("Horizontal separation", "t, s", "m", &horiz, &crit_h, false));
+    h.push_str(&line_chart("Vertical separation", "t, s", "m", &vert, &crit_v, false));
+    if est.iter().any(|e| !e.1.is_empty()) {
+        h.push_str(&line_chart("Range: estimate ±σ and truth", "t, s", "m", &range_series, &[], false));
+    }
+    if !confirmed.is_empty() {
+        let s = vec![("confirmed tracks per camera frame".to_owned(), BLUE, confirmed)];
+        h.push_str(&line_chart("Detection", "t, s", "tracks", &s, &[], false));
+    }
+    h.push_str("</div>");
+    match frames_dir.filter(|d| d.is_dir()) {
+        Some(d) => {
+            h.push_str("<h2>Frames around the first confirmed detection</h2><div class=grid>");
+            let mut files: Vec<_> = std::fs::read_dir(d)
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "png"))
+                .collect();
+            files.sort();
+            for f in files {
+                if let Ok(bytes) = std::fs::read(&f) {
+                    use base64::Engine;
+                    let b64 = base64::engine::general_purpose::STANDARD.encode(bytes);
+                    let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                    let _ = write!(
+                        h,
+                        "<figure><img src=\"data:image/png;base64,{b64}\" width=\"376\"><figcaption>{}</figcaption></figure>",
+                        esc(&name)
+                    );
+                }
+            }
+            h.push_str("</div>");
+        }
+        None if fidelity == "measurement" => {
+            h.push_str("<p>Measurement fidelity: no camera frames were rendered in this run.</p>");
+        }
+        None => {}
+    }
+    h.push_str("</body></html>\n");
+    h
+}
+
+fn fmt_prop(p: &Proportion) -> String {
+    match (p.p, p.ci95) {
+        (Some(v), Some([lo, hi])) => format!("{}/{} = {v:.3} [{lo:.3}, {hi:.3}]", p.count, p.n),
+        _ => "—".into(),
+    }
+}
+
+/// The suite's index: metrics with intervals, histograms, every run with a link to its report.
+pub fn suite_report(name: &str, description: &str, m: &CampaignMetrics, records: &[RunRecord]) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{} — saa-sim suite</title>{STYLE}</head><body>",
+        esc(name)
+    );
+    let _ = write!(h, "<h1>Suite {}</h1><p>{}</p>", esc(name), esc(description));
+    let _ = write!(
+        h,
+        "<p>{} runs: {} passed, {} failed, {} errors.</p><table><tr><th></th><th>equipped</th><th>unequipped</th></tr>",
+        m.runs, m.passed, m.failed, m.errors
+    );
+    let rows: [(&str, String, String); 5] = [
+        ("runs", m.equipped.runs.to_string(), m.unequipped.runs.to_string()),
+        ("P(NMAC) [95 %]", fmt_prop(&m.equipped.nmac), fmt_prop(&m.unequipped.nmac)),
+        ("P(well-clear loss)", fmt_prop(&m.equipped.well_clear_loss), fmt_prop(&m.unequipped.well_clear_loss)),
+        ("alert rate", fmt_prop(&m.equipped.alert), fmt_prop(&m.unequipped.alert)),
+        (
+            "detection range median (p10…p90)",
+            sample(&m.equipped.detection_range_m),
+            sample(&m.unequipped.detection_range_m),
+        ),
+    ];
+    for (k, a, b) in rows {
+        let _ = write!(h, "<tr><th>{k}</th><td>{a}</td><td>{b}</td></tr>");
+    }
+    h.push_str("</table>");
+    if m.paired_encounters > 0 {
+        let rr = &m.risk_ratio;
+        let _ = write!(
+            h,
+            "<p><b>Risk ratio</b> P(NMAC | equipped) / P(NMAC | unequipped) = {} {} over {} paired encounters \
+             ({} NMACs resolved, {} induced; {}).</p>",
+            rr.ratio.map_or("—".into(), |r| format!("{r:.3}")),
+            rr.ci95.map_or(String::new(), |[a, b]| format!("[{a:.3}, {b:.3}] 95 %")),
+            m.paired_encounters,
+            m.nmac_resolved,
+            m.nmac_induced,
+            esc(&rr.method)
+        );
+    }
+    if let Some(a) = &m.agreement {
+        let _ = write!(
+            h,
+            "<h2>Measurement vs rendered fidelity</h2><p>{} encounters run both ways: NMAC agrees in {}, well-clear \
+             loss in {}, alert in {}; first-detection range (measurement − rendered)/rendered median {}, minimum \
+             separation difference median {}.</p><table><tr><th>encounter</th><th>detection range, m (rendered / \
+             measurement)</th><th>min separation, m</th><th>NMAC</th><th>well clear lost</th></tr>",
+            a.pairs,
+            a.nmac_agree,
+            a.well_clear_agree,
+            a.alert_agree,
+            a.detection_range_rel_diff.median.map_or("—".into(), |v| format!("{:+.0} %", v * 100.0)),
+            a.min_separation_diff_m.median.map_or("—".into(), |v| format!("{v:+.0} m"))
+        );
+        let o = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.0}"));
+        for r in &a.rows {
+            let _ = write!(
+                h,
+                "<tr><td>{}</td><td>{} / {}</td><td>{} / {}</td><td>{} / {}</td><td>{} / {}</td></tr>",
+                esc(&r.group),
+                o(r.detection_range_m[0]),
+                o(r.detection_range_m[1]),
+                o(r.min_separation_3d_m[0]),
+                o(r.min_separation_3d_m[1]),
+                r.nmac[0],
+                r.nmac[1],
+                r.well_clear_lost[0],
+                r.well_clear_lost[1]
+            );
+        }
+        h.push_str("</table>");
+    }
+    h.push_str("<div class=grid>");
+    h.push_str(&histogram_chart("First-detection range", "m", &m.detection_range_histogram_m));
+    h.push_str(&histogram_chart("Minimum 3-D separation", "m", &m.min_separation_histogram_m));
+    h.push_str("</div><h2>Runs</h2><table><tr><th>#</th><th>run</th><th>verdict</th><th>NMAC</th><th>well clear lost</th><th>min 3-D, m</th><th>detection range, m</th><th>failures</th></tr>");
+    for r in records {
+        let verdict = if r.passed { "<span class=pass>pass</span>" } else { "<span class=fail>FAIL</span>" };
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td><a href=\"runs/{}/report.html\">{}</a></td><td>{verdict}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            r.index,
+            esc(&r.id),
+            esc(&r.id),
+            r.nmac,
+            r.well_clear_lost,
+            r.min_separation_3d_m.map_or("—".into(), |v| format!("{v:.0}")),
+            r.first_detection_range_m.map_or("—".into(), |v| format!("{v:.0}")),
+            esc(&r.failures.join("; "))
+        );
+    }
+    h.push_str("</table></body></html>\n");
+    h
+}
+
+fn sample(s: &crate::campaign::Sample) -> String {
+    match (s.median, s.p10, s.p90) {
+        (Some(m), Some(a), Some(b)) => format!("{m:.0} ({a:.0}…{b:.0}), n = {}", s.n),
+        _ => "—".into(),
+    }
+}
+
+/// Writes `report.html` beside a run's summary, from its telemetry.
+pub fn write_run_report(out_dir: &Path, summary: &Summary) -> crate::Result<()> {
+    let log = crate::telemetry::read_log(&out_dir.join("telemetry.mcap"))?;
+    let frames = out_dir.join("first-detection");
+    let html = run_report(summary, &log, Some(&frames));
+    let p = out_dir.join("report.html");
+    std::fs::write(&p, html).map_err(|source| crate::SimError::Io { path: p, source })
+}
