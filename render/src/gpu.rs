@@ -3,9 +3,9 @@
 //! GPU, Mesa lavapipe, llvmpipe).
 
 use crate::camera::{BodyPose, Camera, ColorMode};
+use crate::clouds::{CLOUD_TEXEL_M, CloudLayer};
 use crate::mesh::{Mesh, Vertex};
 use crate::scene::{EARTH_RADIUS_M, SceneConfig};
-use crate::clouds::{CLOUD_TEXEL_M, CloudLayer};
 use crate::textures::{self, CLOUD_SIZE, MipChain, TERRAIN_SIZE};
 use crate::truth::{self, FrameTruth, IntruderPose, PoseTruth};
 use crate::{Frame, RenderError};

@@ -292,6 +292,22 @@ impl Mesh {
     }
 
     /// Radius of the sphere about the body origin holding the mesh, m.
+    /// The silhouette's area seen along `view_dir_body` (unit, body frame),
+    /// m²: half the sum of every face's projected area, exact for a closed
+    /// convex mesh and close for ours (overlaps counted twice are small).
+    pub fn silhouette_area_m2(&self, view_dir_body: &Vector3<f64>) -> f64 {
+        let v = |k: usize| {
+            let p = self.vertices[k].position;
+            Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+        };
+        let mut sum = 0.0;
+        for t in (0..self.vertices.len() / 3).map(|i| 3 * i) {
+            let (a, b, c) = (v(t), v(t + 1), v(t + 2));
+            sum += (b - a).cross(&(c - a)).dot(view_dir_body).abs() / 2.0;
+        }
+        sum / 2.0
+    }
+
     pub fn radius_m(&self) -> f64 {
         self.hull_points.iter().map(|p| p.norm()).fold(0.0, f64::max)
     }
@@ -315,6 +331,17 @@ fn bounds(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn silhouettes_of_the_c172_are_what_its_shape_says() {
+        let m = Mesh::cessna172(11.0, 8.3);
+        let from_front = m.silhouette_area_m2(&Vector3::x());
+        let from_side = m.silhouette_area_m2(&Vector3::y());
+        let from_above = m.silhouette_area_m2(&Vector3::z());
+        // Plan view: the wing (~11 m × 1.5 m) dominates; the front is a thin wing and the fuselage disc.
+        assert!(from_above > 12.0 && from_above < 30.0, "{from_above}");
+        assert!(from_front > 1.0 && from_front < from_side && from_side < from_above, "{from_front} {from_side}");
+    }
 
     #[test]
     fn cessna_has_the_true_dimensions() {

@@ -58,6 +58,9 @@ pub struct IntruderFrameTruth {
     pub bbox_px: Option<[f64; 4]>,
     /// Eq 3.8: φ = 2 atan(b / 2‖x_cam‖).
     pub subtended_angle_rad: f64,
+    /// The mesh's silhouette area on the image, px² (from the view direction
+    /// and range; no occlusion by the image border).
+    pub silhouette_area_px: f64,
     /// In front of the camera and overlapping the image.
     pub in_view: bool,
     /// The line of sight hits the ground first.
@@ -186,6 +189,10 @@ pub fn intruder_truth(
     let d_ned = (intr.position_ned_m - pose.position_ned_m) / range.max(1e-9);
     let occluded = ground_hit_m(&d_ned, h_agl_m).is_some_and(|t| t < range);
     let in_view = p_cam.z > 0.0 && overlaps;
+    // Camera → intruder in the intruder's body frame.
+    let view_body = placement.cam_from_body.transpose() * (p_cam / range.max(1e-9));
+    let px_per_m = camera.intrinsics.fx / range.max(1e-9);
+    let silhouette_area_px = mesh.silhouette_area_m2(&view_body) * px_per_m * px_per_m;
     IntruderFrameTruth {
         name: intr.name.clone(),
         range_m: range,
@@ -194,6 +201,7 @@ pub fn intruder_truth(
         wingtips_px: wingtips,
         bbox_px: placement.bbox_px,
         subtended_angle_rad: 2.0 * (intr.wingspan_m / (2.0 * range)).atan(),
+        silhouette_area_px,
         in_view,
         occluded_by_ground: occluded,
         cloud_transmittance,

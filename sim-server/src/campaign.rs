@@ -86,7 +86,7 @@ pub struct RiskRatio {
 pub fn risk_ratio(equipped: &Proportion, unequipped: &Proportion) -> RiskRatio {
     let method = "Katz log interval, +0.5 per cell when a cell is zero".to_owned();
     let (a, n1, c, n2) = (equipped.count as f64, equipped.n as f64, unequipped.count as f64, unequipped.n as f64);
-    if n1 == 0.0 || n2 == 0.0 || c == 0.0 && a == 0.0 {
+    if n1 == 0.0 || n2 == 0.0 || (c == 0.0 && a == 0.0) {
         return RiskRatio { ratio: None, ci95: None, method };
     }
     let ratio = (c > 0.0).then(|| (a / n1) / (c / n2));
@@ -202,7 +202,11 @@ impl Histogram {
 /// The `metrics` block of suite.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CampaignMetrics {
+    /// Runs behind the metrics (the rendered references not counted).
     pub runs: usize,
+    /// Rendered reference runs (`agreement`).
+    pub references: usize,
+    /// Verdicts over every run, references included.
     pub passed: usize,
     pub failed: usize,
     /// Runs that could not start or died.
@@ -254,9 +258,9 @@ fn agreement(records: &[RunRecord]) -> Option<Agreement> {
         .iter()
         .filter(|r| r.reference && r.error.is_none())
         .filter_map(|rend| {
-            let meas = records
-                .iter()
-                .find(|m| !m.reference && m.error.is_none() && m.group == rend.group && m.avoidance == rend.avoidance)?;
+            let meas = records.iter().find(|m| {
+                !m.reference && m.error.is_none() && m.group == rend.group && m.avoidance == rend.avoidance
+            })?;
             Some(AgreementRow {
                 group: rend.group.clone(),
                 avoidance: rend.avoidance,
@@ -308,9 +312,10 @@ pub fn compute(all: &[RunRecord]) -> CampaignMetrics {
     let pairs: Vec<(&RunRecord, &RunRecord)> = by_group.values().filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
     CampaignMetrics {
         runs: records.len(),
-        passed: records.iter().filter(|r| r.passed).count(),
-        failed: records.iter().filter(|r| !r.passed).count(),
-        errors: records.len() - ok.len(),
+        references: all.len() - records.len(),
+        passed: all.iter().filter(|r| r.passed).count(),
+        failed: all.iter().filter(|r| !r.passed).count(),
+        errors: all.iter().filter(|r| r.error.is_some()).count(),
         risk_ratio: risk_ratio(&eq.nmac, &un.nmac),
         equipped: eq,
         unequipped: un,

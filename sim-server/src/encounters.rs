@@ -206,8 +206,7 @@ impl EncounterDistributions {
                 return bad(f, format!("must be 0…1, got {v}"));
             }
         }
-        if self.sky_shares.iter().any(|s| !(s.is_finite() && *s >= 0.0)) || self.sky_shares.iter().sum::<f64>() <= 0.0
-        {
+        if self.sky_shares.iter().any(|s| !(s.is_finite() && *s >= 0.0)) || self.sky_shares.iter().sum::<f64>() <= 0.0 {
             return bad("sky_shares", "three non-negative shares, not all zero".into());
         }
         if !(-10.0..=90.0).contains(&self.sun_elevation_deg[0]) || !(-10.0..=90.0).contains(&self.sun_elevation_deg[1])
@@ -254,10 +253,9 @@ impl EncounterSet {
         let total: f64 = d.sky_shares.iter().sum();
         let pick = rng.random::<f64>() * total;
         let vmd = match Normal::new(0.0, d.vertical_miss_sigma_m.max(1e-9)) {
-            Ok(n) => (0..64)
-                .map(|_| n.sample(&mut rng))
-                .find(|v: &f64| v.abs() <= d.vertical_miss_max_m)
-                .unwrap_or(0.0),
+            Ok(n) => {
+                (0..64).map(|_| n.sample(&mut rng)).find(|v: &f64| v.abs() <= d.vertical_miss_max_m).unwrap_or(0.0)
+            }
             Err(_) => 0.0,
         };
         let vmd = if d.vertical_miss_sigma_m == 0.0 { 0.0 } else { vmd };

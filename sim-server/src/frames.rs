@@ -241,7 +241,7 @@ impl FrameRecorder {
                     };
                     // Pixels depend on the adapter (GPU vs CPU rasteriser); the
                     // fingerprint covers the analytic truth, not the image bytes.
-                    log.write_unhashed(topic, t, &msg)?;
+                    log.write_foxglove(topic, crate::foxglove::COMPRESSED_IMAGE, t, &msg)?;
                 }
                 if self.written.is_empty() {
                     self.written.push("telemetry".into());

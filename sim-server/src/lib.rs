@@ -4,12 +4,13 @@
 //! The `saa-sim` binary (src/main.rs) is its command line.
 
 pub mod attitude_experiment;
-pub mod campaign;
 pub mod camera_rotation;
+pub mod campaign;
 pub mod clock;
 pub mod detect;
 pub mod encounters;
 pub mod error;
+pub mod foxglove;
 pub mod frames;
 pub mod intruder;
 pub mod measured;

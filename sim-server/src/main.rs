@@ -398,7 +398,11 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             }
             let cal = cal.ok_or_else(|| anyhow::anyhow!("no summary had calibration data"))?;
             let fit = sim_server::measured::fit(&cal, &Default::default()).map_err(anyhow::Error::msg)?;
-            println!("# {} summaries, {} detections; paste into a scenario or keep as the default", summaries.len(), fit.detections);
+            println!(
+                "# {} summaries, {} detections; paste into a scenario or keep as the default",
+                summaries.len(),
+                fit.detections
+            );
             println!("[vision.measurement]");
             println!("detect_size_px_50 = {:.3}", fit.model.detect_size_px_50);
             println!("detect_log_sigma = {:.3}", fit.model.detect_log_sigma);

@@ -8,8 +8,8 @@
 //! Per camera frame and intruder: the intruder's projection through the same
 //! camera model and mesh as the renderer (field of view, ground occlusion,
 //! the cloud layer's transmittance, haze), then
-//! - detection when the *apparent size* (wingspan in pixels × the contrast
-//!   left after haze and cloud) beats a threshold that wanders log-normally
+//! - detection when the *apparent size* (√ of the silhouette's area in
+//!   pixels × the contrast left after haze and cloud) beats a threshold that wanders log-normally
 //!   with a correlation time: P(detect) = Φ(ln(size / size₅₀) / σ) per frame,
 //!   with runs of hits and misses like a real detector near its limit;
 //! - the centroid with Gaussian pixel noise;
@@ -154,7 +154,8 @@ impl MeasurementModel {
 pub fn normal_cdf(x: f64) -> f64 {
     let z = x.abs() / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.327_591_1 * z);
-    let poly = t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let poly =
+        t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
     let erf = 1.0 - poly * (-z * z).exp();
     if x >= 0.0 { 0.5 * (1.0 + erf) } else { 0.5 * (1.0 - erf) }
 }
@@ -196,6 +197,7 @@ pub struct MeasuredStep {
 }
 
 impl MeasuredCameras {
+    #[allow(clippy::too_many_arguments)] // each is one independent input of the synthesis
     pub fn new(
         cameras: Vec<Camera>,
         mesh: Mesh,
@@ -215,7 +217,9 @@ impl MeasuredCameras {
             .flatten();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d65_6173_7572_6564); // "measured"
         let wander = (0..cameras.len())
-            .map(|_| (0..intruders).map(|_| [StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng)]).collect())
+            .map(|_| {
+                (0..intruders).map(|_| [StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng)]).collect()
+            })
             .collect();
         Self {
             clouds: CloudLayer::new(scene, seed),
@@ -321,10 +325,11 @@ impl MeasuredCameras {
     }
 }
 
-/// The apparent size that decides detection: the wingspan in pixels times
-/// the contrast left after haze and cloud.
-pub fn apparent_size_px(t: &truth::IntruderFrameTruth, fx: f64) -> f64 {
-    t.subtended_angle_rad * fx * (1.0 - t.haze) * t.cloud_transmittance
+/// The apparent size that decides detection: the side of a square with the
+/// silhouette's area, px (a nose-on intruder, all thin wing, is harder to see
+/// than one showing its side), times the contrast left after haze and cloud.
+pub fn apparent_size_px(t: &truth::IntruderFrameTruth) -> f64 {
+    t.silhouette_area_px.max(0.0).sqrt() * (1.0 - t.haze) * t.cloud_transmittance
 }
 
 /// One intruder's detection in one frame, if it is detected.
@@ -340,7 +345,7 @@ fn synthesise(
         return None;
     }
     let fx = cam.intrinsics.fx;
-    let size = apparent_size_px(t, fx);
+    let size = apparent_size_px(t);
     // Detected when the size beats the wandering threshold size₅₀·exp(σ w).
     if size <= 0.0 || (size / model.detect_size_px_50).ln() < model.detect_log_sigma * wander {
         return None;
@@ -350,10 +355,7 @@ fn synthesise(
         return None;
     }
     let mut gauss = || -> f64 { StandardNormal.sample(&mut *rng) };
-    let c = [
-        centroid[0] + model.centroid_sigma_px * gauss(),
-        centroid[1] + model.centroid_sigma_px * gauss(),
-    ];
+    let c = [centroid[0] + model.centroid_sigma_px * gauss(), centroid[1] + model.centroid_sigma_px * gauss()];
     let true_span_px = t.subtended_angle_rad * fx;
     let (ratio, sigma_ln) = model.phi_ratio_at(true_span_px);
     let span_px = (true_span_px * ratio * (sigma_ln * gauss()).exp()).round().max(1.0);
@@ -369,7 +371,8 @@ fn synthesise(
     let bb = t.bbox_px.unwrap_or([c[0] - span_px / 2.0, c[1] - 0.5, c[0] + span_px / 2.0, c[1] + 0.5]);
     let clip = |v: f64, hi: f64| v.round().clamp(0.0, hi - 1.0) as u32;
     let bbox_px = [clip(bb[0], w), clip(bb[1], h), clip(bb[2], w), clip(bb[3], h)];
-    let at_image_border = bbox_px[0] == 0 || bbox_px[1] == 0 || bbox_px[2] + 1 >= cam.width || bbox_px[3] + 1 >= cam.height;
+    let at_image_border =
+        bbox_px[0] == 0 || bbox_px[1] == 0 || bbox_px[2] + 1 >= cam.width || bbox_px[3] + 1 >= cam.height;
     let bw = (bbox_px[2] - bbox_px[0] + 1) as usize;
     let bh = (bbox_px[3] - bbox_px[1] + 1) as usize;
     let margin = 20usize;
@@ -636,17 +639,25 @@ mod tests {
 
     #[test]
     fn the_detection_rate_follows_the_model_near_its_limit() {
-        // The range at which the apparent size is size₅₀ gives half the frames.
-        let cam = &rig()[2];
-        let fx = cam.intrinsics.fx;
+        // The range at which the apparent size is size₅₀ gives half (× detect_max) the frames.
         let m = MeasurementModel::default();
-        let ext = SceneConfig::default().extinction_per_m();
-        // Solve 11 fx / r · exp(−ext r) = size₅₀ by bisection.
+        let mut cams = MeasuredCameras::new(
+            rig(),
+            Mesh::cessna172(11.0, 8.3),
+            &SceneConfig::default(),
+            m.clone(),
+            1,
+            1000.0,
+            10.0,
+            1,
+            false,
+        );
+        let mut size_at =
+            |r: f64| apparent_size_px(&cams.frame(0.0, &own_at(0.0), &[intruder_at(r)]).frames[2].truth.intruders[0]);
         let (mut lo, mut hi) = (100.0_f64, 20_000.0_f64);
-        for _ in 0..60 {
+        for _ in 0..50 {
             let r = 0.5 * (lo + hi);
-            let size = 2.0 * (11.0 / (2.0 * r)).atan() * fx * (-ext * r).exp();
-            if size > m.detect_size_px_50 { lo = r } else { hi = r }
+            if size_at(r) > m.detect_size_px_50 { lo = r } else { hi = r }
         }
         let f = detected_fraction(lo, 400, m.detect_max);
         let want = 0.5 * m.detect_max;

@@ -131,7 +131,9 @@ fn line_chart(
             let c = *colour;
             let drawn = chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
             if !name.is_empty() {
-                drawn.label(name.as_str()).legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));
+                drawn
+                    .label(name.as_str())
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));
             }
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.3)).draw()?;
@@ -300,29 +302,43 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     let rows = [
         ("seed", summary.seed.to_string()),
         ("fidelity", fidelity.clone()),
-        ("simulated", format!("{:.1} s in {:.1} s wall ({:.1}× real time)", summary.simulated_s, summary.wall_s, summary.real_time_factor)),
-        ("min 3-D / horizontal / vertical separation", format!(
-            "{} / {} / {}",
-            opt(summary.min_separation_3d_m, "m", 0),
-            opt(summary.min_separation_horizontal_m, "m", 0),
-            opt(summary.min_separation_vertical_m, "m", 0)
-        )),
-        ("NMAC / well clear lost", format!("{} / {}", summary.nmac, summary.well_clear_lost)),
-        ("first confirmed track", format!(
-            "{} at {}",
-            opt(summary.first_detection_t_s, "s", 1),
-            opt(summary.first_detection_range_m, "m", 0)
-        )),
-        ("avoidance", match saa {
-            Some(s) if s.avoidance_enabled => format!(
-                "on; decision {} ({} after the first track)",
-                opt(s.first_avoid_t_s, "s", 1),
-                opt(s.detection_to_decision_s, "s", 1)
+        (
+            "simulated",
+            format!(
+                "{:.1} s in {:.1} s wall ({:.1}× real time)",
+                summary.simulated_s, summary.wall_s, summary.real_time_factor
             ),
-            Some(_) => "off (estimated and assessed only)".into(),
-            None => "—".into(),
-        }),
-        ("failures", if summary.pass.failures.is_empty() { "none".into() } else { esc(&summary.pass.failures.join("; ")) }),
+        ),
+        (
+            "min 3-D / horizontal / vertical separation",
+            format!(
+                "{} / {} / {}",
+                opt(summary.min_separation_3d_m, "m", 0),
+                opt(summary.min_separation_horizontal_m, "m", 0),
+                opt(summary.min_separation_vertical_m, "m", 0)
+            ),
+        ),
+        ("NMAC / well clear lost", format!("{} / {}", summary.nmac, summary.well_clear_lost)),
+        (
+            "first confirmed track",
+            format!("{} at {}", opt(summary.first_detection_t_s, "s", 1), opt(summary.first_detection_range_m, "m", 0)),
+        ),
+        (
+            "avoidance",
+            match saa {
+                Some(s) if s.avoidance_enabled => format!(
+                    "on; decision {} ({} after the first track)",
+                    opt(s.first_avoid_t_s, "s", 1),
+                    opt(s.detection_to_decision_s, "s", 1)
+                ),
+                Some(_) => "off (estimated and assessed only)".into(),
+                None => "—".into(),
+            },
+        ),
+        (
+            "failures",
+            if summary.pass.failures.is_empty() { "none".into() } else { esc(&summary.pass.failures.join("; ")) },
+        ),
         ("telemetry sha256", summary.telemetry_sha256.clone()),
     ];
     h.push_str("<table>");

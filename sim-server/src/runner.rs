@@ -14,13 +14,13 @@ use crate::clock::Clock;
 use crate::error::{Result, SimError};
 use crate::frames::{FrameRecorder, FrameRequest};
 use crate::intruder::Intruder;
+use crate::measured::MeasuredCameras;
 use crate::metrics::{Separation, SeparationSample};
 use crate::own_aircraft::{OwnAircraft, OwnTruth};
 use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use crate::measured::MeasuredCameras;
 use crate::vision::{Fidelity, OwnEstimator, VisionRun};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
@@ -259,8 +259,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let mut measured = match measurement {
         true => {
             let cameras = scenario.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
-            let mesh = crate::frames::intruder_mesh(scenario, scenario_path)
-                .map_err(|m| located("render.model", m))?;
+            let mesh = crate::frames::intruder_mesh(scenario, scenario_path).map_err(|m| located("render.model", m))?;
             Some(MeasuredCameras::new(
                 cameras,
                 mesh,
@@ -296,6 +295,8 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let mut pitot = Pitot::new(sensors.pitot.clone(), seed);
     let mut gps = Gps::new(sensors.gps.clone(), seed, frame);
 
+    // Foxglove's views of the truth at 10 Hz.
+    let foxglove_every = u64::from((fdm_group.hz / 10).max(1));
     let end_tick = clock.ticks_for(scenario.duration_s);
     // The run ends on an FDM tick: round the duration to whole FDM steps.
     let end_tick = end_tick - end_tick % fdm_group.period_ticks();
@@ -353,6 +354,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             if !intruders.is_empty() {
                 log.write("/intruders/truth", t, &Intruders { intruders: &intruder_truths })?;
                 log.write("/separation", t, &Separations { intruders: &seps })?;
+            }
+            if fdm_step.is_multiple_of(foxglove_every) {
+                write_foxglove(&mut log, t, &truth, &intruder_truths)?;
             }
             let mut step = None;
             if let Some(rec) = &mut recorder {
@@ -633,6 +637,49 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         tracing::warn!("report.html: {e}");
     }
     Ok(summary)
+}
+
+/// The own and intruder poses, the own position fix and the transform tree
+/// in Foxglove's schemas (unhashed: views of the hashed truth).
+fn write_foxglove(
+    log: &mut Telemetry,
+    t: saa_types::SimTime,
+    own: &OwnTruth,
+    intruders: &[crate::intruder::IntruderTruth],
+) -> Result<()> {
+    use crate::foxglove::{self as fg, Time};
+    let timestamp = Time::from_nanos(t.nanos());
+    let pose = fg::pose_enu(own.pos_ned_m, own.euler_rad);
+    log.write_foxglove(
+        "/foxglove/own/pose",
+        fg::POSE_IN_FRAME,
+        t,
+        &fg::PoseInFrame { timestamp, frame_id: "world", pose },
+    )?;
+    let tf = fg::FrameTransform {
+        timestamp,
+        parent_frame_id: "world",
+        child_frame_id: "own",
+        translation: pose.position,
+        rotation: pose.orientation,
+    };
+    log.write_foxglove("/foxglove/tf", fg::FRAME_TRANSFORM, t, &tf)?;
+    let fix = fg::LocationFix {
+        timestamp,
+        frame_id: "own",
+        latitude: own.lat_deg,
+        longitude: own.lon_deg,
+        altitude: own.alt_m,
+        position_covariance: [0.0; 9],
+        position_covariance_type: 0,
+    };
+    log.write_foxglove("/foxglove/own/location", fg::LOCATION_FIX, t, &fix)?;
+    if !intruders.is_empty() {
+        let poses = intruders.iter().map(|i| fg::pose_enu(i.pos_ned_m, i.euler_rad)).collect();
+        let msg = fg::PosesInFrame { timestamp, frame_id: "world", poses };
+        log.write_foxglove("/foxglove/intruders/poses", fg::POSES_IN_FRAME, t, &msg)?;
+    }
+    Ok(())
 }
 
 fn progress_bar(visible: bool, end_tick: u64, base_hz: u32) -> indicatif::ProgressBar {

@@ -352,12 +352,8 @@ impl Suite {
         // References after every main run: the main runs' indices (and so the
         // shards) do not depend on the sample's size.
         let first_equipage = equipage.first().copied().flatten();
-        let sample: Vec<RunSpec> = runs
-            .iter()
-            .filter(|r| r.avoidance == first_equipage)
-            .take(table.rendered_sample)
-            .cloned()
-            .collect();
+        let sample: Vec<RunSpec> =
+            runs.iter().filter(|r| r.avoidance == first_equipage).take(table.rendered_sample).cloned().collect();
         for mut r in sample {
             r.index = runs.len();
             r.id = format!("{:05}-{}-rendered", r.index, &r.id[6..]);
@@ -684,8 +680,7 @@ pub fn read_result(dir: &Path) -> Result<(SuiteReport, Vec<RunRecord>)> {
     let mut records = Vec::new();
     for (k, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         records.push(
-            serde_json::from_str(line)
-                .map_err(|e| SuiteError::Invalid(format!("{}:{}: {e}", p.display(), k + 1)))?,
+            serde_json::from_str(line).map_err(|e| SuiteError::Invalid(format!("{}:{}: {e}", p.display(), k + 1)))?,
         );
     }
     Ok((report, records))
@@ -752,10 +747,11 @@ pub fn human(report: &SuiteReport, records: &[RunRecord]) -> String {
     let m = &report.metrics;
     let mut s = String::new();
     let shard = report.shard.map_or(String::new(), |[i, n]| format!(", shard {i}/{n}"));
+    let refs = if m.references > 0 { format!(", {} of them rendered references", m.references) } else { String::new() };
     s.push_str(&format!(
-        "suite        {} ({} of {} runs{shard}{})\n",
+        "suite        {} ({} of {} runs{refs}{shard}{})\n",
         report.name,
-        m.runs,
+        records.len(),
         report.total_runs,
         if report.complete { "" } else { ", incomplete" }
     ));
@@ -841,7 +837,8 @@ mod tests {
 
     #[test]
     fn junit_escapes_and_counts() {
-        let rec = |i: usize, passed: bool, error: Option<&str>| RunRecord {
+        let rec = |i: usize, passed: bool, error: Option<&str>| {
+            RunRecord {
             passed,
             error: error.map(String::from),
             failures: if passed { vec![] } else { vec!["NMAC <\"&\">".into()] },
@@ -849,6 +846,7 @@ mod tests {
                 r#"{{"index":{i},"id":"r{i}","scenario":"s","group":"g","seed":1,"avoidance":true,"fidelity":"measurement","encounter":null,"passed":true,"failures":[],"error":null,"nmac":false,"well_clear_lost":false,"alerted":false,"avoided":false,"min_separation_3d_m":null,"min_separation_horizontal_m":null,"min_separation_vertical_m":null,"first_detection_t_s":null,"first_detection_range_m":null,"detection_to_decision_s":null,"range_rel_error_10s":null,"range_rel_error_20s":null,"simulated_s":1.0,"telemetry_sha256":null,"wall_s":0.5}}"#
             ))
             .unwrap()
+        }
         };
         let records = vec![rec(0, true, None), rec(1, false, None), rec(2, false, Some("boom"))];
         let report = SuiteReport {

@@ -89,14 +89,35 @@ impl Telemetry {
             .map_err(mcap_err)
     }
 
-    /// The channel of a topic, made on first use.
+    /// The channel of a topic, made on first use (schemaless JSON).
     fn channel(&mut self, topic: &'static str) -> Result<u16> {
+        self.channel_with_schema(topic, None)
+    }
+
+    /// The channel of a topic, with a named JSON schema (Foxglove's well-known schemas).
+    fn channel_with_schema(&mut self, topic: &'static str, schema: Option<&str>) -> Result<u16> {
         if let Some(id) = self.channels.get(topic) {
             return Ok(*id);
         }
-        let id = self.writer.add_channel(0, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        let schema_id = match schema.and_then(|n| Some((n, crate::foxglove::schema(n)?))) {
+            Some((name, text)) => self.writer.add_schema(name, "jsonschema", text.as_bytes()).map_err(mcap_err)?,
+            None => 0,
+        };
+        let id = self.writer.add_channel(schema_id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
         self.channels.insert(topic, id);
         Ok(id)
+    }
+
+    /// An unhashed message on a channel with a Foxglove schema.
+    pub fn write_foxglove<T: Serialize>(
+        &mut self,
+        topic: &'static str,
+        schema: &str,
+        t: SimTime,
+        message: &T,
+    ) -> Result<()> {
+        self.channel_with_schema(topic, Some(schema))?;
+        self.write_unhashed(topic, t, message)
     }
 
     /// Writes one JSON message on `topic` stamped with simulation time `t`.

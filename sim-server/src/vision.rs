@@ -297,8 +297,12 @@ pub struct VisionReport {
     pub calibration: Calibration,
 }
 
-/// Upper edges of the apparent-size bins, px (the last bin is open).
-const SIZE_EDGES_PX: [f64; 16] = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0, 40.0, 80.0];
+/// Upper edges of the apparent-size bins, px (the last bin is open): fine
+/// below 2 px, where detection sets in.
+const SIZE_EDGES_PX: [f64; 24] = [
+    0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0,
+    40.0, 80.0,
+];
 /// Upper edges of the true-span bins, px.
 const SPAN_EDGES_PX: [f64; 12] = [1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0, 64.0, 128.0];
 
@@ -429,10 +433,13 @@ struct Snapshots {
     dir: std::path::PathBuf,
     /// Each camera's previous frame.
     previous: Vec<Option<GrayImage>>,
-    /// After the first confirmation: (camera, centre px, box size px, times still to save).
-    pending: Option<(usize, [f64; 2], [f64; 2], Vec<f64>)>,
+    /// After the first confirmation, the crops still to save.
+    pending: Option<PendingCrops>,
     done: bool,
 }
+
+/// (camera, centre px, box size px, times still to save).
+type PendingCrops = (usize, [f64; 2], [f64; 2], Vec<f64>);
 
 /// Writes a 4× crop of `img` around `centre` with the track's box drawn.
 fn save_crop(dir: &std::path::Path, name: &str, img: &GrayImage, centre: [f64; 2], size: [f64; 2]) {
@@ -601,10 +608,12 @@ impl VisionRun {
             && times.first().is_some_and(|&at| t_s + 1e-6 >= at)
         {
             // Follow the track if it is still there.
-            let tr = result.and_then(|r| r.tracks.iter().filter(|t| t.confirmed).min_by(|a, b| {
-                let d = |t: &vision::TrackReport| (t.position_px[0] - c[0]).hypot(t.position_px[1] - c[1]);
-                d(a).total_cmp(&d(b))
-            }));
+            let tr = result.and_then(|r| {
+                r.tracks.iter().filter(|t| t.confirmed).min_by(|a, b| {
+                    let d = |t: &vision::TrackReport| (t.position_px[0] - c[0]).hypot(t.position_px[1] - c[1]);
+                    d(a).total_cmp(&d(b))
+                })
+            });
             if let Some(tr) = tr {
                 (*c, *size) = (tr.position_px, tr.size_px);
             }
@@ -720,13 +729,16 @@ fn score(
     let fx = truth.intrinsics.fx;
     for it in &truth.intruders {
         let on_image = it.centroid_px.is_some_and(|c| {
-            c[0] >= -0.5 && c[1] >= -0.5 && c[0] <= f64::from(truth.width) - 0.5 && c[1] <= f64::from(truth.height) - 0.5
+            c[0] >= -0.5
+                && c[1] >= -0.5
+                && c[0] <= f64::from(truth.width) - 0.5
+                && c[1] <= f64::from(truth.height) - 0.5
         });
         if !(it.visible && on_image) {
             continue;
         }
         let hit = result.detections.iter().find(|d| on(d.detection.bbox_px.map(f64::from), it));
-        report.calibration.add_frame(crate::measured::apparent_size_px(it, fx), hit.is_some());
+        report.calibration.add_frame(crate::measured::apparent_size_px(it), hit.is_some());
         if let (Some(d), Some(c)) = (hit, it.centroid_px) {
             let measured_span_px = d.measurement.subtended_angle_rad * fx;
             let e = (d.detection.centroid_px[0] - c[0]).hypot(d.detection.centroid_px[1] - c[1]);

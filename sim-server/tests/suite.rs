@@ -198,14 +198,8 @@ fn measurement_fidelity_is_deterministic_and_flies_the_avoidance() {
     let tmp = tempfile::tempdir().unwrap();
     let run = |name: &str| {
         let out = tmp.path().join(name);
-        let o = saa_sim(&[
-            "run",
-            "scenarios/head-on.toml",
-            "--fidelity",
-            "measurement",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o =
+            saa_sim(&["run", "scenarios/head-on.toml", "--fidelity", "measurement", "--out", out.to_str().unwrap()]);
         assert!(o.status.success(), "{}", text(&o));
         json(&out.join("summary.json"))
     };

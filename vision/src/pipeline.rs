@@ -166,7 +166,12 @@ impl CameraPipeline {
     /// Detections that come from elsewhere than this pipeline's detector (the
     /// measurement-fidelity model synthesises them from the true geometry):
     /// ego-motion compensation, tracking, measurement and α as in `process`.
-    pub fn process_detections(&mut self, detections: Vec<Detection>, t_s: f64, own: Option<&OwnEstimate>) -> FrameResult {
+    pub fn process_detections(
+        &mut self,
+        detections: Vec<Detection>,
+        t_s: f64,
+        own: Option<&OwnEstimate>,
+    ) -> FrameResult {
         let dt_s = self.last.map_or(0.1, |(t, _)| (t_s - t).max(1e-3));
         let ned_from_cam = own.map(|o| o.ned_from_cam);
         self.compensate_ego_motion(ned_from_cam);
