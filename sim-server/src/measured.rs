@@ -65,10 +65,12 @@ impl Default for MeasurementModel {
         // Fitted to the rendered chain on the standard encounter set
         // (`saa-sim calibrate`, 7 rendered runs, 1366 detections; docs/suites.md).
         Self {
-            detect_size_px_50: 2.365,
-            detect_log_sigma: 0.239,
-            detect_max: 0.876,
-            detect_correlation_s: 1.0,
+            detect_size_px_50: 0.528,
+            detect_log_sigma: 0.173,
+            detect_max: 0.889,
+            // Not identifiable from per-frame sums: of 0, 0.2 and 0.5 s, the
+            // value whose first-confirmation ranges match the rendered set best.
+            detect_correlation_s: 0.0,
             centroid_sigma_px: 0.218,
             phi_ratio: vec![
                 [2.45, 0.491, 0.572],
@@ -537,7 +539,7 @@ mod tests {
     fn detection_probability_is_half_at_the_50_percent_size_and_grows() {
         let m = MeasurementModel::default();
         assert!((m.detect_probability(m.detect_size_px_50) - 0.5 * m.detect_max).abs() < 1e-9);
-        assert!(m.detect_probability(1.0) < 0.1);
+        assert!(m.detect_probability(0.3) < 0.01);
         assert!(m.detect_probability(6.0) > 0.99 * m.detect_max);
         assert_eq!(m.detect_probability(0.0), 0.0);
     }
