@@ -191,15 +191,7 @@ impl FrameRecorder {
     ) -> Result<Vec<Frame>> {
         let t_s = t.seconds();
         let pose = BodyPose::from_euler(Vector3::from(own.pos_ned_m), own.euler_rad);
-        let poses: Vec<IntruderPose> = intruders
-            .iter()
-            .map(|i| IntruderPose {
-                name: i.name.clone(),
-                position_ned_m: Vector3::from(i.pos_ned_m),
-                euler_rad: i.euler_rad,
-                wingspan_m: i.wingspan_m,
-            })
-            .collect();
+        let poses: Vec<IntruderPose> = intruders.iter().map(IntruderTruth::render_pose).collect();
         let mut frames = self
             .renderer
             .render(&self.cameras, &pose, &poses, t_s)

@@ -29,6 +29,18 @@ pub struct IntruderTruth {
     pub wingspan_m: f64,
 }
 
+impl IntruderTruth {
+    /// Where the renderer (and measurement fidelity's projection) places it.
+    pub fn render_pose(&self) -> render::IntruderPose {
+        render::IntruderPose {
+            name: self.name.clone(),
+            position_ned_m: nalgebra::Vector3::from(self.pos_ned_m),
+            euler_rad: self.euler_rad,
+            wingspan_m: self.wingspan_m,
+        }
+    }
+}
+
 impl Intruder {
     pub fn new(
         name: String,

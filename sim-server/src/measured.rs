@@ -259,15 +259,7 @@ impl MeasuredCameras {
             _ => 0.0,
         };
         let body = BodyPose::from_euler(Vector3::from(own.pos_ned_m), own.euler_rad);
-        let poses: Vec<IntruderPose> = intruders
-            .iter()
-            .map(|i| IntruderPose {
-                name: i.name.clone(),
-                position_ned_m: Vector3::from(i.pos_ned_m),
-                euler_rad: i.euler_rad,
-                wingspan_m: i.wingspan_m,
-            })
-            .collect();
+        let poses: Vec<IntruderPose> = intruders.iter().map(IntruderTruth::render_pose).collect();
         let mut out = Vec::with_capacity(self.cameras.len());
         for (k, cam) in self.cameras.iter().enumerate() {
             let pose = cam.pose(&body);

@@ -348,16 +348,7 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     h.push_str("</table>");
     if let Some(s) = saa {
         for m in &s.manoeuvres {
-            let _ = write!(
-                h,
-                "<p>manoeuvre {:.1}…{} s: course {:+.0}°, altitude {:+.0} m (predicted separation {:.2} vs {:.2} straight, × well clear)</p>",
-                m.start_t_s,
-                m.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
-                m.course_change_deg,
-                m.altitude_change_m,
-                m.predicted_separation,
-                m.straight_separation
-            );
+            let _ = write!(h, "<p>manoeuvre {}</p>", esc(&m.describe()));
         }
     }
     h.push_str("<div class=grid>");

@@ -131,6 +131,21 @@ pub struct ManoeuvreRecord {
     pub straight_separation: f64,
 }
 
+impl ManoeuvreRecord {
+    /// "t = a…b s: course …, altitude … (predicted separation …)", for the summaries.
+    pub fn describe(&self) -> String {
+        format!(
+            "t = {:.1}…{} s: course {:+.0}°, altitude {:+.0} m (predicted separation {:.2} vs {:.2} straight, × well clear)",
+            self.start_t_s,
+            self.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
+            self.course_change_deg,
+            self.altitude_change_m,
+            self.predicted_separation,
+            self.straight_separation
+        )
+    }
+}
+
 #[derive(Debug, Default)]
 struct Scoring {
     range_err: Vec<f64>,

@@ -221,15 +221,7 @@ impl Summary {
                     .unwrap_or_default()
             );
             for m in &a.manoeuvres {
-                s += &format!(
-                    "manoeuvre    t = {:.1}…{} s: course {:+.0}°, altitude {:+.0} m (predicted separation {:.2} vs {:.2} straight, × well clear)\n",
-                    m.start_t_s,
-                    m.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
-                    m.course_change_deg,
-                    m.altitude_change_m,
-                    m.predicted_separation,
-                    m.straight_separation
-                );
+                s += &format!("manoeuvre    {}\n", m.describe());
             }
         }
         s += &format!("telemetry    {} ({} messages)\n", self.telemetry.path.display(), self.telemetry.messages);
