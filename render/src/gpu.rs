@@ -7,7 +7,7 @@ use crate::clouds::{CLOUD_TEXEL_M, CloudLayer};
 use crate::mesh::{Mesh, Vertex};
 use crate::scene::{EARTH_RADIUS_M, SceneConfig};
 use crate::textures::{self, CLOUD_SIZE, MipChain, TERRAIN_SIZE};
-use crate::truth::{self, FrameTruth, IntruderPose, PoseTruth};
+use crate::truth::{self, FrameTruth, IntruderPose};
 use crate::{Frame, RenderError};
 use nalgebra::Vector3;
 use std::collections::HashMap;
@@ -600,20 +600,7 @@ impl Renderer {
             }
         }
 
-        let truth = FrameTruth {
-            camera: cam.name.clone(),
-            t_s,
-            width: cam.width,
-            height: cam.height,
-            intrinsics: cam.intrinsics,
-            pose: PoseTruth {
-                position_ned_m: pose.position_ned_m.into(),
-                cam_from_ned: [0, 1, 2].map(|r| [0, 1, 2].map(|c| pose.cam_from_ned[(r, c)])),
-            },
-            height_agl_m: h_agl,
-            horizon: truth::horizon(cam, &pose, h_agl),
-            intruders: truths,
-        };
+        let truth = FrameTruth::new(cam, &pose, t_s, h_agl, truths);
         (truth, tiles)
     }
 

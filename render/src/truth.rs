@@ -89,6 +89,32 @@ pub struct FrameTruth {
     pub intruders: Vec<IntruderFrameTruth>,
 }
 
+impl FrameTruth {
+    /// One camera's truth at `t_s`: its pose, height, horizon and the intruders' truths.
+    pub fn new(
+        camera: &Camera,
+        pose: &CameraPose,
+        t_s: f64,
+        height_agl_m: f64,
+        intruders: Vec<IntruderFrameTruth>,
+    ) -> Self {
+        Self {
+            camera: camera.name.clone(),
+            t_s,
+            width: camera.width,
+            height: camera.height,
+            intrinsics: camera.intrinsics,
+            pose: PoseTruth {
+                position_ned_m: pose.position_ned_m.into(),
+                cam_from_ned: [0, 1, 2].map(|r| [0, 1, 2].map(|c| pose.cam_from_ned[(r, c)])),
+            },
+            height_agl_m,
+            horizon: horizon(camera, pose, height_agl_m),
+            intruders,
+        }
+    }
+}
+
 /// Distance along a unit NED ray to a sphere of radius R below a point `h`
 /// above it (the numerically stable root), if the ray hits it.
 pub fn ground_hit_m(d_ned: &Vector3<f64>, h_m: f64) -> Option<f64> {

@@ -27,7 +27,7 @@ use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use render::truth::{self, FrameTruth, IntruderPose, PoseTruth};
+use render::truth::{self, FrameTruth, IntruderPose};
 use render::{BodyPose, Camera, CloudLayer, Mesh, SceneConfig};
 use serde::{Deserialize, Serialize};
 use vision::{Detection, Polarity, Rect};
@@ -282,23 +282,7 @@ impl MeasuredCameras {
                 }
                 truths.push(t);
             }
-            out.push(MeasuredFrame {
-                truth: FrameTruth {
-                    camera: cam.name.clone(),
-                    t_s,
-                    width: cam.width,
-                    height: cam.height,
-                    intrinsics: cam.intrinsics,
-                    pose: PoseTruth {
-                        position_ned_m: pose.position_ned_m.into(),
-                        cam_from_ned: std::array::from_fn(|r| std::array::from_fn(|c| pose.cam_from_ned[(r, c)])),
-                    },
-                    height_agl_m: h_agl,
-                    horizon: truth::horizon(cam, &pose, h_agl),
-                    intruders: truths,
-                },
-                detections,
-            });
+            out.push(MeasuredFrame { truth: FrameTruth::new(cam, &pose, t_s, h_agl, truths), detections });
         }
         let rotation = self.rotation_camera.map(|k| {
             let cam = &self.cameras[k];

@@ -65,6 +65,15 @@ struct VisionTrack {
 
 type Series = Vec<(f64, f64)>;
 
+/// Index of a per-FDM-step topic in the decimation counters.
+fn topic_slot(topic: &str) -> usize {
+    match topic {
+        "/own/truth" => 0,
+        "/intruders/truth" => 1,
+        _ => 2,
+    }
+}
+
 fn ns_to_s(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -83,6 +92,24 @@ fn padded((lo, hi): (f64, f64), min_width: f64) -> std::ops::Range<f64> {
     let w = (hi - lo).max(min_width);
     let mid = 0.5 * (lo + hi);
     (mid - 0.55 * w)..(mid + 0.55 * w)
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// One SVG figure on a white ground; a drawing error becomes a line of text.
+fn figure(title: &str, draw: impl FnOnce(&Area<'_>) -> Result<(), Box<dyn std::error::Error>>) -> String {
+    let mut svg = String::new();
+    let drawn = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        draw(&root)?;
+        root.present()?;
+        Ok(())
+    })();
+    match drawn {
+        Ok(()) => svg,
+        Err(e) => format!("<p>{title}: {e}</p>"),
+    }
 }
 
 /// A line chart: named series (and dashed horizontal reference lines) → SVG.
@@ -108,11 +135,8 @@ fn line_chart(
         xr = (cx - scale * plot_w / 2.0)..(cx + scale * plot_w / 2.0);
         yr = (cy - scale * plot_h / 2.0)..(cy + scale * plot_h / 2.0);
     }
-    let mut svg = String::new();
-    let drawn = (|| -> Result<(), Box<dyn std::error::Error + '_>> {
-        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
+    figure(title, |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(35)
@@ -137,13 +161,8 @@ fn line_chart(
             }
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.3)).draw()?;
-        root.present()?;
         Ok(())
-    })();
-    match drawn {
-        Ok(()) => svg,
-        Err(e) => format!("<p>{title}: {e}</p>"),
-    }
+    })
 }
 
 /// A histogram (counts per fixed bin) → SVG.
@@ -153,11 +172,8 @@ fn histogram_chart(title: &str, x_label: &str, h: &Histogram) -> String {
     };
     let x = first.0..(last.0 + h.bin_width);
     let top = h.bins.iter().map(|b| b.1).max().unwrap_or(1) as f64 * 1.1;
-    let mut svg = String::new();
-    let drawn = (|| -> Result<(), Box<dyn std::error::Error + '_>> {
-        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
+    figure(title, |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(35)
@@ -167,13 +183,8 @@ fn histogram_chart(title: &str, x_label: &str, h: &Histogram) -> String {
         chart.draw_series(h.bins.iter().map(|&(start, n)| {
             Rectangle::new([(start, 0.0), (start + h.bin_width * 0.95, n as f64)], BLUE.mix(0.6).filled())
         }))?;
-        root.present()?;
         Ok(())
-    })();
-    match drawn {
-        Ok(()) => svg,
-        Err(e) => format!("<p>{title}: {e}</p>"),
-    }
+    })
 }
 
 fn esc(s: &str) -> String {
@@ -196,9 +207,18 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     let mut seps: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
     let mut est: Vec<(f64, Vec<Estimate>)> = Vec::new();
     let mut confirmed: Series = Vec::new();
+    // The per-FDM-step topics are plotted at ~10 Hz: only every 12th message
+    // of each is decoded (most of a log is these, at 120 Hz).
+    let every = 12;
+    let mut seen = [0usize; 3];
+    let mut keep = |k: usize| {
+        seen[k] += 1;
+        (seen[k] - 1).is_multiple_of(every)
+    };
     for m in &log.messages {
         let t = ns_to_s(m.log_time_ns);
         match m.topic.as_str() {
+            "/own/truth" | "/intruders/truth" | "/separation" if !keep(topic_slot(&m.topic)) => {}
             "/own/truth" => {
                 if let Ok(p) = serde_json::from_slice::<OwnPoint>(&m.data) {
                     own.push(p);
@@ -230,23 +250,21 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
             _ => {}
         }
     }
-    // Decimate the 120 Hz truth to ~10 Hz for the plots.
-    let every = 12;
     let names: Vec<&str> = summary.intruders.iter().map(|s| s.intruder.as_str()).collect();
     let n_intr = names.len();
-    let own_top: Series = own.iter().step_by(every).map(|p| (p.pos_ned_m[1], p.pos_ned_m[0])).collect();
-    let own_alt: Series = own.iter().step_by(every).map(|p| (p.t_s, -p.pos_ned_m[2])).collect();
+    let own_top: Series = own.iter().map(|p| (p.pos_ned_m[1], p.pos_ned_m[0])).collect();
+    let own_alt: Series = own.iter().map(|p| (p.t_s, -p.pos_ned_m[2])).collect();
     let mut top = vec![("own".to_owned(), BLUE, own_top)];
     let mut side = vec![("own".to_owned(), BLUE, own_alt)];
     let mut horiz = Vec::new();
     let mut vert = Vec::new();
     for (k, name) in names.iter().enumerate() {
         let c = INTRUDER_COLOURS[k % INTRUDER_COLOURS.len()];
-        let pts = intr.iter().step_by(every).filter_map(|(t, v)| v.get(k).map(|p| (*t, *p)));
+        let pts = intr.iter().filter_map(|(t, v)| v.get(k).map(|p| (*t, *p)));
         let (tp, sp): (Series, Series) = pts.map(|(t, p)| ((p[1], p[0]), (t, -p[2]))).unzip();
         top.push((name.to_string(), c, tp));
         side.push((name.to_string(), c, sp));
-        let s = seps.iter().step_by(every).filter_map(|(t, v)| v.get(k).map(|s| (*t, *s)));
+        let s = seps.iter().filter_map(|(t, v)| v.get(k).map(|s| (*t, *s)));
         let (h, v): (Series, Series) = s.map(|(t, (h, v))| ((t, h), (t, v))).unzip();
         horiz.push((format!("{name} horizontal"), c, h));
         vert.push((format!("{name} vertical"), c, v));
@@ -273,12 +291,8 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     for k in 0..n_intr {
         let c = INTRUDER_COLOURS[k % INTRUDER_COLOURS.len()];
         let t0 = est.iter().find(|e| !e.1.is_empty()).map_or(0.0, |e| e.0 - 5.0);
-        let truth: Series = intr
-            .iter()
-            .step_by(every)
-            .filter(|(t, _)| *t >= t0)
-            .filter_map(|(t, _)| Some((*t, true_range(*t, k)?)))
-            .collect();
+        let truth: Series =
+            intr.iter().filter(|(t, _)| *t >= t0).filter_map(|(t, _)| Some((*t, true_range(*t, k)?))).collect();
         range_series.push((format!("{} true", names[k]), c, truth));
     }
     for (id, (r, hi, lo)) in by_filter {
