@@ -71,6 +71,43 @@ enum Command {
         #[arg(long)]
         fidelity: Option<sim_server::vision::Fidelity>,
     },
+    /// The long-running server: an HTTP API to submit scenarios and suites,
+    /// follow runs live (server-sent events), cancel them and fetch their
+    /// files; Prometheus metrics; a graceful stop on SIGTERM. See docs/server.md.
+    Serve {
+        /// Address to listen on (port 0: any free port, printed at start).
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        listen: std::net::SocketAddr,
+        /// Folder for the jobs' files (DATA/jobs/<id>/).
+        #[arg(long, default_value = "out/serve")]
+        data: PathBuf,
+        /// Where suite paths submitted over HTTP start (they may not leave it).
+        #[arg(long, default_value = ".")]
+        root: PathBuf,
+        /// The access token (at least 16 characters); also SAA_SIM_TOKEN.
+        /// Without one a random token is made and written to DATA/token.
+        #[arg(long, env = "SAA_SIM_TOKEN", hide_env_values = true)]
+        token: Option<String>,
+        /// Read the token from this file instead.
+        #[arg(long, conflicts_with = "token")]
+        token_file: Option<PathBuf>,
+        /// Jobs run at once [default: the cores].
+        #[arg(long)]
+        workers: Option<usize>,
+        /// Jobs that may wait; one more gets 503 with Retry-After.
+        #[arg(long, default_value_t = 16)]
+        queue: usize,
+        /// Parallel runs inside one suite job.
+        #[arg(long, default_value_t = 1)]
+        suite_jobs: usize,
+        /// Skip the vision pipeline in every run; also SAA_SIM_NO_VISION=true.
+        #[arg(long, env = "SAA_SIM_NO_VISION")]
+        no_vision: bool,
+        /// The flight controller of every run whose request names none
+        /// (as `saa-sim run --fc`), e.g. `udp:fc-emu:14600` for an emulator container.
+        #[arg(long)]
+        fc: Option<String>,
+    },
     /// The vision chain on image files.
     Vision {
         #[command(subcommand)]
@@ -248,6 +285,27 @@ enum VisionCommand {
     },
 }
 
+/// A random access token for a server started without one, kept in DATA/token (owner-only).
+fn new_token(data: &std::path::Path) -> Result<String> {
+    use rand::RngExt;
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut rng = rand::rng();
+    let token: String = (0..32).map(|_| format!("{:x}", rng.random_range(0..16u8))).collect();
+    std::fs::create_dir_all(data).with_context(|| data.display().to_string())?;
+    let path = data.join("token");
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(&path)
+        .with_context(|| path.display().to_string())?;
+    writeln!(f, "{token}")?;
+    eprintln!("saa-sim serve: no --token given; made one, in {}", path.display());
+    Ok(token)
+}
+
 fn init_logging(filter: Option<&str>) {
     let filter = filter
         .map(tracing_subscriber::EnvFilter::new)
@@ -340,6 +398,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 keep_telemetry,
                 progress: std::io::stderr().is_terminal() && !json,
                 stop: Some(stop),
+                ..SuiteOptions::default()
             };
             let loaded = Suite::load(&path, &opts)?;
             opts.out_dir = out.unwrap_or_else(|| {
@@ -501,6 +560,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 stop: Some(stop),
                 frames: None,
                 no_vision,
+                live: None,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -578,6 +638,48 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             let report = sim_server::replay::replay(&log, &jsbsim::data::default_root()?)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(if report.bit_exact { ExitCode::SUCCESS } else { ExitCode::from(4) })
+        }
+        Command::Serve { listen, data, root, token, token_file, workers, queue, suite_jobs, no_vision, fc } => {
+            if let Some(spec) = &fc {
+                hil_bridge::FcSpec::parse(spec).with_context(|| format!("--fc {spec}"))?;
+            }
+            let token = match (token, token_file) {
+                (Some(t), _) => t,
+                (None, Some(f)) => std::fs::read_to_string(&f)
+                    .with_context(|| format!("--token-file {}", f.display()))?
+                    .trim()
+                    .to_owned(),
+                (None, None) => new_token(&data)?,
+            };
+            let opts = sim_server::serve::ServeOptions {
+                listen,
+                data_dir: data,
+                root,
+                token,
+                workers: workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                queue,
+                suite_jobs,
+                no_vision,
+                fc,
+            };
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            runtime.block_on(async {
+                let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                    .context("SIGTERM handler")?;
+                let stop = async move {
+                    tokio::select! {
+                        _ = term.recv() => eprintln!("SIGTERM: stopping"),
+                        _ = tokio::signal::ctrl_c() => eprintln!("interrupt: stopping"),
+                    }
+                };
+                sim_server::serve::serve(opts, stop, |addr| {
+                    eprintln!("saa-sim serve: listening on http://{addr}");
+                })
+                .await
+                .map_err(anyhow::Error::from)
+            })?;
+            eprintln!("saa-sim serve: stopped");
+            Ok(ExitCode::SUCCESS)
         }
         Command::DataDir => {
             println!("{}", jsbsim::data::default_root()?.display());

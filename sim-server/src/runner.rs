@@ -54,6 +54,8 @@ pub struct RunOptions {
     pub frames: Option<FrameRequest>,
     /// Skip the vision pipeline (and the frames it needs) whatever `[vision]` says.
     pub no_vision: bool,
+    /// The live stream: a few topics of the log while the run goes (see `live`).
+    pub live: Option<crate::live::LiveSender>,
 }
 
 #[derive(Serialize)]
@@ -184,6 +186,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
 
     std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
     let mut log = Telemetry::create(&opts.out_dir.join("telemetry.mcap"))?;
+    if let Some(live) = &opts.live {
+        log.tap(live.clone());
+    }
     let mut meta = BTreeMap::new();
     meta.insert("format_version".into(), "1".into());
     meta.insert("scenario_name".into(), scenario.name.clone());

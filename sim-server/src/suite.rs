@@ -100,6 +100,10 @@ pub struct SuiteOptions {
     pub keep_telemetry: bool,
     pub progress: bool,
     pub stop: Option<Arc<AtomicBool>>,
+    /// Each finished run's record goes here as a `run` event (`saa-sim serve`).
+    pub live: Option<crate::live::LiveSender>,
+    /// Counts finished runs as they come (`saa-sim serve`'s progress).
+    pub done: Option<Arc<AtomicUsize>>,
 }
 
 /// One run of the list.
@@ -217,6 +221,20 @@ impl Suite {
             let name = path.file_stem().map_or("suite".into(), |n| n.to_string_lossy().into_owned());
             return Self::build(path, Path::new(""), name, table, None, opts);
         }
+        Self::from_text(path, &text, path.parent().unwrap_or(Path::new("")), opts)
+    }
+
+    /// A suite file's text: `path` names it in errors, `base` is where its
+    /// relative scenario paths start (`saa-sim serve` takes suites over HTTP).
+    pub fn from_text(path: &Path, text: &str, base: &Path, opts: &SuiteOptions) -> Result<Self> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| Scenario::toml_error(text, path, &e))?;
+        if !table.contains_key("suite") && !table.contains_key("encounters") {
+            return Err(SuiteError::Invalid(format!(
+                "{}: not a suite file (it needs a [suite] or an [encounters] table)",
+                path.display()
+            )));
+        }
+        let text = text.to_owned();
         let file: SuiteFile = toml::from_str(&text).map_err(|e| Scenario::toml_error(&text, path, &e))?;
         let located = |field: &str, m: String| SuiteError::Scenario(Scenario::error_at(&text, path, field, m));
         if let Some(e) = &file.encounters {
@@ -240,7 +258,6 @@ impl Suite {
             .name
             .clone()
             .unwrap_or_else(|| path.file_stem().map_or("suite".into(), |n| n.to_string_lossy().into_owned()));
-        let base = path.parent().unwrap_or(Path::new(""));
         Self::build(path, base, name, file.suite, file.encounters, opts).map_err(|e| match e {
             SuiteError::Invalid(m) if m.starts_with("suite.") => {
                 let field = m.split(':').next().unwrap_or("suite").to_owned();
@@ -537,6 +554,12 @@ pub fn run(suite: &Suite, opts: &SuiteOptions) -> Result<SuiteOutcome> {
         drop(tx);
         let mut got = Vec::with_capacity(list.len());
         for r in rx {
+            if let Some(done) = &opts.done {
+                done.fetch_add(1, Ordering::Relaxed);
+            }
+            if let (Some(live), Ok(json)) = (&opts.live, serde_json::to_string(&r)) {
+                let _ = live.send(crate::live::LiveEvent::new("run", json));
+            }
             if !r.passed {
                 failed.fetch_add(1, Ordering::Relaxed);
             }

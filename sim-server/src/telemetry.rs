@@ -31,6 +31,8 @@ pub struct Telemetry {
     messages: u64,
     path: PathBuf,
     scratch: Vec<u8>,
+    /// The live stream's tap (`saa-sim serve`), if anyone may listen.
+    live: Option<crate::live::LiveTap>,
 }
 
 impl std::fmt::Debug for Telemetry {
@@ -63,7 +65,13 @@ impl Telemetry {
             messages: 0,
             path: path.to_owned(),
             scratch: Vec::with_capacity(1024),
+            live: None,
         })
+    }
+
+    /// Forwards the live topics of what is logged from now on to `sender`.
+    pub fn tap(&mut self, sender: crate::live::LiveSender) {
+        self.live = Some(crate::live::LiveTap::new(sender));
     }
 
     /// A metadata record (run description); part of the hash.
@@ -136,6 +144,9 @@ impl Telemetry {
         let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
         self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
         self.messages += 1;
+        if let Some(live) = &mut self.live {
+            live.offer(topic, log_time, &self.scratch);
+        }
         Ok(())
     }
 
@@ -150,6 +161,9 @@ impl Telemetry {
         let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
         self.writer.write_to_known_channel(&header, &bytes).map_err(mcap_err)?;
         self.messages += 1;
+        if let Some(live) = &mut self.live {
+            live.offer(topic, log_time, &bytes);
+        }
         Ok(())
     }
 
