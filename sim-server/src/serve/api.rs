@@ -130,7 +130,9 @@ impl IntoResponse for ApiError {
             response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(s));
         }
         if self.status == StatusCode::UNAUTHORIZED {
-            response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer realm=\"saa-sim\""));
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer realm=\"saa-sim\""));
         }
         response
     }
@@ -197,14 +199,13 @@ struct ListQuery {
 
 async fn list(State(st): State<AppState>, q: Result<Query<ListQuery>, QueryRejection>) -> ApiResult<Response> {
     let Query(q) = q.map_err(|e| ApiError::bad_request(e.body_text()))?;
-    let jobs: Vec<JobInfo> = st
-        .0
-        .manager
-        .list()
-        .into_iter()
-        .filter(|j| q.state.as_deref().is_none_or(|s| j.state.name() == s))
-        .filter(|j| q.kind.as_deref().is_none_or(|k| serde_json::to_value(j.kind).is_ok_and(|v| v == k)))
-        .collect();
+    let jobs: Vec<JobInfo> =
+        st.0.manager
+            .list()
+            .into_iter()
+            .filter(|j| q.state.as_deref().is_none_or(|s| j.state.name() == s))
+            .filter(|j| q.kind.as_deref().is_none_or(|k| serde_json::to_value(j.kind).is_ok_and(|v| v == k)))
+            .collect();
     Ok(axum::Json(serde_json::json!({ "jobs": jobs })).into_response())
 }
 
@@ -262,8 +263,8 @@ async fn submit_run(
 ) -> ApiResult<Response> {
     let Query(q) = q.map_err(|e| ApiError::bad_request(e.body_text()))?;
     let text = text_of(&body)?;
-    let mut scenario =
-        Scenario::parse(&text, std::path::Path::new("scenario.toml")).map_err(|e| ApiError::bad_request(e.to_string()))?;
+    let mut scenario = Scenario::parse(&text, std::path::Path::new("scenario.toml"))
+        .map_err(|e| ApiError::bad_request(e.to_string()))?;
     match q.avoidance.as_deref() {
         None => {}
         Some("on") => scenario.avoidance.enabled = true,
@@ -290,14 +291,13 @@ async fn submit_run(
         fc,
         realtime: q.realtime.unwrap_or(false),
     };
-    let info = st
-        .0
-        .manager
-        .submit(JobKind::Run, name, request, |dir| {
-            std::fs::write(dir.join("scenario.toml"), &text)?;
-            std::fs::write(dir.join("request.json"), request_json.to_string() + "\n")
-        })
-        .map_err(refused)?;
+    let info =
+        st.0.manager
+            .submit(JobKind::Run, name, request, |dir| {
+                std::fs::write(dir.join("scenario.toml"), &text)?;
+                std::fs::write(dir.join("request.json"), request_json.to_string() + "\n")
+            })
+            .map_err(refused)?;
     Ok(created(&info))
 }
 
@@ -367,23 +367,23 @@ async fn submit_suite(
         (suite, None)
     } else {
         let t = text.clone();
-        let suite = tokio::task::spawn_blocking(move || Suite::from_text(std::path::Path::new("suite.toml"), &t, &root, &opts))
-            .await
-            .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+        let suite =
+            tokio::task::spawn_blocking(move || Suite::from_text(std::path::Path::new("suite.toml"), &t, &root, &opts))
+                .await
+                .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
         (suite, Some(text))
     };
     let suite = suite.map_err(|e| ApiError::bad_request(e.to_string()))?;
     let name = suite.name.clone();
     let jobs = q.jobs.unwrap_or(st.0.suite_jobs).clamp(1, 64);
     let request = Request::Suite { suite: Box::new(suite), jobs };
-    let info = st
-        .0
-        .manager
-        .submit(JobKind::Suite, name, request, |dir| match &suite_text {
-            Some(t) => std::fs::write(dir.join("suite.toml"), t),
-            None => Ok(()),
-        })
-        .map_err(refused)?;
+    let info =
+        st.0.manager
+            .submit(JobKind::Suite, name, request, |dir| match &suite_text {
+                Some(t) => std::fs::write(dir.join("suite.toml"), t),
+                None => Ok(()),
+            })
+            .map_err(refused)?;
     Ok(created(&info))
 }
 

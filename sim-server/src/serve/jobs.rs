@@ -4,10 +4,10 @@
 //! a restarted server lists what an earlier one did.
 
 use super::{Result, ServeError};
+use crate::RunOptions;
 use crate::live::{LiveEvent, LiveSender};
 use crate::scenario::Scenario;
 use crate::suite::{Suite, SuiteOptions};
-use crate::RunOptions;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
@@ -88,7 +88,14 @@ pub struct JobInfo {
 /// What a worker runs.
 #[derive(Debug)]
 pub enum Request {
-    Run { text: String, scenario: Box<Scenario>, seed: Option<u64>, no_vision: bool, fc: Option<String>, realtime: bool },
+    Run {
+        text: String,
+        scenario: Box<Scenario>,
+        seed: Option<u64>,
+        no_vision: bool,
+        fc: Option<String>,
+        realtime: bool,
+    },
     /// The suite as loaded (overrides of fidelity, equipage and count already applied).
     Suite { suite: Box<Suite>, jobs: usize },
 }
@@ -190,7 +197,8 @@ impl Manager {
         let jobs_dir = data_dir.join("jobs");
         std::fs::create_dir_all(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
         let mut inner = Inner { next_id: 1, ..Inner::default() };
-        let entries = std::fs::read_dir(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
+        let entries =
+            std::fs::read_dir(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
         for entry in entries.flatten() {
             let dir = entry.path();
             let Ok(n) = entry.file_name().to_string_lossy().parse::<u64>() else { continue };
@@ -472,7 +480,8 @@ impl Manager {
                 job.info.started_unix_s = Some(unix_now_s());
                 write_info(&job.dir, &job.info);
                 let _ = job.live.send(status_event(&job.info));
-                let taken = (n, job.request.take(), job.dir.clone(), job.stop.clone(), job.live.clone(), job.done.clone());
+                let taken =
+                    (n, job.request.take(), job.dir.clone(), job.stop.clone(), job.live.clone(), job.done.clone());
                 inner.running += 1;
                 taken
             };
@@ -531,7 +540,13 @@ impl Outcome {
     }
 }
 
-fn execute(request: Request, dir: &Path, stop: &Arc<AtomicBool>, live: &LiveSender, done: &Arc<AtomicUsize>) -> Outcome {
+fn execute(
+    request: Request,
+    dir: &Path,
+    stop: &Arc<AtomicBool>,
+    live: &LiveSender,
+    done: &Arc<AtomicUsize>,
+) -> Outcome {
     match request {
         Request::Run { text, scenario, seed, no_vision, fc, realtime } => {
             let opts = RunOptions {

@@ -36,11 +36,19 @@ pub fn render(s: &Snapshot) -> String {
     }
     o.family("saa_sim_jobs_rejected_total", "counter", "Submissions turned away (queue full, shutting down).");
     for reason in ["queue_full", "shutting_down"] {
-        o.sample("saa_sim_jobs_rejected_total", &[("reason", reason)], c.rejected.get(reason).copied().unwrap_or(0) as f64);
+        o.sample(
+            "saa_sim_jobs_rejected_total",
+            &[("reason", reason)],
+            c.rejected.get(reason).copied().unwrap_or(0) as f64,
+        );
     }
     o.family("saa_sim_jobs_finished_total", "counter", "Jobs that reached a final state, by state.");
     for state in ["passed", "failed", "cancelled", "error"] {
-        o.sample("saa_sim_jobs_finished_total", &[("state", state)], c.finished.get(state).copied().unwrap_or(0) as f64);
+        o.sample(
+            "saa_sim_jobs_finished_total",
+            &[("state", state)],
+            c.finished.get(state).copied().unwrap_or(0) as f64,
+        );
     }
     o.family("saa_sim_jobs", "gauge", "Jobs the server knows (this and earlier servers on the data folder), by state.");
     for (state, n) in &s.by_state {

@@ -60,8 +60,9 @@ pub async fn serve(
         return Err(ServeError::WeakToken(opts.token.len()));
     }
     let manager = jobs::Manager::start(&opts.data_dir, opts.workers, opts.queue)?;
-    let listener =
-        tokio::net::TcpListener::bind(opts.listen).await.map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
+    let listener = tokio::net::TcpListener::bind(opts.listen)
+        .await
+        .map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
     let addr = listener.local_addr().map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
     let state = api::AppState::new(Arc::clone(&manager), &opts);
     let app = api::router(state);
