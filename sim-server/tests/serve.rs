@@ -161,6 +161,8 @@ fn wait_state(server: &Server, id: &str, want: &str) -> serde_json::Value {
         if j["state"] == want {
             return j;
         }
+        let ended = ["passed", "failed", "cancelled", "error"].iter().any(|s| j["state"] == *s);
+        assert!(!ended, "job {id} ended {} instead of {want}: {j}", j["state"]);
         assert!(t0.elapsed() < Duration::from_secs(120), "job {id} never {want}: {j}");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -385,4 +387,45 @@ fn sigterm_cancels_the_running_job_and_keeps_finished_ones() {
     let next = submit(&again, "?fidelity=measurement&no_vision=true", &head_on());
     assert_eq!(next, "000004", "ids go on");
     drop(again);
+}
+
+/// docker/compose.yaml's topology without the containers: the server and
+/// `saa-fc-emu` as two processes, every run's flight controller over UDP,
+/// one emulator serving one session after another.
+#[test]
+fn server_runs_against_an_emulator_process_over_udp() {
+    struct Emulator(Child);
+    impl Drop for Emulator {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let mut emu = Emulator(
+        Command::new(env!("CARGO_BIN_EXE_saa-fc-emu"))
+            .args(["--udp", "127.0.0.1:0", "--sessions", "0"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("saa-fc-emu starts"),
+    );
+    let mut out = BufReader::new(emu.0.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    // It announces its address again for every session: keep reading.
+    std::thread::spawn(move || std::io::copy(&mut out, &mut std::io::sink()));
+    let addr = line.trim().strip_prefix("udp ").unwrap_or_else(|| panic!("emulator said {line:?}")).to_owned();
+    let dir = tempfile::tempdir().unwrap();
+    let fc = format!("udp:{addr}");
+    let server = Server::start(&dir.path().join("data"), &["--workers", "1", "--fc", &fc]);
+    let ids: Vec<String> =
+        (1..=2).map(|seed| submit(&server, &format!("?fidelity=measurement&seed={seed}"), &head_on())).collect();
+    for id in &ids {
+        let info = wait_state(&server, id, "passed");
+        assert_eq!(info["simulated_s"], 60.0);
+        let summary = get_json(&server.url(&format!("/runs/{id}/summary")));
+        assert_eq!(summary["flight_controller"], fc.as_str());
+        assert_eq!(summary["link"]["timeouts"].as_u64().unwrap_or(0), 0, "{}", summary["link"]);
+    }
+    assert!(server.terminate().success());
+    drop(emu);
 }

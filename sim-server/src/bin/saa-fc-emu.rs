@@ -65,9 +65,10 @@ fn main() -> Result<()> {
     }
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     runtime.block_on(async move {
+        let mut cli = cli;
         let mut served = 0;
         loop {
-            let link = open(&cli).await?;
+            let link = open(&mut cli).await?;
             let report = serve(link, cfg.clone()).await;
             eprintln!("session ended: {}", serde_json::to_string(&report)?);
             served += 1;
@@ -82,10 +83,11 @@ fn main() -> Result<()> {
     })
 }
 
-async fn open(cli: &Cli) -> Result<Link> {
+async fn open(cli: &mut Cli) -> Result<Link> {
+    // Whoever started us may have stopped reading: a closed stdout is no reason to stop serving.
     let say = |line: String| {
-        println!("{line}");
-        let _ = std::io::stdout().flush();
+        let mut out = std::io::stdout();
+        let _ = writeln!(out, "{line}").and_then(|()| out.flush());
     };
     if cli.pty {
         let (master, slave) = tokio_serial::SerialStream::pair().context("cannot create a pty")?;
@@ -106,8 +108,21 @@ async fn open(cli: &Cli) -> Result<Link> {
     }
     if let Some(addr) = &cli.udp {
         let addr = tokio::net::lookup_host(addr).await?.next().with_context(|| format!("'{addr}' is not HOST:PORT"))?;
-        let (link, local) = Link::udp_listen(addr).await?;
+        // The last session's socket closes once its aborted tasks have been
+        // dropped by the runtime: a moment after the session ends.
+        let mut tries = 0;
+        let (link, local) = loop {
+            match Link::udp_listen(addr).await {
+                Err(e) if e.kind() == std::io::ErrorKind::AddrInUse && tries < 100 => {
+                    tries += 1;
+                    tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+                }
+                other => break other.with_context(|| format!("cannot listen on udp {addr}"))?,
+            }
+        };
         say(format!("udp {local}"));
+        // The next session listens on the same port (port 0 picked one).
+        cli.udp = Some(local.to_string());
         return Ok(link);
     }
     if let Some(iface) = &cli.can {
