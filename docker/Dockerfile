@@ -37,7 +37,7 @@ ENV NVIDIA_VISIBLE_DEVICES=all \
     NVIDIA_DRIVER_CAPABILITIES=graphics,compute,utility \
     NODEVICE_SELECT=1 \
     XDG_CACHE_HOME=/home/saa/.cache
-USER saa
+USER 10001
 WORKDIR /opt/saa-hil
 VOLUME ["/data"]
 EXPOSE 8080
