@@ -187,8 +187,8 @@ pub async fn serve(mut link: Link, cfg: EmulatorConfig) -> EmulatorReport {
                     // A retransmitted Sync: our answer was lost; say it again.
                     st.report.repeated_syncs += 1;
                     if let Some((a, s)) = st.last_answer {
-                        let _ = link.send(t_ns, a).await;
                         let _ = link.send(t_ns, s).await;
+                        let _ = link.send(t_ns, a).await;
                     }
                     continue;
                 }
@@ -199,8 +199,9 @@ pub async fn serve(mut link: Link, cfg: EmulatorConfig) -> EmulatorReport {
                     let answer = (Body::Actuator(a), Body::FcStatus(s));
                     st.last_sync_seq = Some(seq);
                     st.last_answer = Some(answer);
-                    let _ = link.send(t_ns, answer.0).await;
+                    // The status first: the simulator has it when the actuator packet ends its step.
                     let _ = link.send(t_ns, answer.1).await;
+                    let _ = link.send(t_ns, answer.0).await;
                 }
             }
             Body::Heartbeat(_) => {

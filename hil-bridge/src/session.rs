@@ -17,8 +17,21 @@ use std::time::Duration;
 use tokio::time::Instant;
 
 /// How long a lockstep step waits for the board's status after its actuator
-/// packet (they are sent back to back; a lost status is simply not logged).
+/// packet, for a board that sends it after the actuator (a lost status is
+/// simply not logged). A board that sends its status first — ours does, as
+/// docs/hil-protocol.md recommends — costs no wait, and what is logged then
+/// does not depend on timing.
 const STATUS_WAIT: Duration = Duration::from_millis(20);
+
+/// Where the board puts its per-step status, learned on the first lockstep step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StatusOrder {
+    Unknown,
+    /// Before the actuator packet: it is in when the step ends.
+    Before,
+    /// After it (or never): each step waits up to STATUS_WAIT.
+    After,
+}
 
 /// What to fly when the controller stops answering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -168,6 +181,7 @@ pub struct Session {
     trim: ActuatorCommand,
     last: ActuatorCommand,
     status: Option<FcStatus>,
+    status_order: StatusOrder,
     lost: bool,
     last_answer: Instant,
     rtts_us: Vec<f64>,
@@ -229,6 +243,7 @@ impl Session {
             trim,
             last: trim,
             status: None,
+            status_order: StatusOrder::Unknown,
             lost: false,
             last_answer: Instant::now(),
             rtts_us: Vec::new(),
@@ -375,27 +390,40 @@ impl Session {
         let budget = if self.lost { self.cfg.retry } else { self.cfg.timeout };
         let mut attempt = 0;
         let mut next_retry = started + self.cfg.retry;
+        // This step's status (t_ns = the Sync's), if it comes before the actuator packet.
+        let mut step_status = None;
         loop {
             let until = next_retry.min(started + budget);
             match tokio::time::timeout_at(until, self.link.recv()).await {
                 Ok(Some(p)) => {
+                    if let Body::FcStatus(s) = p.body
+                        && p.t_ns == t_ns
+                    {
+                        step_status = Some(s);
+                        continue;
+                    }
                     if let Body::Actuator(a) = p.body {
                         if a.ack_seq == sent.seq {
                             self.rtts_us.push(started.elapsed().as_secs_f64() * 1e6);
                             self.last = convert::actuator_command(&a);
-                            // The board's status for this tick follows the actuator packet;
-                            // wait a moment for it so the log does not depend on timing.
-                            self.status = None;
-                            let wait_until = Instant::now() + self.cfg.retry.min(STATUS_WAIT);
-                            while let Ok(Some(p)) = tokio::time::timeout_at(wait_until, self.link.recv()).await {
-                                if let Body::FcStatus(s) = p.body
-                                    && p.t_ns == t_ns
-                                {
-                                    self.status = Some(s);
-                                    break;
+                            if step_status.is_some() {
+                                self.status_order = StatusOrder::Before;
+                            } else if self.status_order != StatusOrder::Before {
+                                // A board that sends its status after the actuator packet:
+                                // wait a moment for it so the log depends less on timing.
+                                let wait_until = Instant::now() + self.cfg.retry.min(STATUS_WAIT);
+                                while let Ok(Some(p)) = tokio::time::timeout_at(wait_until, self.link.recv()).await {
+                                    if let Body::FcStatus(s) = p.body
+                                        && p.t_ns == t_ns
+                                    {
+                                        step_status = Some(s);
+                                        self.status_order = StatusOrder::After;
+                                        break;
+                                    }
+                                    self.absorb(&p, t_s);
                                 }
-                                self.absorb(&p, t_s);
                             }
+                            self.status = step_status;
                             if self.lost {
                                 self.lost = false;
                                 self.note(t_s, "controller answering again".into());
