@@ -10,7 +10,8 @@
 //! as guidance and re-planned every `replan_s` without reversing on a small
 //! gain. Once every intruder diverges and the well-clear loss probability
 //! has stayed low for `clear_hold_s` — and no intruder lost from view while
-//! closing is still before its predicted CPA — guidance ends and the flight
+//! closing is still before its predicted CPA (only a measured estimate, not a
+//! coasting one, can say it stopped closing) — guidance ends and the flight
 //! controller returns to its route.
 
 use crate::risk::{Risk, RiskAssessor, RiskConfig, Volume};
@@ -130,6 +131,11 @@ pub struct Threat {
     pub velocity_ned_mps: Vector3<f64>,
     /// Covariance of (position, velocity).
     pub covariance: SMatrix<f64, 6, 6>,
+    /// Updated by a measurement just now. A coasting estimate (the intruder
+    /// out of view, e.g. behind the turn we fly) only extrapolates: with the
+    /// range this weakly observed its drift can look like divergence, so it
+    /// never releases a hold set while the intruder was seen closing.
+    pub measured: bool,
 }
 
 /// The own aircraft as the SAA computer sees it.
@@ -232,11 +238,21 @@ impl Avoider {
             }
             None => {}
             Some(a) => {
-                for (id, r) in &risks {
-                    if r.range_rate_mps < 0.0 {
-                        a.hold_until_s.insert(*id, t_s + r.t_cpa_s.min(cfg.risk.lookahead_s));
-                    } else {
-                        a.hold_until_s.remove(id);
+                for ((id, r), threat) in risks.iter().zip(threats) {
+                    let until = t_s + r.t_cpa_s.min(cfg.risk.lookahead_s);
+                    match (r.range_rate_mps < 0.0, threat.measured) {
+                        (true, true) => {
+                            a.hold_until_s.insert(*id, until);
+                        }
+                        // Coasting: it may extend the hold, never shorten or release it.
+                        (true, false) => {
+                            let h = a.hold_until_s.entry(*id).or_insert(until);
+                            *h = h.max(until);
+                        }
+                        (false, true) => {
+                            a.hold_until_s.remove(id);
+                        }
+                        (false, false) => {}
                     }
                 }
                 // Re-plan from where the manoeuvre started, against the current estimates.
@@ -405,6 +421,7 @@ mod tests {
             position_ned_m: Vector3::new(range_m, 0.0, 0.0),
             velocity_ned_mps: Vector3::new(-100.0, 0.0, 0.0),
             covariance: cov,
+            measured: true,
         }
     }
 
@@ -452,6 +469,24 @@ mod tests {
         }
         let d = (16..40).map(|k| a.step(k as f64, &own(), &[])).find(|d| d.ended).expect("ends");
         assert!(d.command.is_none());
+    }
+
+    #[test]
+    fn a_coasting_estimate_that_drifts_to_diverging_does_not_end_the_manoeuvre() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[head_on(2000.0, 30.0)]).started);
+        // Out of view from 1 s on: the extrapolated estimate says it turned away.
+        let mut drifted = head_on(2500.0, 300.0);
+        drifted.velocity_ned_mps = Vector3::new(40.0, 0.0, 0.0);
+        drifted.measured = false;
+        for k in 1..12 {
+            let d = a.step(k as f64, &own(), &[drifted]);
+            assert!(d.command.is_some() && !d.ended, "still avoiding at {k} s: {d:?}");
+        }
+        // The same estimate from measurements does release it.
+        drifted.measured = true;
+        let ended = (12..20).map(|k| a.step(k as f64, &own(), &[drifted])).any(|d| d.ended);
+        assert!(ended);
     }
 
     #[test]

@@ -54,6 +54,10 @@ pub struct OwnMotion {
     pub tilt_sigma_rad: f64,
 }
 
+/// A filter updated within this long counts as measured (vision at 10 Hz:
+/// a few missed frames), not coasting.
+const MEASURED_WITHIN_S: f64 = 0.5;
+
 #[derive(Debug)]
 struct Filter {
     id: u32,
@@ -297,6 +301,7 @@ impl SaaComputer {
                 position_ned_m: f.ekf.position_ned_m(),
                 velocity_ned_mps: f.ekf.velocity_ned_mps(),
                 covariance: f.ekf.kinematic_covariance(),
+                measured: t_s - f.last_update_t_s <= MEASURED_WITHIN_S,
             })
             .collect();
         let own_state = OwnState { velocity_ned_mps: own.velocity_ned_mps, altitude_m: own.altitude_m };
