@@ -218,5 +218,7 @@ pub async fn serve(mut link: Link, cfg: EmulatorConfig) -> EmulatorReport {
         }
     }
     st.report.link = link.counters();
+    // The port is free again when we return: a next session may bind it at once.
+    link.close().await;
     st.report
 }

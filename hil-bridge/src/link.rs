@@ -111,6 +111,21 @@ impl std::fmt::Debug for Link {
     }
 }
 
+impl Link {
+    /// Stops the link's tasks and waits until they are gone, so what they
+    /// hold (a socket and its port, a device) is released when this returns;
+    /// dropping a link only asks them to stop.
+    pub async fn close(mut self) {
+        let tasks = std::mem::take(&mut self.tasks);
+        for t in &tasks {
+            t.abort();
+        }
+        for t in tasks {
+            let _ = t.await;
+        }
+    }
+}
+
 impl Drop for Link {
     fn drop(&mut self) {
         for t in &self.tasks {

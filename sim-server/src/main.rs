@@ -374,10 +374,10 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             let shard = shard.as_deref().map(suite::parse_shard).transpose().map_err(anyhow::Error::msg)?;
             let avoidance = match avoidance.as_deref() {
                 None => None,
-                Some("on") => Some(vec![true]),
-                Some("off") => Some(vec![false]),
-                Some("both") => Some(vec![true, false]),
-                Some(other) => anyhow::bail!("--avoidance {other}: must be on, off or both"),
+                Some(a) => Some(
+                    suite::parse_equipage(a)
+                        .ok_or_else(|| anyhow::anyhow!("--avoidance {a}: must be on, off or both"))?,
+                ),
             };
             if count == Some(0) {
                 anyhow::bail!("--count 0: a suite needs at least one encounter");

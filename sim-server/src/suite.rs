@@ -131,6 +131,16 @@ pub struct Suite {
     pub runs: Vec<RunSpec>,
 }
 
+/// `on`, `off` or `both` (the command line's and the server's `avoidance`).
+pub fn parse_equipage(s: &str) -> Option<Vec<bool>> {
+    match s {
+        "on" => Some(vec![true]),
+        "off" => Some(vec![false]),
+        "both" => Some(vec![true, false]),
+        _ => None,
+    }
+}
+
 /// Shard `I/N` as written on the command line.
 pub fn parse_shard(s: &str) -> std::result::Result<(usize, usize), String> {
     let bad = || format!("--shard {s}: must be I/N with 1 ≤ I ≤ N, e.g. 2/4");

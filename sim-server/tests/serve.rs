@@ -298,6 +298,8 @@ fn run_over_http_with_token_stream_and_summary() {
     let suite_json = get_json(&server.url(&format!("/runs/{sid}/summary")));
     assert_eq!(suite_json["total_runs"], 2);
     assert_eq!(get_json(&server.url(&format!("/runs/{sid}")))["progress"]["done"], 2);
+    let (status, body, _) = post(&server.url("/suites?count=0"), "application/toml", suite);
+    assert_eq!(status, 400, "{body}");
     let (status, body, _) = post(&server.url("/suites"), "application/json", r#"{"path": "../etc"}"#);
     assert_eq!(status, 400, "{body}");
     let (status, body, _) = post(&server.url("/suites"), "application/toml", "[suite]\nscenarios = []\n");

@@ -108,18 +108,7 @@ async fn open(cli: &mut Cli) -> Result<Link> {
     }
     if let Some(addr) = &cli.udp {
         let addr = tokio::net::lookup_host(addr).await?.next().with_context(|| format!("'{addr}' is not HOST:PORT"))?;
-        // The last session's socket closes once its aborted tasks have been
-        // dropped by the runtime: a moment after the session ends.
-        let mut tries = 0;
-        let (link, local) = loop {
-            match Link::udp_listen(addr).await {
-                Err(e) if e.kind() == std::io::ErrorKind::AddrInUse && tries < 100 => {
-                    tries += 1;
-                    tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-                }
-                other => break other.with_context(|| format!("cannot listen on udp {addr}"))?,
-            }
-        };
+        let (link, local) = Link::udp_listen(addr).await.with_context(|| format!("cannot listen on udp {addr}"))?;
         say(format!("udp {local}"));
         // The next session listens on the same port (port 0 picked one).
         cli.udp = Some(local.to_string());

@@ -204,7 +204,7 @@ async fn list(State(st): State<AppState>, q: Result<Query<ListQuery>, QueryRejec
             .list()
             .into_iter()
             .filter(|j| q.state.as_deref().is_none_or(|s| j.state.name() == s))
-            .filter(|j| q.kind.as_deref().is_none_or(|k| serde_json::to_value(j.kind).is_ok_and(|v| v == k)))
+            .filter(|j| q.kind.as_deref().is_none_or(|k| j.kind.name() == k))
             .collect();
     Ok(axum::Json(serde_json::json!({ "jobs": jobs })).into_response())
 }
@@ -330,11 +330,14 @@ async fn submit_suite(
     let Query(q) = q.map_err(|e| ApiError::bad_request(e.body_text()))?;
     let avoidance = match q.avoidance.as_deref() {
         None => None,
-        Some("on") => Some(vec![true]),
-        Some("off") => Some(vec![false]),
-        Some("both") => Some(vec![true, false]),
-        Some(other) => return Err(ApiError::bad_request(format!("avoidance: `{other}`: must be on, off or both"))),
+        Some(a) => Some(
+            crate::suite::parse_equipage(a)
+                .ok_or_else(|| ApiError::bad_request(format!("avoidance: `{a}`: must be on, off or both")))?,
+        ),
     };
+    if q.count == Some(0) {
+        return Err(ApiError::bad_request("count: a suite needs at least one encounter"));
+    }
     let opts = SuiteOptions {
         fidelity: parse_fidelity(q.fidelity.as_deref())?,
         avoidance,

@@ -21,6 +21,15 @@ pub enum JobKind {
     Suite,
 }
 
+impl JobKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Run => "run",
+            Self::Suite => "suite",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JobState {
@@ -270,10 +279,6 @@ impl Manager {
         prepare: impl FnOnce(&Path) -> std::io::Result<()>,
     ) -> std::result::Result<JobInfo, Refusal> {
         let mut inner = self.lock();
-        let kind_name = match kind {
-            JobKind::Run => "run",
-            JobKind::Suite => "suite",
-        };
         if inner.shutting_down {
             *inner.counters.rejected.entry("shutting_down").or_default() += 1;
             return Err(Refusal::ShuttingDown);
@@ -323,7 +328,7 @@ impl Manager {
             inner.queue.push_back(n);
         }
         write_info(&job.dir, &job.info);
-        *inner.counters.submitted.entry(kind_name).or_default() += 1;
+        *inner.counters.submitted.entry(kind.name()).or_default() += 1;
         let info = job.info.clone();
         inner.jobs.insert(n, job);
         drop(inner);
