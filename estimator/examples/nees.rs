@@ -10,18 +10,30 @@ fn main() {
         alpha_sigma_deg: s,
         ..Default::default()
     };
-    let climb = Some((2.0, 5.0, 10.0));
-    let climb20 = Some((2.0, 5.0, 20.0));
+    let climb = vec![(2.0, 5.0, 10.0)];
+    let climb20 = vec![(2.0, 5.0, 20.0)];
+    // The avoider's ranging doublet: 25 m up at 5 m/s and back.
+    let doublet = vec![(2.0, 5.0, 5.0), (7.0, -5.0, 5.0)];
     for (name, spec, sa) in [
         ("crossing 90", EncounterSpec::default(), 10.0),
         ("60 m above, no α", EncounterSpec { vertical_offset_m: 60.0, ..Default::default() }, 10.0),
         ("alpha 10", alpha(10.0), 10.0),
         ("alpha 20", alpha(20.0), 20.0),
-        ("climb 5x10", EncounterSpec { own_climb: climb, ..Default::default() }, 10.0),
+        ("climb 5x10", EncounterSpec { own_climb: climb.clone(), ..Default::default() }, 10.0),
         ("climb 5x20", EncounterSpec { own_climb: climb20, ..Default::default() }, 10.0),
-        ("crossing 45 climb", EncounterSpec { relative_track_deg: 45.0, own_climb: climb, ..Default::default() }, 10.0),
+        ("doublet 25 m", EncounterSpec { own_climb: doublet.clone(), ..Default::default() }, 10.0),
+        (
+            "doublet at 45",
+            EncounterSpec { relative_track_deg: 45.0, own_climb: doublet.clone(), ..Default::default() },
+            10.0,
+        ),
+        (
+            "crossing 45 climb",
+            EncounterSpec { relative_track_deg: 45.0, own_climb: climb.clone(), ..Default::default() },
+            10.0,
+        ),
         ("alpha 10 at 45", EncounterSpec { relative_track_deg: 45.0, ..alpha(10.0) }, 10.0),
-        ("alpha 20 + climb", EncounterSpec { own_climb: climb, ..alpha(20.0) }, 20.0),
+        ("alpha 20 + climb", EncounterSpec { own_climb: climb.clone(), ..alpha(20.0) }, 20.0),
         (
             "head-on",
             EncounterSpec {
@@ -37,8 +49,9 @@ fn main() {
             IntruderEkfConfig { alpha_sigma_deg: sa, use_alpha: spec.alpha_from_height_px.is_some(), ..base.clone() };
         let mc = MonteCarlo::run(&spec, &cfg, 100, 1);
         let at = |t| mc.rel_range_error_at(t).map_or("-".into(), |e| format!("{:.0} %", e * 100.0));
+        let median = mc.rel_range_error_quantile_at(20.0, 0.5).map_or("-".into(), |e| format!("{:.0} %", e * 100.0));
         println!(
-            "{name:18} NEES mean {:5.2} (95 % interval {:.2}–{:.2}, {:3.0} % of times inside); range error RMS at 5/10/15/20 s: {} {} {} {}",
+            "{name:18} NEES mean {:5.2} (95 % interval {:.2}–{:.2}, {:3.0} % of times inside); range error RMS at 5/10/15/20 s: {} {} {} {} (median at 20 s {median})",
             mc.overall_mean_nees,
             mc.interval.0,
             mc.interval.1,

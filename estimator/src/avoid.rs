@@ -13,6 +13,13 @@
 //! closing is still before its predicted CPA (only a measured estimate, not a
 //! coasting one, can say it stopped closing) — guidance ends and the flight
 //! controller returns to its route.
+//!
+//! Before that, while an intruder is only traffic and its range is poorly
+//! known (on a collision course the bearing stands still and range is weakly
+//! observable, thesis 4.1), the avoider may fly a *ranging doublet*: a small
+//! altitude step away from the intruder and back. The own vertical
+//! accelerations it brings make the range observable (the synthetic Monte
+//! Carlo: 23 % → 9 % RMS at 20 s) at the cost of a few tens of metres.
 
 use crate::risk::{Risk, RiskAssessor, RiskConfig, Volume};
 use nalgebra::{SMatrix, Vector3};
@@ -88,6 +95,26 @@ pub struct AvoidanceConfig {
     pub plan_samples: usize,
     /// An intruder not measured for this long is dropped, s.
     pub coast_s: f64,
+    pub ranging: RangingConfig,
+}
+
+/// `[avoidance.ranging]`: the altitude doublet flown to observe range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RangingConfig {
+    pub enabled: bool,
+    /// The step's height (away from the intruder's side), m.
+    pub altitude_m: f64,
+    /// Out for this long, then back for as long, s.
+    pub half_period_s: f64,
+    /// A traffic intruder whose range σ / range exceeds this asks for a doublet.
+    pub min_range_sigma: f64,
+}
+
+impl Default for RangingConfig {
+    fn default() -> Self {
+        Self { enabled: true, altitude_m: 25.0, half_period_s: 8.0, min_range_sigma: 0.10 }
+    }
 }
 
 impl Default for AvoidanceConfig {
@@ -109,6 +136,7 @@ impl Default for AvoidanceConfig {
             manoeuvre_cost: 0.05,
             plan_samples: 48,
             coast_s: 8.0,
+            ranging: RangingConfig::default(),
         }
     }
 }
@@ -175,6 +203,37 @@ pub struct Decision {
     pub started: bool,
     /// This step ended it.
     pub ended: bool,
+    /// The ranging doublet flown now (none while avoiding).
+    pub ranging: Option<Ranging>,
+}
+
+/// A ranging doublet: `altitude_change_m` from `base_altitude_m` until
+/// `start_t_s + half_period_s`, then back to the base until twice that.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Ranging {
+    /// The intruder whose range it is for.
+    pub id: u32,
+    pub start_t_s: f64,
+    pub base_altitude_m: f64,
+    pub course_rad: f64,
+    pub altitude_change_m: f64,
+    pub half_period_s: f64,
+    /// That intruder's range σ / range when it started.
+    pub start_range_sigma: f64,
+}
+
+impl Ranging {
+    fn command(&self, t_s: f64) -> Command {
+        let out = t_s - self.start_t_s < self.half_period_s;
+        Command {
+            course_rad: self.course_rad,
+            altitude_m: self.base_altitude_m + if out { self.altitude_change_m } else { 0.0 },
+        }
+    }
+
+    fn done(&self, t_s: f64) -> bool {
+        t_s - self.start_t_s >= 2.0 * self.half_period_s
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -196,11 +255,28 @@ pub struct Avoider {
     pub cfg: AvoidanceConfig,
     risk: RiskAssessor,
     active: Option<Active>,
+    ranging: Option<Ranging>,
+    /// Intruders a doublet was flown for (one each).
+    ranged: std::collections::BTreeSet<u32>,
+}
+
+/// σ of the range along the estimate's line of sight / range.
+fn relative_range_sigma(t: &Threat) -> f64 {
+    let r = t.position_ned_m.norm().max(1.0);
+    let u = t.position_ned_m / r;
+    let p = t.covariance.fixed_view::<3, 3>(0, 0);
+    (u.transpose() * p * u)[0].max(0.0).sqrt() / r
 }
 
 impl Avoider {
     pub fn new(cfg: AvoidanceConfig) -> Self {
-        Self { risk: RiskAssessor::new(cfg.risk.clone()), cfg, active: None }
+        Self {
+            risk: RiskAssessor::new(cfg.risk.clone()),
+            cfg,
+            active: None,
+            ranging: None,
+            ranged: std::collections::BTreeSet::new(),
+        }
     }
 
     pub fn is_avoiding(&self) -> bool {
@@ -221,17 +297,28 @@ impl Avoider {
         let (mut started, mut ended) = (false, false);
         match &mut self.active {
             None if urgent && cfg.enabled => {
-                let m = plan(cfg, &self.risk, own, threats, 0.0, 0.0, course);
+                // A doublet under way gives way; the manoeuvre is relative to its base.
+                let (base_course, base_alt) =
+                    self.ranging.take().map_or((course, own.altitude_m), |r| (r.course_rad, r.base_altitude_m));
+                let m = plan(
+                    cfg,
+                    &self.risk,
+                    own,
+                    threats,
+                    wrap(course - base_course),
+                    own.altitude_m - base_alt,
+                    base_course,
+                );
                 self.active = Some(Active {
-                    start_course_rad: course,
-                    start_altitude_m: own.altitude_m,
+                    start_course_rad: base_course,
+                    start_altitude_m: base_alt,
                     manoeuvre: m,
                     last_plan_s: t_s,
                     clear_since_s: None,
                     hold_until_s: risks
                         .iter()
-                        .filter(|(_, r)| r.range_rate_mps < 0.0)
-                        .map(|(id, r)| (*id, t_s + r.t_cpa_s.min(cfg.risk.lookahead_s)))
+                        .zip(threats)
+                        .filter_map(|((id, r), t)| hold_for(cfg, t_s, r, t).map(|until| (*id, until)))
                         .collect(),
                 });
                 started = true;
@@ -239,20 +326,19 @@ impl Avoider {
             None => {}
             Some(a) => {
                 for ((id, r), threat) in risks.iter().zip(threats) {
-                    let until = t_s + r.t_cpa_s.min(cfg.risk.lookahead_s);
-                    match (r.range_rate_mps < 0.0, threat.measured) {
-                        (true, true) => {
+                    match (hold_for(cfg, t_s, r, threat), threat.measured) {
+                        (Some(until), true) => {
                             a.hold_until_s.insert(*id, until);
                         }
                         // Coasting: it may extend the hold, never shorten or release it.
-                        (true, false) => {
+                        (Some(until), false) => {
                             let h = a.hold_until_s.entry(*id).or_insert(until);
                             *h = h.max(until);
                         }
-                        (false, true) => {
+                        (None, true) => {
                             a.hold_until_s.remove(id);
                         }
-                        (false, false) => {}
+                        (None, false) => {}
                     }
                 }
                 // Re-plan from where the manoeuvre started, against the current estimates.
@@ -282,10 +368,17 @@ impl Avoider {
                 }
             }
         }
-        let command = self.active.as_ref().map(|a| Command {
-            course_rad: wrap(a.start_course_rad + a.manoeuvre.course_change_deg.to_radians()),
-            altitude_m: a.start_altitude_m + a.manoeuvre.altitude_change_m,
-        });
+        if self.active.is_none() {
+            self.step_ranging(t_s, own, threats, &risks, course);
+        }
+        let command = match (&self.active, &self.ranging) {
+            (Some(a), _) => Some(Command {
+                course_rad: wrap(a.start_course_rad + a.manoeuvre.course_change_deg.to_radians()),
+                altitude_m: a.start_altitude_m + a.manoeuvre.altitude_change_m,
+            }),
+            (None, Some(r)) => Some(r.command(t_s)),
+            (None, None) => None,
+        };
         let level = if self.active.is_some() || urgent {
             Level::Avoid
         } else if traffic {
@@ -293,8 +386,71 @@ impl Avoider {
         } else {
             Level::Clear
         };
-        Decision { level, risks, manoeuvre: self.active.as_ref().map(|a| a.manoeuvre), command, started, ended }
+        Decision {
+            level,
+            risks,
+            manoeuvre: self.active.as_ref().map(|a| a.manoeuvre),
+            command,
+            started,
+            ended,
+            ranging: self.ranging,
+        }
     }
+
+    /// Ends a finished doublet; starts one for the traffic intruder whose
+    /// range is least known, once per intruder, while not avoiding.
+    fn step_ranging(&mut self, t_s: f64, own: &OwnState, threats: &[Threat], risks: &[(u32, Risk)], course: f64) {
+        let rc = &self.cfg.ranging;
+        if self.ranging.is_some_and(|r| r.done(t_s)) {
+            self.ranging = None;
+        }
+        if self.ranging.is_some() || !rc.enabled || !self.cfg.enabled {
+            return;
+        }
+        let wanted = threats
+            .iter()
+            .zip(risks)
+            .filter(|(t, (_, r))| {
+                t.measured && !self.ranged.contains(&t.id) && r.p_well_clear_loss >= self.cfg.traffic_probability
+            })
+            .map(|(t, _)| (t, relative_range_sigma(t)))
+            .filter(|(_, s)| *s > rc.min_range_sigma)
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((t, sigma)) = wanted {
+            // Away from the intruder's side (NED: z > 0 is below us).
+            let sign = if t.position_ned_m.z > 0.0 { 1.0 } else { -1.0 };
+            self.ranged.insert(t.id);
+            self.ranging = Some(Ranging {
+                id: t.id,
+                start_t_s: t_s,
+                base_altitude_m: own.altitude_m,
+                course_rad: course,
+                altitude_change_m: sign * rc.altitude_m,
+                half_period_s: rc.half_period_s,
+                start_range_sigma: sigma,
+            });
+        }
+    }
+}
+
+/// Until when an intruder holds the manoeuvre, if it does: a closing one to
+/// its predicted CPA; one whose range rate is not known to 2σ to be opening
+/// for the whole look-ahead (an intruder seen for a second still has its
+/// prior velocity, and a turn can take it out of view for good: the
+/// encounter set's overtaker, seen for a second, was released on a prior
+/// that said "diverging" and came back unseen); none once it surely opens.
+fn hold_for(cfg: &AvoidanceConfig, t_s: f64, r: &Risk, t: &Threat) -> Option<f64> {
+    if r.range_rate_mps < 0.0 {
+        return Some(t_s + r.t_cpa_s.min(cfg.risk.lookahead_s));
+    }
+    (r.range_rate_mps < 2.0 * range_rate_sigma_mps(t)).then_some(t_s + cfg.risk.lookahead_s)
+}
+
+/// σ of the range rate along the estimate's line of sight, m/s (the velocity part).
+fn range_rate_sigma_mps(t: &Threat) -> f64 {
+    let u = t.position_ned_m / t.position_ned_m.norm().max(1.0);
+    let pv = t.covariance.fixed_view::<3, 3>(3, 3);
+    (u.transpose() * pv * u)[0].max(0.0).sqrt()
 }
 
 fn wrap(a: f64) -> f64 {
@@ -487,6 +643,78 @@ mod tests {
         drifted.measured = true;
         let ended = (12..20).map(|k| a.step(k as f64, &own(), &[drifted])).any(|d| d.ended);
         assert!(ended);
+    }
+
+    /// Far out, range known to ±18 % along the line of sight, 30 m across it, 20 m below.
+    fn poorly_ranged(range_m: f64) -> Threat {
+        let mut t = head_on(range_m, 30.0);
+        t.covariance[(0, 0)] = (0.18 * range_m).powi(2);
+        t.position_ned_m.z = 20.0;
+        t
+    }
+
+    #[test]
+    fn a_poorly_ranged_traffic_intruder_gets_one_doublet_away_from_it_and_back() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        let half = a.cfg.ranging.half_period_s;
+        let d = a.step(0.0, &own(), &[poorly_ranged(5500.0)]);
+        assert_eq!(d.level, Level::Traffic, "{d:?}");
+        let r = d.ranging.expect("a doublet starts");
+        assert!(r.start_range_sigma > 0.17 && r.altitude_change_m == 25.0, "{r:?} (intruder below: up)");
+        assert!((d.command.unwrap().altitude_m - 1025.0).abs() < 1e-9);
+        assert!(!d.started && d.manoeuvre.is_none(), "a doublet is not avoidance");
+        let back = a.step(half + 0.1, &own(), &[poorly_ranged(5500.0)]);
+        assert!((back.command.unwrap().altitude_m - 1000.0).abs() < 1e-9, "{back:?}");
+        let done = a.step(2.0 * half + 0.1, &own(), &[poorly_ranged(5500.0)]);
+        assert!(done.ranging.is_none() && done.command.is_none(), "{done:?}");
+        assert!(a.step(2.0 * half + 1.0, &own(), &[poorly_ranged(5500.0)]).ranging.is_none(), "once per intruder");
+    }
+
+    #[test]
+    fn a_doublet_gives_way_to_avoidance_which_plans_from_its_base() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[poorly_ranged(5500.0)]).ranging.is_some());
+        // Half-way up when the intruder turns out near.
+        let up = OwnState { altitude_m: 1012.0, ..own() };
+        let d = a.step(3.0, &up, &[head_on(2000.0, 30.0)]);
+        assert!(d.started && d.ranging.is_none(), "{d:?}");
+        let m = d.manoeuvre.unwrap();
+        assert!((d.command.unwrap().altitude_m - (1000.0 + m.altitude_change_m)).abs() < 1e-9, "{d:?}");
+    }
+
+    #[test]
+    fn a_well_ranged_or_disabled_case_flies_no_doublet() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[head_on(5500.0, 30.0)]).ranging.is_none());
+        let mut cfg = AvoidanceConfig::default();
+        cfg.ranging.enabled = false;
+        assert!(Avoider::new(cfg).step(0.0, &own(), &[poorly_ranged(5500.0)]).ranging.is_none());
+        let off = AvoidanceConfig { enabled: false, ..AvoidanceConfig::default() };
+        assert!(Avoider::new(off).step(0.0, &own(), &[poorly_ranged(5500.0)]).command.is_none());
+    }
+
+    #[test]
+    fn an_intruder_lost_before_its_velocity_is_known_holds_the_manoeuvre_for_the_lookahead() {
+        let mut a = Avoider::new(AvoidanceConfig::default());
+        assert!(a.step(0.0, &own(), &[head_on(2000.0, 30.0)]).started);
+        // Seen briefly behind us: the prior velocity says "opening at 15 m/s", σ 40 m/s.
+        let mut behind = head_on(-1000.0, 30.0);
+        behind.velocity_ned_mps = Vector3::new(-15.0, 0.0, 0.0);
+        for i in 3..6 {
+            behind.covariance[(i, i)] = 1600.0;
+        }
+        assert!(a.step(1.0, &own(), &[behind]).command.is_some());
+        let lookahead = a.cfg.risk.lookahead_s;
+        for t in [5.0, 20.0, lookahead] {
+            assert!(a.step(t, &own(), &[]).command.is_some(), "still avoiding at {t} s");
+        }
+        assert!((61..70).map(|k| a.step(k as f64, &own(), &[])).any(|d| d.ended));
+        // Known to open (σ 2 m/s): released as before.
+        let mut b = Avoider::new(AvoidanceConfig::default());
+        assert!(b.step(0.0, &own(), &[head_on(2000.0, 30.0)]).started);
+        let mut opening = head_on(-1000.0, 30.0);
+        opening.velocity_ned_mps = Vector3::new(-15.0, 0.0, 0.0);
+        assert!((1..8).map(|k| b.step(k as f64, &own(), &[opening])).any(|d| d.ended));
     }
 
     #[test]

@@ -38,8 +38,12 @@ pub struct IntruderEkfConfig {
     /// nothing is known about its course at first sight).
     pub speed_sigma_horizontal_mps: f64,
     pub speed_sigma_vertical_mps: f64,
-    /// White acceleration noise of the intruder, σ of the acceleration over 1 s, m/s².
+    /// White acceleration noise of the intruder, σ of the acceleration over 1 s, m/s²:
+    /// horizontal, and vertical (an aircraft holds its altitude far more steadily
+    /// than its course, and the vertical channel is the one an own altitude
+    /// change excites, thesis 4.1).
     pub accel_noise_mps2: f64,
+    pub accel_noise_vertical_mps2: f64,
     /// Noise of the measured own velocity change per second, m/s.
     pub own_dv_noise_mps: f64,
     /// Line-of-sight noise in image pixels (centroid) and an angle floor for
@@ -51,6 +55,12 @@ pub struct IntruderEkfConfig {
     /// median relative error is 15–50 %).
     pub subtended_sigma_px: f64,
     pub subtended_rel_sigma: f64,
+    /// The vision chain's size response: rows of [true span px, median
+    /// measured / true span, σ of ln of that ratio], ascending in span. The
+    /// expected measurement is the true φ times the ratio (the σ column is
+    /// the measurement-fidelity model's; the filter keeps the two σ above).
+    /// Empty: an unbiased φ.
+    pub subtended_response: Vec<[f64; 3]>,
     /// α as a measurement, and its noise (thesis 4.3: ±6…37° at 1 km).
     pub use_alpha: bool,
     pub alpha_sigma_deg: f64,
@@ -77,11 +87,13 @@ impl Default for IntruderEkfConfig {
             speed_sigma_horizontal_mps: 50.0,
             speed_sigma_vertical_mps: 5.0,
             accel_noise_mps2: 0.3,
+            accel_noise_vertical_mps2: 0.3,
             own_dv_noise_mps: 0.05,
             direction_sigma_px: 0.7,
             direction_floor_rad: 0.0,
             subtended_sigma_px: 0.7,
             subtended_rel_sigma: 0.25,
+            subtended_response: VISION_SIZE_RESPONSE.to_vec(),
             // Off by default: on rendered frames of a C172 a few pixels across the
             // wingtips do not give its course yet (head-on, α read −55…−81° for a
             // true 0°), and in the Monte Carlo α at 10° noise makes the filter
@@ -97,6 +109,51 @@ impl Default for IntruderEkfConfig {
             max_initial_range_m: 20_000.0,
         }
     }
+}
+
+/// The rendered chain's size response, fitted on the standard encounter set
+/// (`saa-sim calibrate`, 7 rendered runs, 1366 detections, docs/suites.md):
+/// targets a few pixels across measure short — the faint wing ends drop
+/// below the noise — by half at 2.5 px and by a fifth at 7–10 px. An
+/// unmodelled bias of that size put the closed loop's range 2–3× long.
+pub const VISION_SIZE_RESPONSE: [[f64; 3]; 6] = [
+    [2.45, 0.491, 0.572],
+    [3.46, 0.521, 0.533],
+    [4.90, 0.580, 0.396],
+    [6.93, 0.792, 0.268],
+    [9.80, 0.817, 0.178],
+    [13.86, 0.763, 0.198],
+];
+
+/// The first bad row of a size response and why (rows must be finite, span
+/// ≥ 0, ratio > 0, σ ≥ 0, ascending in span).
+pub fn check_size_response(rows: &[[f64; 3]]) -> Option<(usize, String)> {
+    for (i, r) in rows.iter().enumerate() {
+        if !(r.iter().all(|v| v.is_finite()) && r[0] >= 0.0 && r[1] > 0.0 && r[2] >= 0.0) {
+            return Some((i, format!("needs span ≥ 0, ratio > 0, σ ≥ 0, got {r:?}")));
+        }
+        if i > 0 && r[0] <= rows[i - 1][0] {
+            return Some((i, "rows must ascend in span".into()));
+        }
+    }
+    None
+}
+
+/// (median ratio, σ ln ratio, d ratio / d span px) of a size response at a
+/// true span: linear between rows, the end rows (slope 0) beyond.
+pub fn size_response_at(rows: &[[f64; 3]], span_px: f64) -> (f64, f64, f64) {
+    let Some(first) = rows.first() else { return (1.0, 0.0, 0.0) };
+    if span_px <= first[0] {
+        return (first[1], first[2], 0.0);
+    }
+    for w in rows.windows(2) {
+        if span_px <= w[1][0] {
+            let d = w[1][0] - w[0][0];
+            let f = (span_px - w[0][0]) / d;
+            return (w[0][1] + f * (w[1][1] - w[0][1]), w[0][2] + f * (w[1][2] - w[0][2]), (w[1][1] - w[0][1]) / d);
+        }
+    }
+    rows.last().map_or((1.0, 0.0, 0.0), |r| (r[1], r[2], 0.0))
 }
 
 /// One camera measurement of one intruder.
@@ -166,6 +223,36 @@ pub fn measure_jacobian(x: &State) -> SMatrix<f64, 3, STATE_DIM> {
     h
 }
 
+/// [`measure`] as the camera sees it: ln φ shifted by the size response at
+/// the predicted span in pixels (`pixel_rad`: one pixel as an angle).
+pub fn measure_seen(x: &State, response: &[[f64; 3]], pixel_rad: f64) -> Vector3<f64> {
+    let mut z = measure(x);
+    z[2] += size_response_at(response, z[2].exp() / pixel_rad).0.ln();
+    z
+}
+
+/// ∂[`measure_seen`]/∂x: the ln φ row scaled by 1 + d ln ratio / d ln φ.
+pub fn measure_seen_jacobian(x: &State, response: &[[f64; 3]], pixel_rad: f64) -> SMatrix<f64, 3, STATE_DIM> {
+    let mut h = measure_jacobian(x);
+    let span_px = measure(x)[2].exp() / pixel_rad;
+    let (ratio, _, slope) = size_response_at(response, span_px);
+    let scale = 1.0 + span_px * slope / ratio;
+    for c in 0..STATE_DIM {
+        h[(2, c)] *= scale;
+    }
+    h
+}
+
+/// The true φ whose response is the measured one (the inverse of the size
+/// response; monotone in practice, solved by fixed-point iteration).
+pub fn true_subtended(response: &[[f64; 3]], measured_rad: f64, pixel_rad: f64) -> f64 {
+    let mut phi = measured_rad;
+    for _ in 0..20 {
+        phi = measured_rad / size_response_at(response, phi / pixel_rad).0;
+    }
+    phi
+}
+
 /// α predicted from the state: the boresight azimuth minus the intruder's
 /// course, folded into [−90°, 90°).
 pub fn predicted_alpha(x: &State, own_vel_ned_mps: &Vector3<f64>, boresight_azimuth_rad: f64) -> f64 {
@@ -213,10 +300,10 @@ impl IntruderEkf {
     /// wingspan prior, the intruder's velocity unknown (zero mean).
     pub fn new(m: &BearingMeasurement, own_vel_ned_mps: &Vector3<f64>, cfg: IntruderEkfConfig) -> Self {
         let b0 = cfg.wingspan_prior_m;
-        let sigma_phi = Self::subtended_sigma(&cfg, m);
-        let phi = m.subtended_rad.max(sigma_phi);
+        let phi = true_subtended(&cfg.subtended_response, m.subtended_rad.max(0.25 * m.pixel_rad), m.pixel_rad);
+        let sigma_ln_phi = Self::ln_subtended_sigma(&cfg, phi, m.pixel_rad);
         let r0 = (b0 / (2.0 * (phi / 2.0).tan())).clamp(cfg.min_initial_range_m, cfg.max_initial_range_m);
-        let rel_sigma_r = ((cfg.wingspan_sigma_m / b0).powi(2) + (sigma_phi / phi).powi(2)).sqrt().min(1.0);
+        let rel_sigma_r = ((cfg.wingspan_sigma_m / b0).powi(2) + sigma_ln_phi.powi(2)).sqrt().min(1.0);
         let u = m.u_ned.normalize();
         let mut x = State::zeros();
         x.fixed_rows_mut::<3>(0).copy_from(&(u * r0));
@@ -244,8 +331,15 @@ impl IntruderEkf {
         (cfg.direction_sigma_px * m.pixel_rad).hypot(cfg.direction_floor_rad).hypot(m.attitude_sigma_rad).max(1e-7)
     }
 
-    fn subtended_sigma(cfg: &IntruderEkfConfig, m: &BearingMeasurement) -> f64 {
-        (cfg.subtended_sigma_px * m.pixel_rad).hypot(cfg.subtended_rel_sigma * m.subtended_rad).max(1e-9)
+    /// σ of the measured ln φ where the true φ is `phi_rad`: pixels and a
+    /// share of φ. Not the size response's σ column (0.57 at 2.5 px: the
+    /// scatter over all frames *and* encounters, much of it a per-encounter
+    /// bias, not white): taken as white noise it let single φ's of ±50 %
+    /// start the Cartesian EKF, and its mean NEES went to 11–35 in the Monte
+    /// Carlo (the bearings-only instability of a wide range prior).
+    pub fn ln_subtended_sigma(cfg: &IntruderEkfConfig, phi_rad: f64, pixel_rad: f64) -> f64 {
+        let phi = phi_rad.max(1e-9);
+        ((cfg.subtended_sigma_px * pixel_rad).hypot(cfg.subtended_rel_sigma * phi) / phi).max(1e-6)
     }
 
     pub fn config(&self) -> &IntruderEkfConfig {
@@ -278,10 +372,10 @@ impl IntruderEkf {
         }
         let f = Self::transition_jacobian(dt_s);
         self.x = Self::transition(&self.x, dt_s, own_dv_ned_mps);
-        let q = self.cfg.accel_noise_mps2.powi(2);
         let qdv = self.cfg.own_dv_noise_mps.powi(2) * dt_s;
         let mut qm = Covariance::zeros();
         for i in 0..3 {
+            let q = if i == 2 { self.cfg.accel_noise_vertical_mps2 } else { self.cfg.accel_noise_mps2 }.powi(2);
             qm[(i, i)] = q * dt_s.powi(3) / 3.0;
             qm[(i, 3 + i)] = q * dt_s.powi(2) / 2.0;
             qm[(3 + i, i)] = q * dt_s.powi(2) / 2.0;
@@ -295,11 +389,9 @@ impl IntruderEkf {
     /// The measurement noise of (az, el, φ) at this state.
     fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
         let sd = Self::direction_sigma(&self.cfg, m);
-        let el = measure(&self.x)[1];
-        let s_az = sd / el.cos().max(0.05);
-        // σ of ln φ: the relative error of φ.
-        let phi_hat = measure(&self.x)[2].exp();
-        let s_phi = Self::subtended_sigma(&self.cfg, &BearingMeasurement { subtended_rad: phi_hat, ..*m }) / phi_hat;
+        let z = measure(&self.x);
+        let s_az = sd / z[1].cos().max(0.05);
+        let s_phi = Self::ln_subtended_sigma(&self.cfg, z[2].exp(), m.pixel_rad);
         Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
     }
 
@@ -308,10 +400,10 @@ impl IntruderEkf {
         let u = m.u_ned.normalize();
         let phi_floor = 0.25 * m.pixel_rad; // a measured size of zero is a quarter pixel
         let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad.max(phi_floor).ln());
-        let zhat = measure(&self.x);
+        let zhat = measure_seen(&self.x, &self.cfg.subtended_response, m.pixel_rad);
         let mut nu = z - zhat;
         nu[0] = wrap_pi(nu[0]);
-        let h = measure_jacobian(&self.x);
+        let h = measure_seen_jacobian(&self.x, &self.cfg.subtended_response, m.pixel_rad);
         let r = self.noise(m);
         let s = h * self.p * h.transpose() + r;
         let s_inv = s.try_inverse();
@@ -456,6 +548,38 @@ mod tests {
     }
 
     #[test]
+    fn seen_measurement_jacobian_matches_finite_differences() {
+        let pixel_rad = 1.0 / 614.0;
+        // Spans inside rows (not on a knot, where the slope jumps) and beyond the ends.
+        for range_m in [3000.0, 1500.0, 1000.0, 600.0, 300.0] {
+            let mut x = sample_state();
+            let scale = range_m / x.fixed_rows::<3>(0).norm();
+            for i in 0..3 {
+                x[i] *= scale;
+            }
+            let f = |x: &State| measure_seen(x, &VISION_SIZE_RESPONSE, pixel_rad);
+            let analytic = measure_seen_jacobian(&x, &VISION_SIZE_RESPONSE, pixel_rad);
+            let err = (analytic - numeric(f, &x)).abs().max();
+            assert!(err < 1e-7 * analytic.abs().max(), "{range_m} m: max err {err}");
+        }
+    }
+
+    #[test]
+    fn the_size_response_is_inverted_and_an_empty_one_is_unbiased() {
+        let pixel_rad = 1.0 / 614.0;
+        for true_px in [1.5, 3.0, 4.2, 8.0, 20.0] {
+            let phi = true_px * pixel_rad;
+            let seen = phi * size_response_at(&VISION_SIZE_RESPONSE, true_px).0;
+            let back = true_subtended(&VISION_SIZE_RESPONSE, seen, pixel_rad);
+            assert!((back / phi - 1.0).abs() < 1e-6, "{true_px} px: {back} vs {phi}");
+        }
+        assert_eq!(size_response_at(&[], 3.0), (1.0, 0.0, 0.0));
+        assert_eq!(true_subtended(&[], 0.004, pixel_rad), 0.004);
+        let (r, s, d) = size_response_at(&VISION_SIZE_RESPONSE, 4.18);
+        assert!((r - (0.521 + 0.059 * 0.5)).abs() < 1e-3 && (s - (0.533 - 0.137 * 0.5)).abs() < 1e-3 && d > 0.0);
+    }
+
+    #[test]
     fn alpha_jacobian_matches_finite_differences() {
         let own = Vector3::new(30.0, 2.0, 0.0);
         let x = sample_state();
@@ -494,21 +618,22 @@ mod tests {
     fn first_measurement_sets_range_from_the_wingspan_prior() {
         let u = Vector3::new(1.0, 0.2, -0.05).normalize();
         let pixel_rad = 1.0 / 614.0;
-        let m = BearingMeasurement {
-            u_ned: u,
-            subtended_rad: 11.0 / 2000.0,
-            pixel_rad,
-            attitude_sigma_rad: 0.0,
-            alpha: None,
-        };
-        let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), IntruderEkfConfig::default());
-        assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
-        assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
-        assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
-        // Range σ combines the wingspan and φ uncertainty.
-        let rel_phi = (0.7 * pixel_rad / m.subtended_rad).hypot(0.25);
-        let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + rel_phi.powi(2)).sqrt();
-        assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
+        let true_phi = 2.0 * (5.5f64 / 2000.0).atan();
+        let ideal = IntruderEkfConfig { subtended_response: Vec::new(), ..IntruderEkfConfig::default() };
+        let seen = true_phi * size_response_at(&VISION_SIZE_RESPONSE, true_phi / pixel_rad).0;
+        // An unbiased φ as it is; the vision chain's short φ through its response.
+        for (cfg, phi) in [(ideal, true_phi), (IntruderEkfConfig::default(), seen)] {
+            let m =
+                BearingMeasurement { u_ned: u, subtended_rad: phi, pixel_rad, attitude_sigma_rad: 0.0, alpha: None };
+            let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), cfg.clone());
+            assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
+            assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
+            assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
+            // Range σ combines the wingspan and φ uncertainty.
+            let rel_phi = (0.7 * pixel_rad / true_phi).hypot(0.25);
+            let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + rel_phi.powi(2)).sqrt();
+            assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
+        }
     }
 
     #[test]

@@ -4,7 +4,9 @@
 //! sight and φ, α with a fixed σ where the wing is off the horizontal plane).
 //! The rendered chain is tested separately; this isolates the estimator.
 
-use crate::intruder::{AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig, State, fold_half_turn};
+use crate::intruder::{
+    AlphaMeasurement, BearingMeasurement, IntruderEkf, IntruderEkfConfig, State, fold_half_turn, size_response_at,
+};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -24,8 +26,9 @@ pub struct EncounterSpec {
     pub vertical_offset_m: f64,
     /// Horizontal miss distance at the CPA, m (to the right of the own track).
     pub horizontal_miss_m: f64,
-    /// An own altitude change: start after first detection (s), vertical speed (m/s, up), duration (s).
-    pub own_climb: Option<(f64, f64, f64)>,
+    /// Own altitude changes, each a segment: start after first detection (s),
+    /// vertical speed (m/s, up), duration (s). Overlapping segments add.
+    pub own_climb: Vec<(f64, f64, f64)>,
     /// Measurement rate and how long after first detection, Hz / s.
     pub rate_hz: f64,
     pub duration_s: f64,
@@ -45,7 +48,7 @@ impl Default for EncounterSpec {
             first_range_m: 2000.0,
             vertical_offset_m: 0.0,
             horizontal_miss_m: 0.0,
-            own_climb: None,
+            own_climb: Vec::new(),
             rate_hz: 10.0,
             duration_s: 25.0,
             pixel_rad: 1.0 / 614.0,
@@ -98,7 +101,8 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
     for k in 0..=steps {
         let t = k as f64 * dt;
         if k > 0 {
-            let climb = spec.own_climb.filter(|(t0, _, d)| t - dt >= *t0 && t - dt < t0 + d).map_or(0.0, |c| c.1);
+            let climb: f64 =
+                spec.own_climb.iter().filter(|(t0, _, d)| t - dt >= *t0 && t - dt < t0 + d).map(|c| c.1).sum();
             let v_new = Vector3::new(spec.own_speed_mps, 0.0, -climb);
             let dv = v_new - v_own;
             p_own += (v_own + v_new) * dt / 2.0;
@@ -114,10 +118,12 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
         let (az, el) = (rel.y.atan2(rel.x), (-rel.z).atan2(rel.x.hypot(rel.y)));
         let (az_m, el_m) = (az + gauss(sd) / el.cos(), el + gauss(sd));
         let u = Vector3::new(el_m.cos() * az_m.cos(), el_m.cos() * az_m.sin(), -el_m.sin());
-        // Size errors are relative (the filter's model): log-normal.
+        // Size errors are relative (the filter's model): log-normal about the
+        // size response's median.
         let phi_true = 2.0 * (wingspan / (2.0 * r)).atan();
-        let size_sigma = (cfg.subtended_sigma_px * spec.pixel_rad / phi_true).hypot(cfg.subtended_rel_sigma);
-        let phi = phi_true * gauss(size_sigma).exp();
+        let ratio = size_response_at(&cfg.subtended_response, phi_true / spec.pixel_rad).0;
+        let size_sigma = IntruderEkf::ln_subtended_sigma(cfg, phi_true, spec.pixel_rad);
+        let phi = phi_true * ratio * gauss(size_sigma).exp();
         let alpha = spec.alpha_from_height_px.filter(|h| el.abs() / spec.pixel_rad >= *h).map(|_| {
             let truth = fold_half_turn(0.0 - v_int.y.atan2(v_int.x));
             AlphaMeasurement {
@@ -190,6 +196,9 @@ pub struct MonteCarlo {
     pub overall_mean_nees: f64,
     /// RMS of range error / true range per time.
     pub rms_rel_range_error: Vec<f64>,
+    /// |range error| / true range per time, sorted over the runs.
+    #[serde(skip)]
+    pub abs_rel_range_errors: Vec<Vec<f64>>,
 }
 
 impl MonteCarlo {
@@ -201,11 +210,15 @@ impl MonteCarlo {
         let mut t_s = Vec::with_capacity(n);
         let mut mean_nees = Vec::with_capacity(n);
         let mut rms = Vec::with_capacity(n);
+        let mut abs_errs = Vec::with_capacity(n);
         for k in 0..n {
             t_s.push(all[0][k].t_s);
             mean_nees.push(all.iter().map(|r| r[k].nees).sum::<f64>() / runs as f64);
             let ms = all.iter().map(|r| (r[k].range_error_m / r[k].true_range_m).powi(2)).sum::<f64>() / runs as f64;
             rms.push(ms.sqrt());
+            let mut abs: Vec<f64> = all.iter().map(|r| (r[k].range_error_m / r[k].true_range_m).abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            abs_errs.push(abs);
         }
         // The first second is the prior itself: counted like every other time.
         let inside = mean_nees.iter().filter(|v| **v >= interval.0 && **v <= interval.1).count();
@@ -219,6 +232,7 @@ impl MonteCarlo {
             overall_mean_nees: overall,
             mean_nees,
             rms_rel_range_error: rms,
+            abs_rel_range_errors: abs_errs,
         }
     }
 
@@ -226,5 +240,13 @@ impl MonteCarlo {
     pub fn rel_range_error_at(&self, t_s: f64) -> Option<f64> {
         let k = self.t_s.iter().position(|t| *t >= t_s - 1e-9)?;
         Some(self.rms_rel_range_error[k])
+    }
+
+    /// The `q` quantile (0…1) of |range error| / true range over the runs at `t_s`.
+    pub fn rel_range_error_quantile_at(&self, t_s: f64, q: f64) -> Option<f64> {
+        let k = self.t_s.iter().position(|t| *t >= t_s - 1e-9)?;
+        let v = &self.abs_rel_range_errors[k];
+        let i = ((v.len() as f64 - 1.0) * q.clamp(0.0, 1.0)).round() as usize;
+        v.get(i).copied()
     }
 }

@@ -471,6 +471,10 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             let rows: Vec<String> =
                 fit.model.phi_ratio.iter().map(|r| format!("[{:.2}, {:.3}, {:.3}]", r[0], r[1], r[2])).collect();
             println!("phi_ratio = [{}]", rows.join(", "));
+            // The intruder EKF expects the same size response.
+            println!();
+            println!("[estimator.intruder]");
+            println!("subtended_response = [{}]", rows.join(", "));
             println!();
             println!("apparent size px   frames   rendered   model");
             for r in &fit.detection {

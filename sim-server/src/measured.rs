@@ -72,14 +72,8 @@ impl Default for MeasurementModel {
             // value whose first-confirmation ranges match the rendered set best.
             detect_correlation_s: 0.0,
             centroid_sigma_px: 0.218,
-            phi_ratio: vec![
-                [2.45, 0.491, 0.572],
-                [3.46, 0.521, 0.533],
-                [4.90, 0.580, 0.396],
-                [6.93, 0.792, 0.268],
-                [9.80, 0.817, 0.178],
-                [13.86, 0.763, 0.198],
-            ],
+            // The same fit the intruder EKF's size response is (one table).
+            phi_ratio: estimator::intruder::VISION_SIZE_RESPONSE.to_vec(),
             // The rendered five-point's median errors 0.003/0.008/0.003° at 10 Hz
             // (README, rotation) are 0.674 σ of a normal.
             rotation_sigma_deg: [0.005, 0.012, 0.005],
@@ -116,15 +110,8 @@ impl MeasurementModel {
         if self.phi_ratio.is_empty() {
             return bad("phi_ratio", "needs at least one row [span px, ratio, σ ln]".into());
         }
-        for (i, r) in self.phi_ratio.iter().enumerate() {
-            if !(r.iter().all(|v| v.is_finite()) && r[0] >= 0.0 && r[1] > 0.0 && r[2] >= 0.0) {
-                return bad(&format!("phi_ratio[{i}]"), format!("needs span ≥ 0, ratio > 0, σ ≥ 0, got {r:?}"));
-            }
-            if i > 0 && r[0] <= self.phi_ratio[i - 1][0] {
-                return bad(&format!("phi_ratio[{i}]"), "rows must ascend in span".into());
-            }
-        }
-        None
+        estimator::intruder::check_size_response(&self.phi_ratio)
+            .and_then(|(i, why)| bad(&format!("phi_ratio[{i}]"), why))
     }
 
     /// P(detect) in one frame for an apparent size.
@@ -137,18 +124,8 @@ impl MeasurementModel {
 
     /// (median ratio, σ ln ratio) of the measured span at a true span.
     pub fn phi_ratio_at(&self, span_px: f64) -> (f64, f64) {
-        let rows = &self.phi_ratio;
-        let Some(first) = rows.first() else { return (1.0, 0.0) };
-        if span_px <= first[0] {
-            return (first[1], first[2]);
-        }
-        for w in rows.windows(2) {
-            if span_px <= w[1][0] {
-                let f = (span_px - w[0][0]) / (w[1][0] - w[0][0]);
-                return (w[0][1] + f * (w[1][1] - w[0][1]), w[0][2] + f * (w[1][2] - w[0][2]));
-            }
-        }
-        rows.last().map_or((1.0, 0.0), |r| (r[1], r[2]))
+        let (ratio, sigma_ln, _) = estimator::intruder::size_response_at(&self.phi_ratio, span_px);
+        (ratio, sigma_ln)
     }
 }
 

@@ -361,6 +361,9 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     }
     h.push_str("</table>");
     if let Some(s) = saa {
+        for r in &s.ranging {
+            let _ = write!(h, "<p>ranging {}</p>", esc(&r.describe()));
+        }
         for m in &s.manoeuvres {
             let _ = write!(h, "<p>manoeuvre {}</p>", esc(&m.describe()));
         }

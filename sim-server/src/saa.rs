@@ -119,6 +119,8 @@ pub struct SaaReport {
     pub detection_to_decision_s: Option<f64>,
     /// Avoidance manoeuvres: start, end (None: still flying at the end), the manoeuvre.
     pub manoeuvres: Vec<ManoeuvreRecord>,
+    /// Ranging doublets (altitude out and back, for range observability).
+    pub ranging: Vec<RangingRecord>,
     pub intruders: Vec<IntruderEstimate>,
     pub filters_started: u32,
     pub measurements: u64,
@@ -133,6 +135,33 @@ pub struct ManoeuvreRecord {
     pub altitude_change_m: f64,
     pub predicted_separation: f64,
     pub straight_separation: f64,
+}
+
+/// One ranging doublet: when, how high, and the intruder's range σ / range
+/// at its start and end (the filter's own figure; the truth's is in `intruders`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RangingRecord {
+    pub start_t_s: f64,
+    pub end_t_s: Option<f64>,
+    pub altitude_change_m: f64,
+    pub range_sigma_rel_start: f64,
+    pub range_sigma_rel_end: Option<f64>,
+    /// Avoidance took over before the doublet was done.
+    pub gave_way: bool,
+}
+
+impl RangingRecord {
+    pub fn describe(&self) -> String {
+        format!(
+            "t = {:.1}…{} s: altitude {:+.0} m and back; range σ {:.0} % → {}{}",
+            self.start_t_s,
+            self.end_t_s.map_or("end".into(), |e| format!("{e:.1}")),
+            self.altitude_change_m,
+            self.range_sigma_rel_start * 100.0,
+            self.range_sigma_rel_end.map_or("–".into(), |e| format!("{:.0} %", e * 100.0)),
+            if self.gave_way { " (gave way to avoidance)" } else { "" }
+        )
+    }
 }
 
 impl ManoeuvreRecord {
@@ -335,6 +364,28 @@ impl SaaComputer {
         {
             rec.end_t_s = Some(t_s);
         }
+        let was = self.decision.as_ref().and_then(|d| d.ranging);
+        if let Some(r) = decision.ranging
+            && was.is_none_or(|w| w.start_t_s != r.start_t_s)
+        {
+            self.report.ranging.push(RangingRecord {
+                start_t_s: r.start_t_s,
+                end_t_s: None,
+                altitude_change_m: r.altitude_change_m,
+                range_sigma_rel_start: r.start_range_sigma,
+                range_sigma_rel_end: None,
+                gave_way: false,
+            });
+        }
+        if let Some(w) = was
+            && decision.ranging.is_none_or(|r| r.start_t_s != w.start_t_s)
+            && let Some(rec) = self.report.ranging.last_mut()
+        {
+            rec.end_t_s = Some(t_s);
+            rec.gave_way = decision.started;
+            rec.range_sigma_rel_end =
+                self.filters.iter().find(|f| f.id == w.id).map(|f| f.ekf.range_sigma_m() / f.ekf.range_m().max(1.0));
+        }
         self.score(t_s, own_truth_pos_ned_m, own_truth_vel_ned_mps, intruders);
         let estimates: Vec<EstimateLog> = self
             .filters
@@ -461,6 +512,9 @@ pub fn check_avoidance(a: &AvoidanceConfig) -> Option<(String, String)> {
         .or_else(|| in_range("replan_margin", a.replan_margin, 0.0, 100.0))
         .or_else(|| in_range("manoeuvre_cost", a.manoeuvre_cost, 0.0, 100.0))
         .or_else(|| in_range("coast_s", a.coast_s, 0.0, 600.0))
+        .or_else(|| in_range("ranging.altitude_m", a.ranging.altitude_m, 0.0, 500.0))
+        .or_else(|| in_range("ranging.half_period_s", a.ranging.half_period_s, 0.1, 120.0))
+        .or_else(|| in_range("ranging.min_range_sigma", a.ranging.min_range_sigma, 0.0, 10.0))
         .or_else(|| in_range("plan_samples", a.plan_samples as f64, 1.0, 10_000.0))
         .or_else(|| a.course_changes_deg.iter().find_map(|c| in_range("course_changes_deg", *c, -180.0, 180.0)))
         .or_else(|| a.altitude_changes_m.iter().find_map(|h| in_range("altitude_changes_m", *h, -2000.0, 2000.0)))
@@ -495,9 +549,14 @@ pub fn check_estimator(e: &EstimatorConfig) -> Option<(String, String)> {
         .or_else(|| in_range("intruder.speed_sigma_horizontal_mps", i.speed_sigma_horizontal_mps, 0.1, 1000.0))
         .or_else(|| in_range("intruder.speed_sigma_vertical_mps", i.speed_sigma_vertical_mps, 0.1, 1000.0))
         .or_else(|| in_range("intruder.accel_noise_mps2", i.accel_noise_mps2, 0.0, 100.0))
+        .or_else(|| in_range("intruder.accel_noise_vertical_mps2", i.accel_noise_vertical_mps2, 0.0, 100.0))
         .or_else(|| in_range("intruder.direction_sigma_px", i.direction_sigma_px, 0.01, 100.0))
         .or_else(|| in_range("intruder.subtended_sigma_px", i.subtended_sigma_px, 0.01, 100.0))
         .or_else(|| in_range("intruder.subtended_rel_sigma", i.subtended_rel_sigma, 0.0, 10.0))
+        .or_else(|| {
+            estimator::intruder::check_size_response(&i.subtended_response)
+                .map(|(k, why)| (format!("intruder.subtended_response[{k}]"), why))
+        })
         .or_else(|| in_range("intruder.alpha_sigma_deg", i.alpha_sigma_deg, 0.01, 90.0))
         .or_else(|| in_range("intruder.gate_chi2", i.gate_chi2, 0.1, 1e6))
         .or_else(|| in_range("intruder.min_initial_range_m", i.min_initial_range_m, 1.0, i.max_initial_range_m))

@@ -220,6 +220,9 @@ impl Summary {
                     .map(|d| format!(" ({d:.1} s after first confirmed track)"))
                     .unwrap_or_default()
             );
+            for r in &a.ranging {
+                s += &format!("ranging      {}\n", r.describe());
+            }
             for m in &a.manoeuvres {
                 s += &format!("manoeuvre    {}\n", m.describe());
             }
