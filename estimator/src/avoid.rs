@@ -89,6 +89,9 @@ pub struct AvoidanceConfig {
     pub replan_s: f64,
     /// A new plan replaces the flown one only when better by this much (normalised separation).
     pub replan_margin: f64,
+    /// A plan turning the other way than the flown one must beat the best
+    /// same-side plan by this much (normalised separation).
+    pub reversal_margin: f64,
     /// Penalty per 90° of course change and per 100 m of altitude change (normalised separation).
     pub manoeuvre_cost: f64,
     /// Samples of the estimate a plan is scored on.
@@ -133,6 +136,7 @@ impl Default for AvoidanceConfig {
             clear_hold_s: 3.0,
             replan_s: 2.0,
             replan_margin: 0.2,
+            reversal_margin: 0.5,
             manoeuvre_cost: 0.05,
             plan_samples: 48,
             coast_s: 8.0,
@@ -345,7 +349,20 @@ impl Avoider {
                 if t_s - a.last_plan_s >= cfg.replan_s && !threats.is_empty() {
                     let (dc, dh) = (wrap(course - a.start_course_rad), own.altitude_m - a.start_altitude_m);
                     let current = a.manoeuvre;
-                    let fresh = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad);
+                    let side = current.course_change_deg.signum();
+                    let same_side = plan_on(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, Some(side));
+                    let any = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad);
+                    // Turning the other way throws away the turn flown so far
+                    // (the default head-on reversed +60° → −90° 2 s in, on a
+                    // first estimate's side): only for a much better plan.
+                    let reverses = current.course_change_deg != 0.0 && any.course_change_deg * side < 0.0;
+                    let fresh = if reverses
+                        && any.predicted_separation <= same_side.predicted_separation + cfg.reversal_margin
+                    {
+                        same_side
+                    } else {
+                        any
+                    };
                     let kept = score_of(cfg, &self.risk, own, threats, current, course, a.start_course_rad, dh);
                     a.manoeuvre = if fresh.predicted_separation > kept.predicted_separation + cfg.replan_margin {
                         fresh
@@ -381,7 +398,7 @@ impl Avoider {
         };
         let level = if self.active.is_some() || urgent {
             Level::Avoid
-        } else if traffic {
+        } else if traffic || self.ranging.is_some() {
             Level::Traffic
         } else {
             Level::Clear
@@ -468,12 +485,30 @@ fn plan(
     altitude_done_m: f64,
     start_course_rad: f64,
 ) -> Manoeuvre {
+    plan_on(cfg, risk, own, threats, course_done_rad, altitude_done_m, start_course_rad, None)
+}
+
+/// [`plan`] over the candidates that turn to `side` (its sign) or not at all.
+#[allow(clippy::too_many_arguments)] // one plan's inputs, named
+fn plan_on(
+    cfg: &AvoidanceConfig,
+    risk: &RiskAssessor,
+    own: &OwnState,
+    threats: &[Threat],
+    course_done_rad: f64,
+    altitude_done_m: f64,
+    start_course_rad: f64,
+    side: Option<f64>,
+) -> Manoeuvre {
     let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
     let mut candidates = Vec::new();
     for &c in &cfg.course_changes_deg {
         for &h in &cfg.altitude_changes_m {
             for (sc, sh) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
                 let m = (c * sc, h * sh);
+                if side.is_some_and(|s| m.0 * s < 0.0) {
+                    continue;
+                }
                 if !candidates.contains(&m) {
                     candidates.push(m);
                 }
@@ -715,6 +750,26 @@ mod tests {
         let mut opening = head_on(-1000.0, 30.0);
         opening.velocity_ned_mps = Vector3::new(-15.0, 0.0, 0.0);
         assert!((1..8).map(|k| b.step(k as f64, &own(), &[opening])).any(|d| d.ended));
+    }
+
+    #[test]
+    fn a_replan_does_not_reverse_the_turn_for_a_small_gain() {
+        // First seen a little to the right, then (a better estimate) well to the left.
+        let offset = |east_m: f64| {
+            let mut t = head_on(2500.0, 30.0);
+            t.position_ned_m.y = east_m;
+            t
+        };
+        let run = |reversal_margin: f64| {
+            let mut a = Avoider::new(AvoidanceConfig { reversal_margin, ..AvoidanceConfig::default() });
+            let first = a.step(0.0, &own(), &[offset(60.0)]).manoeuvre.expect("avoids");
+            let later = a.step(2.0, &own(), &[offset(-150.0)]).manoeuvre.unwrap();
+            (first.course_change_deg, later.course_change_deg)
+        };
+        let (first, free) = run(0.0);
+        assert!(first != 0.0 && free * first < 0.0, "the test case reverses without the margin: {first} → {free}");
+        let (first, held) = run(100.0);
+        assert!(held * first > 0.0, "kept the side: {first} → {held}");
     }
 
     #[test]

@@ -92,7 +92,12 @@ impl Default for IntruderEkfConfig {
             direction_sigma_px: 0.7,
             direction_floor_rad: 0.0,
             subtended_sigma_px: 0.7,
-            subtended_rel_sigma: 0.25,
+            // The rendered chain scatters more (σ ln 0.4–0.57 over all frames
+            // and encounters); 0.35 is as far as the Cartesian EKF stays
+            // consistent in the Monte Carlo (0.45: mean NEES 12), and with 0.25
+            // it over-fitted φ's noise into a head-on's range rate (+80 m/s
+            // for −100 at measurement fidelity) and ended the turn.
+            subtended_rel_sigma: 0.35,
             subtended_response: VISION_SIZE_RESPONSE.to_vec(),
             // Off by default: on rendered frames of a C172 a few pixels across the
             // wingtips do not give its course yet (head-on, α read −55…−81° for a
@@ -630,7 +635,7 @@ mod tests {
             assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
             assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
             // Range σ combines the wingspan and φ uncertainty.
-            let rel_phi = (0.7 * pixel_rad / true_phi).hypot(0.25);
+            let rel_phi = (0.7 * pixel_rad / true_phi).hypot(0.35);
             let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + rel_phi.powi(2)).sqrt();
             assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
         }

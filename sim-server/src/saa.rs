@@ -510,6 +510,7 @@ pub fn check_avoidance(a: &AvoidanceConfig) -> Option<(String, String)> {
         .or_else(|| in_range("clear_hold_s", a.clear_hold_s, 0.0, 600.0))
         .or_else(|| in_range("replan_s", a.replan_s, 0.0, 600.0))
         .or_else(|| in_range("replan_margin", a.replan_margin, 0.0, 100.0))
+        .or_else(|| in_range("reversal_margin", a.reversal_margin, 0.0, 100.0))
         .or_else(|| in_range("manoeuvre_cost", a.manoeuvre_cost, 0.0, 100.0))
         .or_else(|| in_range("coast_s", a.coast_s, 0.0, 600.0))
         .or_else(|| in_range("ranging.altitude_m", a.ranging.altitude_m, 0.0, 500.0))

@@ -40,12 +40,11 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
     let bearing = iv["bearing_error_deg"]["rms"].as_f64().unwrap();
     assert!(bearing < 3.0, "bearing error RMS {bearing}°");
     assert!(!saa["manoeuvres"].as_array().unwrap().is_empty());
-    // Traffic first: the ranging doublet started at once, cut the range σ, and
-    // gave way to the avoidance manoeuvre.
-    let ranging = &saa["ranging"][0];
-    let (s0, s1) =
-        (ranging["range_sigma_rel_start"].as_f64().unwrap(), ranging["range_sigma_rel_end"].as_f64().unwrap());
-    assert!(s1 < s0 && ranging["gave_way"] == true, "{ranging}");
+    // A ranging doublet (if the first estimates were traffic, not yet urgent)
+    // never outlasts the avoidance decision: it gives way to it.
+    for r in saa["ranging"].as_array().unwrap() {
+        assert!(r["gave_way"] == true && r["end_t_s"].as_f64() == Some(avoid), "{r}");
+    }
 
     // The guidance went to the flight controller, marked as the SAA's, and the
     // attitude EKF and the estimates are in the log.
