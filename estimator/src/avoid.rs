@@ -42,12 +42,16 @@ pub struct OwnLimits {
 
 impl Default for OwnLimits {
     fn default() -> Self {
-        // The emulator's autopilot banks to 35° at most; keep a margin.
+        // The emulator's autopilot banks to 35° at most and pitches to 15°:
+        // saa_uav climbed at up to 9 m/s and descended at up to 12 m/s in the
+        // encounter set's manoeuvres (airspeed held 28–35 m/s). Keep a margin;
+        // at 4 / 5 m/s the planner scored altitude changes too slow to help and
+        // the head-on with the intruder 20 m above lost well clear.
         Self {
             max_bank_deg: 30.0,
             max_load_factor: 1.5,
-            climb_rate_mps: 4.0,
-            descent_rate_mps: 5.0,
+            climb_rate_mps: 7.5,
+            descent_rate_mps: 7.5,
             course_time_constant_s: 1.0,
             altitude_time_constant_s: 4.0,
         }
