@@ -316,6 +316,7 @@ impl Avoider {
                     wrap(course - base_course),
                     own.altitude_m - base_alt,
                     base_course,
+                    None,
                 );
                 self.active = Some(Active {
                     start_course_rad: base_course,
@@ -354,8 +355,8 @@ impl Avoider {
                     let (dc, dh) = (wrap(course - a.start_course_rad), own.altitude_m - a.start_altitude_m);
                     let current = a.manoeuvre;
                     let side = current.course_change_deg.signum();
-                    let same_side = plan_on(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, Some(side));
-                    let any = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad);
+                    let same_side = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, Some(side));
+                    let any = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, None);
                     // Turning the other way throws away the turn flown so far
                     // (the default head-on reversed +60° → −90° 2 s in, on a
                     // first estimate's side): only for a much better plan.
@@ -478,23 +479,11 @@ fn wrap(a: f64) -> f64 {
     crate::intruder::wrap_pi(a)
 }
 
-/// Every candidate, scored; the best (ties: the earlier, i.e. smaller, manoeuvre).
+/// Every candidate, scored; the best (ties: the earlier, i.e. smaller,
+/// manoeuvre); with `side`, only those that turn to its sign or not at all.
 /// `course_done_rad` / `altitude_done_m`: what has been flown since the start.
-fn plan(
-    cfg: &AvoidanceConfig,
-    risk: &RiskAssessor,
-    own: &OwnState,
-    threats: &[Threat],
-    course_done_rad: f64,
-    altitude_done_m: f64,
-    start_course_rad: f64,
-) -> Manoeuvre {
-    plan_on(cfg, risk, own, threats, course_done_rad, altitude_done_m, start_course_rad, None)
-}
-
-/// [`plan`] over the candidates that turn to `side` (its sign) or not at all.
 #[allow(clippy::too_many_arguments)] // one plan's inputs, named
-fn plan_on(
+fn plan(
     cfg: &AvoidanceConfig,
     risk: &RiskAssessor,
     own: &OwnState,
