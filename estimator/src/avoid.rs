@@ -268,12 +268,12 @@ pub struct Avoider {
     ranged: std::collections::BTreeSet<u32>,
 }
 
-/// σ of the range along the estimate's line of sight / range.
-fn relative_range_sigma(t: &Threat) -> f64 {
-    let r = t.position_ned_m.norm().max(1.0);
-    let u = t.position_ned_m / r;
-    let p = t.covariance.fixed_view::<3, 3>(0, 0);
-    (u.transpose() * p * u)[0].max(0.0).sqrt() / r
+/// σ along the estimate's line of sight of its position (`block` 0, m) or
+/// velocity (`block` 3, m/s): the range's and the range rate's (velocity part).
+fn line_of_sight_sigma(t: &Threat, block: usize) -> f64 {
+    let u = t.position_ned_m / t.position_ned_m.norm().max(1.0);
+    let p = t.covariance.fixed_view::<3, 3>(block, block);
+    (u.transpose() * p * u)[0].max(0.0).sqrt()
 }
 
 impl Avoider {
@@ -317,7 +317,8 @@ impl Avoider {
                     own.altitude_m - base_alt,
                     base_course,
                     None,
-                );
+                )
+                .0;
                 self.active = Some(Active {
                     start_course_rad: base_course,
                     start_altitude_m: base_alt,
@@ -355,8 +356,7 @@ impl Avoider {
                     let (dc, dh) = (wrap(course - a.start_course_rad), own.altitude_m - a.start_altitude_m);
                     let current = a.manoeuvre;
                     let side = current.course_change_deg.signum();
-                    let same_side = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, Some(side));
-                    let any = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, None);
+                    let (any, same_side) = plan(cfg, &self.risk, own, threats, dc, dh, a.start_course_rad, Some(side));
                     // Turning the other way throws away the turn flown so far
                     // (the default head-on reversed +60° → −90° 2 s in, on a
                     // first estimate's side): only for a much better plan.
@@ -435,7 +435,7 @@ impl Avoider {
             .filter(|(t, (_, r))| {
                 t.measured && !self.ranged.contains(&t.id) && r.p_well_clear_loss >= self.cfg.traffic_probability
             })
-            .map(|(t, _)| (t, relative_range_sigma(t)))
+            .map(|(t, _)| (t, line_of_sight_sigma(t, 0) / t.position_ned_m.norm().max(1.0)))
             .filter(|(_, s)| *s > rc.min_range_sigma)
             .max_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((t, sigma)) = wanted {
@@ -465,22 +465,16 @@ fn hold_for(cfg: &AvoidanceConfig, t_s: f64, r: &Risk, t: &Threat) -> Option<f64
     if r.range_rate_mps < 0.0 {
         return Some(t_s + r.t_cpa_s.min(cfg.risk.lookahead_s));
     }
-    (r.range_rate_mps < 2.0 * range_rate_sigma_mps(t)).then_some(t_s + cfg.risk.lookahead_s)
-}
-
-/// σ of the range rate along the estimate's line of sight, m/s (the velocity part).
-fn range_rate_sigma_mps(t: &Threat) -> f64 {
-    let u = t.position_ned_m / t.position_ned_m.norm().max(1.0);
-    let pv = t.covariance.fixed_view::<3, 3>(3, 3);
-    (u.transpose() * pv * u)[0].max(0.0).sqrt()
+    (r.range_rate_mps < 2.0 * line_of_sight_sigma(t, 3)).then_some(t_s + cfg.risk.lookahead_s)
 }
 
 fn wrap(a: f64) -> f64 {
     crate::intruder::wrap_pi(a)
 }
 
-/// Every candidate, scored; the best (ties: the earlier, i.e. smaller,
-/// manoeuvre); with `side`, only those that turn to its sign or not at all.
+/// Every candidate, scored once; the best (ties: the earlier, i.e. smaller,
+/// manoeuvre), and the best of those that turn to `side`'s sign or not at
+/// all (the best itself without `side`).
 /// `course_done_rad` / `altitude_done_m`: what has been flown since the start.
 #[allow(clippy::too_many_arguments)] // one plan's inputs, named
 fn plan(
@@ -492,16 +486,13 @@ fn plan(
     altitude_done_m: f64,
     start_course_rad: f64,
     side: Option<f64>,
-) -> Manoeuvre {
+) -> (Manoeuvre, Manoeuvre) {
     let course = own.velocity_ned_mps.y.atan2(own.velocity_ned_mps.x);
     let mut candidates = Vec::new();
     for &c in &cfg.course_changes_deg {
         for &h in &cfg.altitude_changes_m {
             for (sc, sh) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
                 let m = (c * sc, h * sh);
-                if side.is_some_and(|s| m.0 * s < 0.0) {
-                    continue;
-                }
                 if !candidates.contains(&m) {
                     candidates.push(m);
                 }
@@ -516,7 +507,9 @@ fn plan(
     };
     let straight_sep =
         score_of(cfg, risk, own, threats, straight, course, start_course_rad, altitude_done_m).predicted_separation;
+    // (value, manoeuvre) of the best so far, overall and on `side`.
     let mut best: Option<(f64, Manoeuvre)> = None;
+    let mut best_on_side: Option<(f64, Manoeuvre)> = None;
     for (c, h) in candidates {
         let m = Manoeuvre {
             course_change_deg: c,
@@ -529,10 +522,13 @@ fn plan(
         if best.as_ref().is_none_or(|(b, _)| value > *b + 1e-9) {
             best = Some((value, scored));
         }
+        if side.is_none_or(|s| c * s >= 0.0) && best_on_side.as_ref().is_none_or(|(b, _)| value > *b + 1e-9) {
+            best_on_side = Some((value, scored));
+        }
     }
-    let mut m = best.map_or(straight, |b| b.1);
-    m.straight_separation = straight_sep;
-    m
+    let finish =
+        |b: Option<(f64, Manoeuvre)>| Manoeuvre { straight_separation: straight_sep, ..b.map_or(straight, |b| b.1) };
+    (finish(best), finish(best_on_side))
 }
 
 /// Predicts the manoeuvre against the threats: 10th percentile over samples

@@ -364,7 +364,18 @@ impl SaaComputer {
         {
             rec.end_t_s = Some(t_s);
         }
+        // The doublet that ended (its record first), then one that started:
+        // both can happen in one step.
         let was = self.decision.as_ref().and_then(|d| d.ranging);
+        if let Some(w) = was
+            && decision.ranging.is_none_or(|r| r.start_t_s != w.start_t_s)
+            && let Some(rec) = self.report.ranging.last_mut()
+        {
+            rec.end_t_s = Some(t_s);
+            rec.gave_way = decision.started;
+            rec.range_sigma_rel_end =
+                self.filters.iter().find(|f| f.id == w.id).map(|f| f.ekf.range_sigma_m() / f.ekf.range_m().max(1.0));
+        }
         if let Some(r) = decision.ranging
             && was.is_none_or(|w| w.start_t_s != r.start_t_s)
         {
@@ -376,15 +387,6 @@ impl SaaComputer {
                 range_sigma_rel_end: None,
                 gave_way: false,
             });
-        }
-        if let Some(w) = was
-            && decision.ranging.is_none_or(|r| r.start_t_s != w.start_t_s)
-            && let Some(rec) = self.report.ranging.last_mut()
-        {
-            rec.end_t_s = Some(t_s);
-            rec.gave_way = decision.started;
-            rec.range_sigma_rel_end =
-                self.filters.iter().find(|f| f.id == w.id).map(|f| f.ekf.range_sigma_m() / f.ekf.range_m().max(1.0));
         }
         self.score(t_s, own_truth_pos_ned_m, own_truth_vel_ned_mps, intruders);
         let estimates: Vec<EstimateLog> = self
