@@ -10,6 +10,67 @@ use std::process::Command;
 mod common;
 use common::repo;
 
+/// `scripts/kmod-order --depends TABLE MODULE...`: the order, or the error text.
+fn kmod_order(table: &str, wanted: &[&str]) -> Result<Vec<String>, String> {
+    let path = std::env::temp_dir().join(format!("saa-kmod-{}-{}.txt", std::process::id(), wanted.join("+")));
+    std::fs::write(&path, table).unwrap();
+    let out = Command::new(repo().join("scripts/kmod-order")).arg("--depends").arg(&path).args(wanted).output().unwrap();
+    let _ = std::fs::remove_file(&path);
+    match out.status.success() {
+        true => Ok(String::from_utf8_lossy(&out.stdout).lines().map(str::to_owned).collect()),
+        false => Err(String::from_utf8_lossy(&out.stderr).into_owned()),
+    }
+}
+
+/// The `depends=` fields of Debian's 6.1.0-58-amd64 modules (from its package).
+const KERNEL_6_1_0_58: &str = "\
+virtio depends=virtio_ring
+virtio_ring depends=
+virtio_pci depends=virtio_ring,virtio_pci_modern_dev,virtio_pci_legacy_dev,virtio
+virtio_pci_legacy_dev depends=
+virtio_pci_modern_dev depends=
+netfs depends=
+fscache depends=netfs
+9pnet depends=
+9pnet_virtio depends=virtio,9pnet,virtio_ring
+9p depends=9pnet,fscache,netfs
+can depends=
+can_raw depends=can
+can_dev depends=
+vcan depends=can-dev
+";
+
+#[test]
+fn kernel_modules_load_after_what_they_depend_on() {
+    let wanted = ["virtio_pci", "9pnet_virtio", "9p", "can", "can_raw", "can_dev", "vcan"];
+    let order = kmod_order(KERNEL_6_1_0_58, &wanted).unwrap();
+    let at = |m: &str| order.iter().position(|o| o == m).unwrap_or_else(|| panic!("{m} missing from {order:?}"));
+    for line in KERNEL_6_1_0_58.lines() {
+        let (module, deps) = line.split_once(" depends=").unwrap();
+        for dep in deps.split(',').filter(|d| !d.is_empty()) {
+            assert!(at(&dep.replace('-', "_")) < at(module), "{dep} must load before {module}: {order:?}");
+        }
+    }
+    // The edge that broke the fixed list, the dependencies pulled in, each module once.
+    assert!(at("virtio_ring") < at("virtio"));
+    assert_eq!(order.len(), 14, "{order:?}");
+    // Asked for in another order, the same constraints hold and ties keep the order asked.
+    assert_eq!(kmod_order(KERNEL_6_1_0_58, &["vcan", "can_raw"]).unwrap(), ["can_dev", "vcan", "can", "can_raw"]);
+}
+
+#[test]
+fn kernel_module_ordering_skips_builtins_and_names_what_is_wrong() {
+    // A kernel with virtio built in: nothing to load for it.
+    let builtin = "builtin virtio\nbuiltin virtio_ring\n9pnet depends=\n9pnet_virtio depends=virtio,9pnet,virtio_ring\n";
+    assert_eq!(kmod_order(builtin, &["9pnet_virtio"]).unwrap(), ["9pnet", "9pnet_virtio"]);
+    let missing = kmod_order("vcan depends=can-dev\n", &["vcan"]).unwrap_err();
+    assert!(missing.contains("can_dev not found (needed by vcan)"), "{missing}");
+    let cycle = kmod_order("a depends=b\nb depends=a\n", &["a"]).unwrap_err();
+    assert!(cycle.contains("cycle: a -> b -> a"), "{cycle}");
+    let bad = kmod_order("vcan can-dev\n", &["vcan"]).unwrap_err();
+    assert!(bad.contains(":1: expected"), "{bad}");
+}
+
 fn hash(summary: &Path) -> String {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
     s["telemetry_sha256"].as_str().unwrap().to_owned()
@@ -72,6 +133,11 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
     )
     .unwrap();
     let vm = Command::new(repo().join("scripts/vcan-vm")).arg(&script).output().unwrap();
+    // Which kernel ran, and why the VM gave up if it did, come first.
+    let vm_stderr = String::from_utf8_lossy(&vm.stderr);
+    for line in vm_stderr.lines().filter(|l| l.starts_with("vcan-vm:")) {
+        eprintln!("{line}");
+    }
     let log = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap_or_default();
     assert!(
         vm.status.success(),
