@@ -416,6 +416,12 @@ impl NavEkf {
         }
     }
 
+    /// The attitude cloned at the last camera frame: the reference the next
+    /// increment is measured against.
+    pub fn camera_reference(&self) -> Option<Matrix3<f64>> {
+        self.clone
+    }
+
     /// A camera frame: the rotation increment from the previous frame (when
     /// Vision II produced one) corrects the filter; the attitude now becomes
     /// the reference of the next increment.

@@ -104,20 +104,163 @@ struct Previous {
     t_s: f64,
     pyramid: Pyramid,
     corners: Vec<[f64; 2]>,
-    cam_from_ned_true: Matrix3<f64>,
 }
 
 /// One estimator's errors (deg), failures and µs per estimate (compare_all).
 type Compared = (Vec<[f64; 3]>, u64, Vec<f64>);
 
-/// Rotation increments on one camera's frames.
+/// The rotation camera of a rig: the named one, else the one looking most
+/// nearly along the body's x axis (a sideways camera sees the flight as a
+/// translation across its view, which the homography takes for rotation).
+fn rotation_camera(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<usize> {
+    if !cfg.enabled {
+        return None;
+    }
+    match &cfg.camera {
+        Some(n) => cameras.iter().position(|c| &c.name == n),
+        None => (0..cameras.len()).max_by(|&a, &b| {
+            let fwd = |i: usize| cameras[i].cam_from_body()[(2, 0)];
+            fwd(a).total_cmp(&fwd(b)).then(b.cmp(&a))
+        }),
+    }
+}
+
+/// The configured estimator's increment on one frame pair.
+#[derive(Debug, Clone)]
+pub struct RotationEstimate {
+    /// Δ, body frame (`BE' = Δ·BE`).
+    pub delta_body: Matrix3<f64>,
+    pub inliers: usize,
+    pub rms_residual_px: f64,
+    pub weak_geometry: bool,
+}
+
+/// One frame pair: matches, the configured estimator's result and, with
+/// `compare_all`, every estimator's increment (roll, pitch, yaw, rad) and µs.
+#[derive(Debug, Clone)]
+pub struct PairEstimate {
+    pub dt_s: f64,
+    pub matches: usize,
+    pub estimate: Result<RotationEstimate, String>,
+    pub compared: Vec<(Algorithm, Option<[f64; 3]>, f64)>,
+}
+
+/// What one frame of the rotation camera gave.
+#[derive(Debug, Clone)]
+pub struct RotationOutput {
+    /// `None` on the first frame (no pair yet).
+    pub pair: Option<PairEstimate>,
+    /// Wall time (corners, KLT, estimate), ms: for the report only.
+    pub ms: f64,
+}
+
+/// Rotation increments on one camera's frames: the SAA computer's side. It
+/// sees the frames and the own estimate only.
+pub struct RotationComputer {
+    cfg: RotationConfig,
+    camera_index: usize,
+    pin: PinholeCamera,
+    cam_from_body: Rotation3<f64>,
+    prev: Option<Previous>,
+}
+
+impl std::fmt::Debug for RotationComputer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RotationComputer").field("camera_index", &self.camera_index).finish()
+    }
+}
+
+use vision::pose::wrap_angle_rad as wrap;
+
+impl RotationComputer {
+    /// `None` when disabled or the named camera is not in the rig.
+    pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
+        let idx = rotation_camera(cfg, cameras)?;
+        let c = cameras.get(idx)?;
+        let k = &c.intrinsics;
+        Some(Self {
+            cfg: cfg.clone(),
+            camera_index: idx,
+            pin: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
+            cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
+            prev: None,
+        })
+    }
+
+    pub fn camera_index(&self) -> usize {
+        self.camera_index
+    }
+
+    /// One frame of the camera: the increment since the previous frame, and
+    /// this frame's corners for the next. `own` (NED ← camera, height above
+    /// ground) is the SAA computer's own estimate, never the truth.
+    pub fn process(&mut self, t_s: f64, img: &GrayImage, own: Option<(Matrix3<f64>, f64)>) -> RotationOutput {
+        #[allow(clippy::disallowed_methods)] // wall time for the report only
+        let started = std::time::Instant::now();
+        let pyramid = Pyramid::new(img, self.cfg.features.klt_levels);
+        let pair = self.prev.take().map(|prev| {
+            let m = track(&prev.pyramid, &pyramid, &prev.corners, &self.cfg.features);
+            let corr: Vec<Correspondence> =
+                m.iter().map(|(a, b)| Correspondence { first_px: *a, second_px: *b }).collect();
+            self.pair(t_s - prev.t_s, &corr)
+        });
+        // Corners for the next pair, on the ground only.
+        let corners = match own {
+            Some((ned_from_cam, height_m)) => {
+                let dip = render::truth::horizon_dip_rad(height_m);
+                let limit = (dip + self.cfg.horizon_margin_deg.to_radians()).sin();
+                let pin = self.pin;
+                harris_corners(img, &self.cfg.features, |x, y| {
+                    let ray = pin.ray_cam([x as f64, y as f64]);
+                    let d: Vector3<f64> = ned_from_cam * ray;
+                    d.z > limit
+                })
+            }
+            None => Vec::new(),
+        };
+        self.prev = Some(Previous { t_s, pyramid, corners });
+        RotationOutput { pair, ms: started.elapsed().as_secs_f64() * 1e3 }
+    }
+
+    fn pair(&self, dt_s: f64, corr: &[Correspondence]) -> PairEstimate {
+        let mut compared = Vec::new();
+        let mut main_est = None;
+        if self.cfg.compare_all {
+            for alg in Algorithm::ALL {
+                #[allow(clippy::disallowed_methods)] // wall time for the report only
+                let t0 = std::time::Instant::now();
+                let e = estimate_rotation(alg, &self.pin, corr, &self.cfg.robust);
+                let us = t0.elapsed().as_secs_f64() * 1e6;
+                let d =
+                    e.as_ref().ok().map(|e| euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body)));
+                compared.push((alg, d, us));
+                if alg == self.cfg.algorithm {
+                    main_est = Some(e);
+                }
+            }
+        }
+        // The configured estimator's result, computed once.
+        let est = main_est.unwrap_or_else(|| estimate_rotation(self.cfg.algorithm, &self.pin, corr, &self.cfg.robust));
+        let estimate = est
+            .map(|e| RotationEstimate {
+                delta_body: attitude_change_body(&e.rotation_cam, &self.cam_from_body).into_inner(),
+                inliers: e.quality.inliers,
+                rms_residual_px: e.quality.rms_residual_px,
+                weak_geometry: e.quality.weak_geometry,
+            })
+            .map_err(|e| e.to_string());
+        PairEstimate { dt_s, matches: corr.len(), estimate, compared }
+    }
+}
+
+/// The simulation's side of the rotation camera: scores each increment
+/// against the renderer's truth, logs it, and reports.
 pub struct CameraRotation {
     cfg: RotationConfig,
     camera_index: usize,
     camera: String,
-    pin: PinholeCamera,
     cam_from_body: Rotation3<f64>,
-    prev: Option<Previous>,
+    prev_cam_from_ned_true: Option<Matrix3<f64>>,
     report: RotationReport,
     errors: Vec<[f64; 3]>,
     matches: Vec<f64>,
@@ -132,33 +275,17 @@ impl std::fmt::Debug for CameraRotation {
     }
 }
 
-use vision::pose::wrap_angle_rad as wrap;
-
 impl CameraRotation {
     /// `None` when disabled or the named camera is not in the rig.
     pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
-        if !cfg.enabled {
-            return None;
-        }
-        let idx = match &cfg.camera {
-            Some(n) => cameras.iter().position(|c| &c.name == n)?,
-            // The camera looking most nearly along the body's x axis: a
-            // sideways camera sees the flight as a translation across its
-            // view, which the homography takes for rotation.
-            None => (0..cameras.len()).max_by(|&a, &b| {
-                let fwd = |i: usize| cameras[i].cam_from_body()[(2, 0)];
-                fwd(a).total_cmp(&fwd(b)).then(b.cmp(&a))
-            })?,
-        };
-        let c = cameras.get(idx)?;
-        let k = &c.intrinsics;
+        let camera_index = rotation_camera(cfg, cameras)?;
+        let c = cameras.get(camera_index)?;
         Some(Self {
             cfg: cfg.clone(),
-            camera_index: idx,
+            camera_index,
             camera: c.name.clone(),
-            pin: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
             cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
-            prev: None,
+            prev_cam_from_ned_true: None,
             report: RotationReport {
                 camera: c.name.clone(),
                 algorithm: cfg.algorithm.name().to_owned(),
@@ -175,103 +302,63 @@ impl CameraRotation {
         self.camera_index
     }
 
-    /// One frame of the camera: the increment since the previous frame, and
-    /// this frame's corners for the next. `ned_from_cam` and `height_agl_m`
-    /// come from the pipeline's own estimate (never the truth); the truth
-    /// pose only scores the result.
-    pub fn process(
+    /// Scores and logs one frame's output; returns the increment for the
+    /// attitude EKF. `cam_from_ned_true` is this frame's true camera attitude.
+    pub fn score(
         &mut self,
         t: saa_types::SimTime,
-        img: &GrayImage,
-        own: Option<(Matrix3<f64>, f64)>,
+        out: RotationOutput,
         cam_from_ned_true: Matrix3<f64>,
         log: &mut crate::telemetry::Telemetry,
     ) -> crate::error::Result<Option<Matrix3<f64>>> {
-        let mut delta_body = None;
-        #[allow(clippy::disallowed_methods)] // wall time for the report only
-        let started = std::time::Instant::now();
+        let prev_true = self.prev_cam_from_ned_true.replace(cam_from_ned_true);
+        self.times_ms.push(out.ms);
+        let (Some(pair), Some(prev_true)) = (out.pair, prev_true) else { return Ok(None) };
         let t_s = t.seconds();
-        let pyramid = Pyramid::new(img, self.cfg.features.klt_levels);
-        if let Some(prev) = self.prev.take() {
-            let m = track(&prev.pyramid, &pyramid, &prev.corners, &self.cfg.features);
-            let corr: Vec<Correspondence> =
-                m.iter().map(|(a, b)| Correspondence { first_px: *a, second_px: *b }).collect();
-            self.report.pairs += 1;
-            self.matches.push(corr.len() as f64);
-            let r_true = Rotation3::from_matrix_unchecked(cam_from_ned_true * prev.cam_from_ned_true.transpose());
-            let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
-            let mut main_est = None;
-            if self.cfg.compare_all {
-                for alg in Algorithm::ALL {
-                    #[allow(clippy::disallowed_methods)] // wall time for the report only
-                    let t0 = std::time::Instant::now();
-                    let e = estimate_rotation(alg, &self.pin, &corr, &self.cfg.robust);
-                    if alg == self.cfg.algorithm {
-                        main_est = Some(e.clone());
-                    }
-                    let us = t0.elapsed().as_secs_f64() * 1e6;
-                    let slot = self.compared.entry(alg).or_default();
-                    slot.2.push(us);
-                    match e {
-                        Ok(e) => {
-                            let d = euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body));
-                            slot.0.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
-                        }
-                        Err(_) => slot.1 += 1,
-                    }
-                }
+        self.report.pairs += 1;
+        self.matches.push(pair.matches as f64);
+        let r_true = Rotation3::from_matrix_unchecked(cam_from_ned_true * prev_true.transpose());
+        let d_true = euler_321_rad(&attitude_change_body(&r_true, &self.cam_from_body));
+        let err = |d: &[f64; 3]| [0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees());
+        for (alg, d, us) in &pair.compared {
+            let slot = self.compared.entry(*alg).or_default();
+            slot.2.push(*us);
+            match d {
+                Some(d) => slot.0.push(err(d)),
+                None => slot.1 += 1,
             }
-            // The configured estimator's result, computed once.
-            let est =
-                main_est.unwrap_or_else(|| estimate_rotation(self.cfg.algorithm, &self.pin, &corr, &self.cfg.robust));
-            let mut entry = RotationLog {
-                camera: &self.camera,
-                t_s,
-                dt_s: t_s - prev.t_s,
-                algorithm: self.cfg.algorithm.name(),
-                matches: corr.len(),
-                delta_euler_rad: None,
-                inliers: None,
-                rms_residual_px: None,
-                weak_geometry: None,
-                error: None,
-            };
-            match est {
-                Ok(e) => {
-                    let delta = attitude_change_body(&e.rotation_cam, &self.cam_from_body);
-                    delta_body = Some(delta.into_inner());
-                    let d = euler_321_rad(&delta);
-                    self.errors.push([0, 1, 2].map(|i| wrap(d[i] - d_true[i]).abs().to_degrees()));
-                    self.report.estimates += 1;
-                    entry.delta_euler_rad = Some(d);
-                    entry.inliers = Some(e.quality.inliers);
-                    entry.rms_residual_px = Some(e.quality.rms_residual_px);
-                    entry.weak_geometry = Some(e.quality.weak_geometry);
-                }
-                Err(err) => {
-                    self.report.failures += 1;
-                    entry.error = Some(err.to_string());
-                }
-            }
-            // Computed from the pixels, like the detections: outside the hash.
-            log.write_unhashed("/vision/rotation", t, &entry)?;
         }
-        // Corners for the next pair, on the ground only.
-        let corners = match own {
-            Some((ned_from_cam, height_m)) => {
-                let dip = render::truth::horizon_dip_rad(height_m);
-                let limit = (dip + self.cfg.horizon_margin_deg.to_radians()).sin();
-                let pin = self.pin;
-                harris_corners(img, &self.cfg.features, |x, y| {
-                    let ray = pin.ray_cam([x as f64, y as f64]);
-                    let d: Vector3<f64> = ned_from_cam * ray;
-                    d.z > limit
-                })
-            }
-            None => Vec::new(),
+        let mut entry = RotationLog {
+            camera: &self.camera,
+            t_s,
+            dt_s: pair.dt_s,
+            algorithm: self.cfg.algorithm.name(),
+            matches: pair.matches,
+            delta_euler_rad: None,
+            inliers: None,
+            rms_residual_px: None,
+            weak_geometry: None,
+            error: None,
         };
-        self.prev = Some(Previous { t_s, pyramid, corners, cam_from_ned_true });
-        self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        let mut delta_body = None;
+        match pair.estimate {
+            Ok(e) => {
+                let d = euler_321_rad(&Rotation3::from_matrix_unchecked(e.delta_body));
+                self.errors.push(err(&d));
+                self.report.estimates += 1;
+                entry.delta_euler_rad = Some(d);
+                entry.inliers = Some(e.inliers);
+                entry.rms_residual_px = Some(e.rms_residual_px);
+                entry.weak_geometry = Some(e.weak_geometry);
+                delta_body = Some(e.delta_body);
+            }
+            Err(err) => {
+                self.report.failures += 1;
+                entry.error = Some(err);
+            }
+        }
+        // Computed from the pixels, like the detections: outside the hash.
+        log.write_unhashed("/vision/rotation", t, &entry)?;
         Ok(delta_body)
     }
 

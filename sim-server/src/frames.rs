@@ -3,11 +3,8 @@
 //! render`). Ground truth goes with every frame; it never reaches a pipeline.
 
 use crate::error::{Result, SimError};
-use crate::intruder::IntruderTruth;
-use crate::own_aircraft::OwnTruth;
 use crate::scenario::{FramesTo, Scenario};
 use base64::Engine;
-use nalgebra::Vector3;
 use render::{BodyPose, Camera, Frame, IntruderPose, Mesh, Renderer};
 use serde::Serialize;
 use std::io::Write;
@@ -62,15 +59,16 @@ pub struct FramesReport {
     pub written_to: Vec<String>,
 }
 
-#[derive(Serialize)]
-struct CompressedImage<'a> {
+/// A camera image for the telemetry (Foxglove's CompressedImage).
+#[derive(Debug, Serialize)]
+pub struct CompressedImage {
     timestamp: Stamp,
-    frame_id: &'a str,
+    frame_id: String,
     format: &'static str,
     data: String,
 }
 
-#[derive(Serialize)]
+#[derive(Debug, Serialize)]
 struct Stamp {
     sec: u64,
     nsec: u32,
@@ -83,14 +81,65 @@ pub struct FrameRecorder {
     seed: u64,
     /// Frames to write; `None` when frames are rendered only for the vision pipeline.
     request: Option<FrameRequest>,
-    next: u64,
-    /// Frames for the vision pipeline: their period and the next one's index.
-    vision_period_s: Option<f64>,
-    next_vision: u64,
     frames: u64,
     truth_log: Option<std::io::BufWriter<std::fs::File>>,
-    topics: Vec<&'static str>,
+    topics: Vec<String>,
     written: Vec<String>,
+}
+
+/// When frames are due: for writing (the request's schedule) and for the
+/// vision pipeline (its period). Kept by the loop, which decides captures.
+#[derive(Debug, Clone)]
+pub struct CaptureSchedule {
+    write: Option<FrameSchedule>,
+    next_write: u64,
+    vision_period_s: Option<f64>,
+    next_vision: u64,
+}
+
+impl CaptureSchedule {
+    pub fn new(request: Option<&FrameRequest>, vision_period_s: Option<f64>) -> Self {
+        Self { write: request.map(|r| r.schedule), next_write: 0, vision_period_s, next_vision: 0 }
+    }
+
+    /// Whether a frame is due at `t_s` (an FDM tick) for writing and for the
+    /// vision pipeline; `last` marks the run's final tick.
+    pub fn due(&self, t_s: f64, last: bool) -> (bool, bool) {
+        let write = self.write.is_some_and(|s| match s {
+            FrameSchedule::Every { period_s } => t_s + 1e-9 >= self.next_write as f64 * period_s,
+            FrameSchedule::At { t_s: at } => self.next_write == 0 && (t_s + 1e-9 >= at || last),
+        });
+        let vision = self.vision_period_s.is_some_and(|p| t_s + 1e-9 >= self.next_vision as f64 * p);
+        (write, vision)
+    }
+
+    /// A capture at the instant `due` said, taken or dropped.
+    pub fn advance(&mut self, (write, vision): (bool, bool)) {
+        self.next_write += u64::from(write);
+        self.next_vision += u64::from(vision);
+    }
+
+    /// The shortest period between captures, s (`None`: no capture ever).
+    pub fn min_period_s(&self) -> Option<f64> {
+        let w = match self.write {
+            Some(FrameSchedule::Every { period_s }) => Some(period_s),
+            _ => None,
+        };
+        match (w, self.vision_period_s) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+}
+
+/// One instant's frames, and the images for the telemetry when written there.
+#[derive(Debug)]
+pub struct Recorded {
+    pub frames: Vec<Frame>,
+    /// Whether the frames were written (their truth goes into the telemetry).
+    pub written: bool,
+    /// (topic, image) for `FrameSink::Telemetry`.
+    pub images: Vec<(String, CompressedImage)>,
 }
 
 impl std::fmt::Debug for FrameRecorder {
@@ -121,7 +170,6 @@ impl FrameRecorder {
         seed: u64,
         ground_down_m: f64,
         request: Option<FrameRequest>,
-        vision_period_s: Option<f64>,
     ) -> Result<Self> {
         let cameras = s.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
         let mesh = intruder_mesh(s, scenario_path).map_err(|m| SimError::Setup(format!("render.model: {m}")))?;
@@ -141,18 +189,13 @@ impl FrameRecorder {
             let f = std::fs::File::create(&p).map_err(|source| SimError::Io { path: p, source })?;
             truth_log = Some(std::io::BufWriter::new(f));
         }
-        // Telemetry topics are static names: one per camera, made once per run.
-        let topics =
-            cameras.iter().map(|c| &*Box::leak(format!("/camera/{}/image", c.name).into_boxed_str())).collect();
+        let topics = cameras.iter().map(|c| format!("/camera/{}/image", c.name)).collect();
         Ok(Self {
             renderer,
             cameras,
             effects: s.render.sensor.clone(),
             seed,
             request,
-            next: 0,
-            vision_period_s,
-            next_vision: 0,
             frames: 0,
             truth_log,
             topics,
@@ -168,46 +211,30 @@ impl FrameRecorder {
         &self.cameras
     }
 
-    /// Whether a frame is due at `t_s` (an FDM tick) for writing and for the
-    /// vision pipeline; `last` marks the run's final tick.
-    pub fn due(&self, t_s: f64, last: bool) -> (bool, bool) {
-        let write = self.request.as_ref().is_some_and(|r| match r.schedule {
-            FrameSchedule::Every { period_s } => t_s + 1e-9 >= self.next as f64 * period_s,
-            FrameSchedule::At { t_s: at } => self.next == 0 && (t_s + 1e-9 >= at || last),
-        });
-        let vision = self.vision_period_s.is_some_and(|p| t_s + 1e-9 >= self.next_vision as f64 * p);
-        (write, vision)
-    }
-
-    /// Renders every camera for this instant, writes the frames when `write`,
-    /// and returns them.
+    /// Renders every camera at `pose` for this instant, writes the frames
+    /// when `write` (files here; telemetry images returned), and returns them.
     pub fn record(
         &mut self,
         t: saa_types::SimTime,
-        own: &OwnTruth,
-        intruders: &[IntruderTruth],
-        (write, vision): (bool, bool),
-        log: &mut crate::telemetry::Telemetry,
-    ) -> Result<Vec<Frame>> {
+        pose: &BodyPose,
+        poses: &[IntruderPose],
+        write: bool,
+    ) -> Result<Recorded> {
         let t_s = t.seconds();
-        let pose = BodyPose::from_euler(Vector3::from(own.pos_ned_m), own.euler_rad);
-        let poses: Vec<IntruderPose> = intruders.iter().map(IntruderTruth::render_pose).collect();
         let mut frames = self
             .renderer
-            .render(&self.cameras, &pose, &poses, t_s)
+            .render(&self.cameras, pose, poses, t_s)
             .map_err(|e| SimError::Setup(format!("render: {e}")))?;
         for (k, f) in frames.iter_mut().enumerate() {
             self.effects.apply(&mut f.pixels, f.width, f.height, f.color, self.seed, (self.frames << 8) | k as u64);
         }
-        if vision {
-            self.next_vision += 1;
-        }
-        let Some(request) = self.request.as_ref().filter(|_| write) else { return Ok(frames) };
+        let mut images = Vec::new();
+        let Some(request) = self.request.as_ref().filter(|_| write) else {
+            return Ok(Recorded { frames, written: false, images });
+        };
         let n = self.frames;
         self.frames += 1;
-        self.next += 1;
         let truths: Vec<&render::FrameTruth> = frames.iter().map(|f| &f.truth).collect();
-        log.write("/camera/truth", t, &truths)?;
         match &request.sink {
             FrameSink::Sequence(dir) => {
                 for f in &frames {
@@ -227,13 +254,11 @@ impl FrameRecorder {
                     let png = f.png_bytes().map_err(|e| SimError::Setup(e.to_string()))?;
                     let msg = CompressedImage {
                         timestamp: Stamp { sec: t.nanos() / 1_000_000_000, nsec: (t.nanos() % 1_000_000_000) as u32 },
-                        frame_id: &f.truth.camera,
+                        frame_id: f.truth.camera.clone(),
                         format: "png",
                         data: base64::engine::general_purpose::STANDARD.encode(png),
                     };
-                    // Pixels depend on the adapter (GPU vs CPU rasteriser); the
-                    // fingerprint covers the analytic truth, not the image bytes.
-                    log.write_foxglove(topic, crate::foxglove::COMPRESSED_IMAGE, t, &msg)?;
+                    images.push((topic.clone(), msg));
                 }
                 if self.written.is_empty() {
                     self.written.push("telemetry".into());
@@ -252,7 +277,7 @@ impl FrameRecorder {
                 }
             }
         }
-        Ok(frames)
+        Ok(Recorded { frames, written: true, images })
     }
 
     /// What was written; `None` when frames went only to the vision pipeline.

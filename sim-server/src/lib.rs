@@ -5,6 +5,7 @@
 
 pub mod attitude_experiment;
 pub mod camera_rotation;
+pub mod camera_stage;
 pub mod campaign;
 pub mod clock;
 pub mod detect;

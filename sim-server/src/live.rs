@@ -50,7 +50,7 @@ const VISION_EVERY_S: f64 = 0.1;
 pub struct LiveTap {
     sender: LiveSender,
     /// Simulation time (ns) a topic may next be sent at.
-    next_ns: HashMap<&'static str, u64>,
+    next_ns: HashMap<String, u64>,
 }
 
 impl LiveTap {
@@ -59,7 +59,7 @@ impl LiveTap {
     }
 
     /// Offers one logged message; sends it when its topic is live, due and someone listens.
-    pub fn offer(&mut self, topic: &'static str, log_time_ns: u64, json: &[u8]) {
+    pub fn offer(&mut self, topic: &str, log_time_ns: u64, json: &[u8]) {
         if self.sender.receiver_count() == 0 {
             return;
         }
@@ -74,7 +74,10 @@ impl LiveTap {
             }
             None => return,
         };
-        let next = self.next_ns.entry(topic).or_insert(0);
+        if !self.next_ns.contains_key(topic) {
+            self.next_ns.insert(topic.to_owned(), 0);
+        }
+        let Some(next) = self.next_ns.get_mut(topic) else { return };
         if log_time_ns < *next {
             return;
         }

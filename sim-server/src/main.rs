@@ -70,6 +70,14 @@ enum Command {
         /// from the true geometry, no rendering), overriding `[vision] fidelity`.
         #[arg(long)]
         fidelity: Option<sim_server::vision::Fidelity>,
+        /// Threads the vision may use for a frame's cameras [default: the
+        /// machine's cores]. The telemetry does not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+        vision_threads: Option<u16>,
+        /// The SAA computer's processing latency in seconds, overriding
+        /// `[vision] latency_s` [default: one vision frame period].
+        #[arg(long)]
+        latency_s: Option<f64>,
     },
     /// The long-running server: an HTTP API to submit scenarios and suites,
     /// follow runs live (server-sent events), cancel them and fetch their
@@ -519,6 +527,8 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             no_vision,
             avoidance,
             fidelity,
+            vision_threads,
+            latency_s,
         } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
@@ -546,6 +556,12 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             if let Some(f) = fidelity {
                 parsed.vision.fidelity = f;
             }
+            if let Some(l) = latency_s {
+                if !(l.is_finite() && (0.0..=10.0).contains(&l)) {
+                    anyhow::bail!("--latency-s {l}: must be 0…10 s");
+                }
+                parsed.vision.latency_s = Some(l);
+            }
             let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&parsed.name));
             // Ctrl-C stops the run cleanly (telemetry closed, summary written); a
             // second Ctrl-C kills the process.
@@ -565,6 +581,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 frames: None,
                 no_vision,
                 live: None,
+                vision_threads: vision_threads.map(usize::from),
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

@@ -10,9 +10,10 @@
 //! 4. FDM tick: the current commands are written into JSBSim (and logged as
 //!    the step's inputs), JSBSim and the intruders advance one step.
 
+use crate::camera_stage::{CameraStage, Completed, StageOptions};
 use crate::clock::Clock;
 use crate::error::{Result, SimError};
-use crate::frames::{FrameRecorder, FrameRequest};
+use crate::frames::{CaptureSchedule, FrameRecorder, FrameRequest};
 use crate::intruder::Intruder;
 use crate::measured::MeasuredCameras;
 use crate::metrics::{Separation, SeparationSample};
@@ -21,14 +22,14 @@ use crate::scenario::{Scenario, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
 use crate::summary::{Counts, FdmInfo, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use crate::vision::{Fidelity, OwnEstimator, VisionRun};
+use crate::vision::{Fidelity, OwnEstimator, VisionComputer, VisionRun};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
 use hil_bridge::session::SessionConfig;
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
-use saa_types::{Geodetic, LocalFrame};
+use saa_types::{Geodetic, LocalFrame, SimTime};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -56,6 +57,60 @@ pub struct RunOptions {
     pub no_vision: bool,
     /// The live stream: a few topics of the log while the run goes (see `live`).
     pub live: Option<crate::live::LiveSender>,
+    /// Threads the vision's cameras may use; default: the machine's cores.
+    /// The telemetry does not depend on it.
+    pub vision_threads: Option<usize>,
+}
+
+/// The SAA computer's state in the loop that capture outputs act on.
+struct SaaSide<'a> {
+    vision: &'a mut Option<VisionRun>,
+    saa: &'a mut Option<crate::saa::SaaComputer>,
+    own: &'a mut OwnEstimator,
+}
+
+impl SaaSide<'_> {
+    /// A capture's outputs taking effect at `now`: its frames into the log,
+    /// its vision scored, the rotation increment into the attitude EKF, then
+    /// the estimators and the avoidance decision (as of the capture) stepped.
+    /// `exact`: no latency, the increment needs no carrying over.
+    fn take_effect(&mut self, c: Completed, now: SimTime, exact: bool, log: &mut Telemetry) -> Result<()> {
+        log_frames(log, &c)?;
+        let (Some(out), Some(v)) = (c.vision, self.vision.as_mut()) else { return Ok(()) };
+        let step = v.take(c.t, &c.truths, out, &c.truth.intruders, log)?;
+        if let Some(delta) = &step.rotation {
+            match exact {
+                true => self.own.camera_rotation(delta.as_ref()),
+                false => self.own.camera_rotation_late(delta.as_ref(), c.own.nav_ned_from_body),
+            }
+        }
+        if let Some(nav) = &self.own.nav {
+            log.write_unhashed("/saa/own", now, &nav.estimate())?;
+        }
+        // The own motion as of the capture; with no latency, after this
+        // frame's increment (the computer's order within one frame).
+        let motion = if exact { self.own.motion() } else { c.own.motion };
+        if let (Some(s), Some(own)) = (self.saa.as_mut(), motion) {
+            let truth = &c.truth;
+            let first = v.first_confirmed_t_s();
+            s.step(c.t, &step.cameras, &own, truth.own_pos_ned_m, truth.own_vel_ned_mps, &truth.intruders, first, log)?;
+        }
+        Ok(())
+    }
+}
+
+/// A capture's written frames: their truth (hashed) and images into the log.
+fn log_frames(log: &mut Telemetry, c: &Completed) -> Result<()> {
+    if c.written {
+        let truths: Vec<&render::FrameTruth> = c.truths.iter().collect();
+        log.write("/camera/truth", c.t, &truths)?;
+        for (topic, image) in &c.images {
+            // Pixels depend on the adapter (GPU vs CPU rasteriser); the
+            // fingerprint covers the analytic truth, not the image bytes.
+            log.write_foxglove(topic, crate::foxglove::COMPRESSED_IMAGE, c.t, image)?;
+        }
+    }
+    Ok(())
 }
 
 #[derive(Serialize)]
@@ -242,52 +297,63 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let measurement = vision_on && scenario.vision.fidelity == Fidelity::Measurement;
     // Rendered frames feed the vision only at rendered fidelity.
     let vision_period_s = (vision_on && !measurement).then(|| 1.0 / scenario.vision.rate_hz);
-    let mut recorder = match (frame_request, vision_period_s) {
-        (None, None) => None,
-        (req, vision_period_s) => {
-            let ground_down_m = origin.alt_m - scenario.scene.ground_alt_m;
-            let rec = FrameRecorder::new(scenario, scenario_path, seed, ground_down_m, req, vision_period_s).map_err(
-                |e| match e {
-                    SimError::Setup(m) if m.starts_with("render.model: ") => {
-                        located("render.model", m["render.model: ".len()..].to_owned())
-                    }
-                    other => other,
-                },
-            )?;
-            let mut m = BTreeMap::new();
-            m.insert("adapter".into(), rec.adapter());
-            log.metadata_unhashed("saa-hil.render", m)?;
-            Some(rec)
-        }
-    };
     let intruder_names: Vec<String> = intruders.iter().map(|i| i.name.clone()).collect();
-    let mut measured = match measurement {
-        true => {
-            let cameras = scenario.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
-            let mesh = crate::frames::intruder_mesh(scenario, scenario_path).map_err(|m| located("render.model", m))?;
-            Some(MeasuredCameras::new(
-                cameras,
-                mesh,
-                &scenario.scene,
-                scenario.vision.measurement.clone(),
-                seed,
-                origin.alt_m - scenario.scene.ground_alt_m,
-                scenario.vision.rate_hz,
-                intruders.len(),
-                scenario.vision.rotation.enabled,
-            ))
-        }
-        false => None,
-    };
     let vision_cfg = &scenario.vision;
-    let mut vision_run = match (&recorder, &measured, vision_on) {
-        (_, Some(m), true) => Some(VisionRun::new(m.cameras(), vision_cfg, &intruder_names)),
-        (Some(rec), None, true) => Some(
-            VisionRun::new(rec.cameras(), vision_cfg, &intruder_names)
-                .with_snapshots(opts.out_dir.join("first-detection")),
-        ),
-        _ => None,
+    let stage_opts = StageOptions {
+        latency_s: vision_cfg.latency_s(),
+        vision_threads: opts.vision_threads.unwrap_or_else(crate::camera_stage::default_vision_threads).max(1),
+        realtime: opts.realtime,
+        extra_compute: Duration::from_secs_f64(vision_cfg.extra_compute_ms / 1e3),
     };
+    let ground_alt_m = scenario.scene.ground_alt_m;
+    let ground_down_m = origin.alt_m - ground_alt_m;
+    let needs_cameras = frame_request.is_some() || vision_on;
+    let cameras = match needs_cameras {
+        true => scenario.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?,
+        false => Vec::new(),
+    };
+    // The stages in the order their outputs are logged: rendered frames (for
+    // recording and, at rendered fidelity, the vision), then synthesised ones.
+    let mut stages: Vec<CameraStage> = Vec::new();
+    if frame_request.is_some() || vision_period_s.is_some() {
+        let schedule = CaptureSchedule::new(frame_request.as_ref(), vision_period_s);
+        let (s, path) = (scenario.clone(), scenario_path.to_owned());
+        let build = move || FrameRecorder::new(&s, &path, seed, ground_down_m, frame_request);
+        let vision = vision_period_s.map(|_| VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads));
+        let stage = CameraStage::rendered(build, schedule, vision, stage_opts).map_err(|e| match e {
+            SimError::Setup(m) if m.starts_with("render.model: ") => {
+                located("render.model", m["render.model: ".len()..].to_owned())
+            }
+            other => other,
+        })?;
+        let mut m = BTreeMap::new();
+        m.insert("adapter".into(), stage.adapter().unwrap_or_default().to_owned());
+        log.metadata_unhashed("saa-hil.render", m)?;
+        stages.push(stage);
+    }
+    if measurement {
+        let mesh = crate::frames::intruder_mesh(scenario, scenario_path).map_err(|m| located("render.model", m))?;
+        let synth = MeasuredCameras::new(
+            cameras.clone(),
+            mesh,
+            &scenario.scene,
+            scenario.vision.measurement.clone(),
+            seed,
+            ground_down_m,
+            scenario.vision.rate_hz,
+            intruders.len(),
+            scenario.vision.rotation.enabled,
+        );
+        let vision = VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads);
+        stages.push(CameraStage::measured(synth, vision, scenario.vision.rate_hz, stage_opts));
+    }
+    let mut vision_run = vision_on.then(|| {
+        let v = VisionRun::new(&cameras, vision_cfg, &intruder_names);
+        match measurement {
+            true => v,
+            false => v.with_snapshots(opts.out_dir.join("first-detection")),
+        }
+    });
     let mut saa = vision_run
         .as_ref()
         .map(|_| crate::saa::SaaComputer::new(&scenario.estimator, &scenario.avoidance, &intruder_names));
@@ -363,51 +429,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             if fdm_step.is_multiple_of(foxglove_every) {
                 write_foxglove(&mut log, t, &truth, &intruder_truths)?;
             }
-            let mut step = None;
-            if let Some(rec) = &mut recorder {
-                let due = rec.due(t_s, tick >= end_tick);
-                if due.0 || due.1 {
-                    let frames = rec.record(t, &truth, &intruder_truths, due, &mut log)?;
-                    if let (true, Some(v)) = (due.1 && !measurement, &mut vision_run) {
-                        let ground = scenario.scene.ground_alt_m;
-                        step = Some(v.process(t, frames, &own_estimate, ground, &intruder_truths, &mut log)?);
-                    }
-                }
+            for stage in &mut stages {
+                stage.capture(t, tick >= end_tick, &truth, &intruder_truths, &own_estimate, ground_alt_m)?;
             }
-            if let (Some(m), Some(v)) = (&mut measured, &mut vision_run)
-                && m.due(t_s)
-            {
-                let m = m.frame(t_s, &truth, &intruder_truths);
-                let ground = scenario.scene.ground_alt_m;
-                let mut s = v.process_measured(t, m.frames, &own_estimate, ground, &intruder_truths, &mut log)?;
-                s.rotation = m.rotation;
-                step = Some(s);
-            }
-            if let (Some(step), Some(v)) = (step, &vision_run) {
-                if let Some(delta) = &step.rotation {
-                    own_estimate.camera_rotation(delta.as_ref());
-                }
-                if let Some(nav) = &own_estimate.nav {
-                    log.write_unhashed("/saa/own", t, &nav.estimate())?;
-                }
-                if let (Some(s), Some(vel), Some(alt)) =
-                    (&mut saa, own_estimate.velocity_ned_mps(), own_estimate.baro_alt_m)
-                {
-                    let own = crate::saa::OwnMotion {
-                        velocity_ned_mps: vel,
-                        altitude_m: alt,
-                        tilt_sigma_rad: own_estimate.tilt_sigma_rad(),
-                    };
-                    s.step(
-                        t,
-                        &step.cameras,
-                        &own,
-                        own_pos,
-                        Vector3::from(truth.vel_ned_mps),
-                        &intruder_truths,
-                        v.first_confirmed_t_s(),
-                        &mut log,
-                    )?;
+            for stage in &mut stages {
+                for c in stage.collect(t_s)? {
+                    let mut saa_side = SaaSide { vision: &mut vision_run, saa: &mut saa, own: &mut own_estimate };
+                    saa_side.take_effect(c, t, stage_opts.latency_s == 0.0, &mut log)?;
                 }
             }
         }
@@ -538,6 +566,21 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         tick += 1;
     }
     progress.finish_and_clear();
+    // What is still in flight: its frames belong in the log; its vision
+    // output would take effect after the end.
+    let mut frames = None;
+    let mut pipeline = None;
+    let vision_stage = stages.len().saturating_sub(1);
+    for (k, stage) in stages.into_iter().enumerate() {
+        let (rest, written, report) = stage.finish()?;
+        for c in rest {
+            log_frames(&mut log, &c)?;
+        }
+        frames = frames.or(written);
+        if k == vision_stage {
+            pipeline = Some(report);
+        }
+    }
     let t_end_s = clock.time(tick.min(end_tick)).seconds();
     let reason = if aborted.is_some() { 2 } else { u8::from(interrupted) };
     let link = controller.close(t_end_s, reason).await; // the emulator (if in process) ends
@@ -548,7 +591,6 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     #[allow(clippy::disallowed_methods)]
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
-    let frames = recorder.map(FrameRecorder::finish).transpose()?.flatten();
     let vision = vision_run.map(VisionRun::finish);
     let saa = saa.map(crate::saa::SaaComputer::finish);
     // The first confirmed track on any intruder.
@@ -590,6 +632,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
 
     let summary = Summary {
         frames,
+        saa_pipeline: pipeline,
         scenario: scenario.name.clone(),
         scenario_file: scenario_path.display().to_string(),
         seed,

@@ -85,6 +85,8 @@ pub struct Summary {
     pub emulator: Option<hil_bridge::emulator::EmulatorReport>,
     /// Camera frames rendered during the run (none unless asked for).
     pub frames: Option<crate::frames::FramesReport>,
+    /// The camera and vision stage: latency, captures, late and dropped ones.
+    pub saa_pipeline: Option<crate::camera_stage::StageReport>,
 }
 
 fn opt_m(v: Option<f64>) -> String {
@@ -162,6 +164,18 @@ impl Summary {
                 f.cameras.len(),
                 f.adapter,
                 f.written_to.join(", ")
+            );
+        }
+        if let Some(p) = &self.saa_pipeline {
+            s += &format!(
+                "pipeline     SAA latency {:.0} ms, {} vision thread(s): {} captures, {} late{}, {} dropped{}\n",
+                p.latency_s * 1e3,
+                p.vision_threads,
+                p.captures,
+                p.late,
+                if p.late > 0 { format!(" (worst {:.0} ms past due)", p.max_late_s * 1e3) } else { String::new() },
+                p.dropped,
+                if p.unfinished > 0 { format!(", {} still in flight at the end", p.unfinished) } else { String::new() },
             );
         }
         match &self.vision {

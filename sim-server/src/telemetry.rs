@@ -25,7 +25,7 @@ pub struct TelemetryInfo {
 
 pub struct Telemetry {
     writer: mcap::Writer<BufWriter<File>>,
-    channels: HashMap<&'static str, u16>,
+    channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
     hasher: Sha256,
     messages: u64,
@@ -98,12 +98,12 @@ impl Telemetry {
     }
 
     /// The channel of a topic, made on first use (schemaless JSON).
-    fn channel(&mut self, topic: &'static str) -> Result<u16> {
+    fn channel(&mut self, topic: &str) -> Result<u16> {
         self.channel_with_schema(topic, None)
     }
 
     /// The channel of a topic, with a named JSON schema (Foxglove's well-known schemas).
-    fn channel_with_schema(&mut self, topic: &'static str, schema: Option<&str>) -> Result<u16> {
+    fn channel_with_schema(&mut self, topic: &str, schema: Option<&str>) -> Result<u16> {
         if let Some(id) = self.channels.get(topic) {
             return Ok(*id);
         }
@@ -112,24 +112,18 @@ impl Telemetry {
             None => 0,
         };
         let id = self.writer.add_channel(schema_id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
-        self.channels.insert(topic, id);
+        self.channels.insert(topic.to_owned(), id);
         Ok(id)
     }
 
     /// An unhashed message on a channel with a Foxglove schema.
-    pub fn write_foxglove<T: Serialize>(
-        &mut self,
-        topic: &'static str,
-        schema: &str,
-        t: SimTime,
-        message: &T,
-    ) -> Result<()> {
+    pub fn write_foxglove<T: Serialize>(&mut self, topic: &str, schema: &str, t: SimTime, message: &T) -> Result<()> {
         self.channel_with_schema(topic, Some(schema))?;
         self.write_unhashed(topic, t, message)
     }
 
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
-    pub fn write<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
+    pub fn write<T: Serialize>(&mut self, topic: &str, t: SimTime, message: &T) -> Result<()> {
         let channel_id = self.channel(topic)?;
         self.scratch.clear();
         serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
@@ -152,7 +146,7 @@ impl Telemetry {
 
     /// Writes a JSON message that is not part of the fingerprint (camera
     /// images: their pixels depend on the graphics adapter).
-    pub fn write_unhashed<T: Serialize>(&mut self, topic: &'static str, t: SimTime, message: &T) -> Result<()> {
+    pub fn write_unhashed<T: Serialize>(&mut self, topic: &str, t: SimTime, message: &T) -> Result<()> {
         let channel_id = self.channel(topic)?;
         let bytes = serde_json::to_vec(message).map_err(|e| SimError::Telemetry(e.to_string()))?;
         let seq = self.sequence.entry(channel_id).or_insert(0);

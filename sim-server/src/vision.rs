@@ -7,7 +7,7 @@
 use crate::intruder::IntruderTruth;
 use autopilot::AttitudeFilter;
 use nalgebra::{Matrix3, Vector3};
-use render::{Camera, Frame};
+use render::Camera;
 use saa_types::atmosphere::{calibrated_airspeed_mps, pressure_altitude_m};
 use saa_types::{BaroSample, ImuSample, MagSample, PitotSample};
 use serde::{Deserialize, Serialize};
@@ -22,6 +22,14 @@ pub struct VisionConfig {
     pub enabled: bool,
     /// Camera frames per second of simulation time fed to the pipeline.
     pub rate_hz: f64,
+    /// The SAA computer's processing latency, s: a frame captured at t gives
+    /// its detections, estimates and decision at t + latency_s [default: one
+    /// frame period, 1 / rate_hz]. 0 models an instantaneous computer.
+    pub latency_s: Option<f64>,
+    /// Wall-clock time added to each rendered capture's processing, ms: a
+    /// slower SAA computer, for `--realtime` tests of a pipeline that falls
+    /// behind. Unpaced results do not depend on it.
+    pub extra_compute_ms: f64,
     /// `rendered` (frames → detection and segmentation) or `measurement`
     /// (detections synthesised from the true geometry, no frames).
     pub fidelity: Fidelity,
@@ -42,6 +50,8 @@ impl Default for VisionConfig {
         Self {
             enabled: true,
             rate_hz: 10.0,
+            latency_s: None,
+            extra_compute_ms: 0.0,
             fidelity: Fidelity::Rendered,
             measurement: Default::default(),
             rotation: Default::default(),
@@ -83,6 +93,11 @@ impl std::fmt::Display for Fidelity {
 }
 
 impl VisionConfig {
+    /// The SAA computer's processing latency, s.
+    pub fn latency_s(&self) -> f64 {
+        self.latency_s.unwrap_or(1.0 / self.rate_hz)
+    }
+
     /// The first invalid field and why.
     pub fn check(&self) -> Option<(String, String)> {
         let bad = |f: &str, m: String| Some((format!("vision.{f}"), m));
@@ -94,6 +109,14 @@ impl VisionConfig {
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return bad("rate_hz", format!("must be in (0, 1000], got {}", self.rate_hz));
+        }
+        if let Some(l) = self.latency_s
+            && !(l.is_finite() && (0.0..=10.0).contains(&l))
+        {
+            return bad("latency_s", format!("must be in [0, 10] s, got {l}"));
+        }
+        if !(self.extra_compute_ms.is_finite() && (0.0..=10_000.0).contains(&self.extra_compute_ms)) {
+            return bad("extra_compute_ms", format!("must be in [0, 10000] ms, got {}", self.extra_compute_ms));
         }
         let w = self.pipeline.detector.window_px;
         if !(3..=255).contains(&w) || w.is_multiple_of(2) {
@@ -141,6 +164,8 @@ pub struct OwnEstimator {
     pub baro_alt_m: Option<f64>,
     /// The latest GPS velocity, NED.
     pub gps_vel_ned_mps: Option<Vector3<f64>>,
+    /// The EKF's attitude at the last capture whose increment arrived.
+    last_capture_ned_from_body: Option<Matrix3<f64>>,
 }
 
 impl OwnEstimator {
@@ -157,6 +182,7 @@ impl OwnEstimator {
             airspeed_mps: 0.0,
             baro_alt_m: None,
             gps_vel_ned_mps: None,
+            last_capture_ned_from_body: None,
         }
     }
 
@@ -236,6 +262,38 @@ impl OwnEstimator {
             let s = n.estimate().attitude_sigma_deg;
             (s[0].hypot(s[1]) / std::f64::consts::SQRT_2).to_radians()
         })
+    }
+
+    /// What the vision uses of the estimate at a frame's capture.
+    pub fn snapshot(&self, ground_alt_m: f64) -> OwnSnapshot {
+        OwnSnapshot { ned_from_body: self.ned_from_body(), height_agl_m: self.baro_alt_m.map(|a| a - ground_alt_m) }
+    }
+
+    /// The own motion the estimation and avoidance work with, once known.
+    pub fn motion(&self) -> Option<crate::saa::OwnMotion> {
+        Some(crate::saa::OwnMotion {
+            velocity_ned_mps: self.velocity_ned_mps()?,
+            altitude_m: self.baro_alt_m?,
+            tilt_sigma_rad: self.tilt_sigma_rad(),
+        })
+    }
+
+    /// A rotation increment between two captures, arriving a latency after
+    /// the second: Δ relates the attitudes at the captures (`captured`: the
+    /// EKF's at this one), while the EKF's reference is its attitude when the
+    /// previous increment arrived. Δ is carried over onto that interval with
+    /// the EKF's own (gyro-propagated) rotation over the latency at both
+    /// ends: Δ' = (C_nowᵀ C_k) Δ (C_k-1ᵀ C_ref), with Δ ≈ C_kᵀ C_k-1.
+    pub fn camera_rotation_late(&mut self, delta_body: Option<&Matrix3<f64>>, captured: Option<Matrix3<f64>>) {
+        let prev_captured = std::mem::replace(&mut self.last_capture_ned_from_body, captured);
+        let Some(nav) = &mut self.nav else { return };
+        let shifted = match (delta_body, prev_captured, captured, nav.camera_reference()) {
+            (Some(d), Some(c_prev), Some(c_k), Some(c_ref)) => {
+                Some(nav.ned_from_body().transpose() * c_k * d * c_prev.transpose() * c_ref)
+            }
+            _ => None,
+        };
+        nav.camera_frame(shifted.as_ref());
     }
 
     /// The own velocity, NED: the EKF's, else the latest GPS fix's.
@@ -413,18 +471,182 @@ struct Scoring {
     bearing_err_deg: Vec<f64>,
 }
 
-/// Every camera's pipeline of a run, and the scoring.
+/// The simulation's side of the vision: logs what the SAA computer's vision
+/// produced and scores it against the truth of the frames' capture instant.
 #[derive(Debug)]
 pub struct VisionRun {
-    pipelines: Vec<(String, CameraPipeline, Matrix3<f64>)>,
+    /// Per camera: name, one pixel as an angle (rad).
+    cameras: Vec<(String, f64)>,
     report: VisionReport,
     scoring: Vec<Scoring>,
     /// Track (camera index, id) → ever confirmed, ever on an intruder.
     tracks: std::collections::BTreeMap<(usize, u32), (bool, bool)>,
     times_ms: Vec<f64>,
-    topics: Vec<&'static str>,
+    topics: Vec<String>,
     rotation: Option<crate::camera_rotation::CameraRotation>,
     snapshots: Option<Snapshots>,
+}
+
+/// What the vision uses of the SAA computer's own estimate, taken when a
+/// frame is captured.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OwnSnapshot {
+    pub ned_from_body: Option<Matrix3<f64>>,
+    pub height_agl_m: Option<f64>,
+}
+
+impl OwnSnapshot {
+    fn camera(&self, body_from_cam: &Matrix3<f64>) -> Option<vision::OwnEstimate> {
+        match (self.ned_from_body, self.height_agl_m) {
+            (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
+            _ => None,
+        }
+    }
+}
+
+/// One camera's output for one capture.
+#[derive(Debug)]
+pub struct CameraOutput {
+    pub result: FrameResult,
+    /// NED ← camera through the own estimate (`None` before it is ready).
+    pub ned_from_cam: Option<Matrix3<f64>>,
+    /// Wall time of the pipeline, ms (rendered frames only): for the report.
+    pub ms: Option<f64>,
+}
+
+/// What the vision computer produced for one capture: per camera (`None`
+/// where the frame was unusable), the rotation camera's increment, and the
+/// images (the simulation side saves crops of the first detection).
+#[derive(Debug, Default)]
+pub struct VisionOutput {
+    pub cameras: Vec<Option<CameraOutput>>,
+    pub rotation: Option<crate::camera_rotation::RotationOutput>,
+    /// Measurement fidelity's synthetic increment (as `VisionStep::rotation`).
+    pub synthetic_rotation: Option<Option<Matrix3<f64>>>,
+    pub images: Vec<Option<GrayImage>>,
+}
+
+/// The SAA computer's image processing: one detection and tracking pipeline
+/// per camera and the rotation camera's increments. It gets frames (or, at
+/// measurement fidelity, detections) and the own estimate; never the truth.
+/// Cameras are processed on `threads` threads; each camera's pipeline is
+/// independent, so the results do not depend on how many.
+#[derive(Debug)]
+pub struct VisionComputer {
+    pipelines: Vec<(CameraPipeline, Matrix3<f64>)>,
+    rotation: Option<crate::camera_rotation::RotationComputer>,
+    threads: usize,
+}
+
+/// One unit of a capture's work.
+enum Task<'a> {
+    Camera(&'a mut CameraPipeline, Option<&'a GrayImage>, Option<vision::OwnEstimate>),
+    Rotation(&'a mut crate::camera_rotation::RotationComputer, &'a GrayImage, Option<(Matrix3<f64>, f64)>),
+}
+
+enum TaskDone {
+    Camera(Option<(FrameResult, f64)>),
+    Rotation(crate::camera_rotation::RotationOutput),
+}
+
+/// Runs `tasks` on up to `threads` threads (contiguous chunks; the first on
+/// this thread) and returns their results in order.
+fn run_split<T: Send, R: Send>(tasks: Vec<T>, threads: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let per = tasks.len().div_ceil(threads.max(1)).max(1);
+    let mut chunks: Vec<Vec<T>> = Vec::new();
+    let mut it = tasks.into_iter().peekable();
+    while it.peek().is_some() {
+        chunks.push(it.by_ref().take(per).collect());
+    }
+    let f = &f;
+    std::thread::scope(|s| {
+        let mut chunks = chunks.into_iter();
+        let first = chunks.next();
+        let handles: Vec<_> = chunks.map(|c| s.spawn(move || c.into_iter().map(f).collect::<Vec<R>>())).collect();
+        let mut out: Vec<R> = first.map(|c| c.into_iter().map(f).collect()).unwrap_or_default();
+        for h in handles {
+            out.extend(h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
+        }
+        out
+    })
+}
+
+impl VisionComputer {
+    /// `threads`: how many threads a capture's cameras may use (at least 1).
+    pub fn new(cameras: &[Camera], cfg: &VisionConfig, threads: usize) -> Self {
+        let pipelines = cameras
+            .iter()
+            .map(|c| {
+                let k = &c.intrinsics;
+                let pin = PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+                (CameraPipeline::new(pin, cfg.pipeline.clone()), c.cam_from_body().transpose())
+            })
+            .collect();
+        Self {
+            pipelines,
+            // Rotation increments need images: none in measurement fidelity.
+            rotation: match cfg.fidelity {
+                Fidelity::Rendered => crate::camera_rotation::RotationComputer::new(&cfg.rotation, cameras),
+                Fidelity::Measurement => None,
+            },
+            threads: threads.max(1),
+        }
+    }
+
+    /// Every camera's frame through its pipeline, and the rotation camera's
+    /// increment, with the own estimate taken at the frames' capture.
+    pub fn process_frames(&mut self, t_s: f64, images: Vec<Option<GrayImage>>, own: &OwnSnapshot) -> VisionOutput {
+        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
+        let rot_own = rot_k.and_then(|k| self.pipelines.get(k)).and_then(|(_, b)| own.camera(b));
+        let mut tasks: Vec<Task<'_>> = Vec::with_capacity(self.pipelines.len() + 1);
+        for (k, (pipe, body_from_cam)) in self.pipelines.iter_mut().enumerate() {
+            tasks.push(Task::Camera(pipe, images.get(k).and_then(Option::as_ref), own.camera(body_from_cam)));
+        }
+        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
+            && let Some(img) = images.get(k).and_then(Option::as_ref)
+        {
+            tasks.push(Task::Rotation(rot, img, rot_own.map(|o| (o.ned_from_cam, o.height_agl_m))));
+        }
+        let done = run_split(tasks, self.threads, |task| match task {
+            Task::Camera(pipe, Some(img), own_est) => {
+                #[allow(clippy::disallowed_methods)] // wall time of the pipeline for the report only
+                let started = std::time::Instant::now();
+                let result = pipe.process(img, t_s, own_est.as_ref());
+                TaskDone::Camera(Some((result, started.elapsed().as_secs_f64() * 1e3)))
+            }
+            Task::Camera(_, None, _) => TaskDone::Camera(None),
+            Task::Rotation(rot, img, own_cam) => TaskDone::Rotation(rot.process(t_s, img, own_cam)),
+        });
+        let mut out = VisionOutput { images, ..VisionOutput::default() };
+        let mut k = 0;
+        for d in done {
+            match d {
+                TaskDone::Camera(r) => {
+                    let ned_from_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b)).map(|o| o.ned_from_cam);
+                    out.cameras.push(r.map(|(result, ms)| CameraOutput { result, ned_from_cam, ms: Some(ms) }));
+                    k += 1;
+                }
+                TaskDone::Rotation(r) => out.rotation = Some(r),
+            }
+        }
+        out
+    }
+
+    /// Measurement fidelity: every camera's synthesised detections through its tracker.
+    pub fn process_detections(
+        &mut self,
+        t_s: f64,
+        detections: Vec<Vec<vision::Detection>>,
+        own: &OwnSnapshot,
+    ) -> VisionOutput {
+        let mut out = VisionOutput::default();
+        for ((pipe, body_from_cam), d) in self.pipelines.iter_mut().zip(detections) {
+            let own_est = own.camera(body_from_cam);
+            let result = pipe.process_detections(d, t_s, own_est.as_ref());
+            out.cameras.push(Some(CameraOutput { result, ned_from_cam: own_est.map(|o| o.ned_from_cam), ms: None }));
+        }
+        out
+    }
 }
 
 /// Crops of the frames around the first confirmed track, for the run report.
@@ -501,17 +723,8 @@ struct VisionLog<'a> {
 
 impl VisionRun {
     pub fn new(cameras: &[Camera], cfg: &VisionConfig, intruder_names: &[String]) -> Self {
-        let pipelines = cameras
-            .iter()
-            .map(|c| {
-                let k = &c.intrinsics;
-                let pin = PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
-                (c.name.clone(), CameraPipeline::new(pin, cfg.pipeline.clone()), c.cam_from_body().transpose())
-            })
-            .collect();
-        let topics = cameras.iter().map(|c| &*Box::leak(format!("/vision/{}", c.name).into_boxed_str())).collect();
         Self {
-            pipelines,
+            cameras: cameras.iter().map(|c| (c.name.clone(), 1.0 / c.intrinsics.fx)).collect(),
             report: VisionReport {
                 fidelity: cfg.fidelity,
                 cameras: cameras.iter().map(|c| c.name.clone()).collect(),
@@ -524,8 +737,7 @@ impl VisionRun {
             scoring: intruder_names.iter().map(|_| Scoring::default()).collect(),
             tracks: Default::default(),
             times_ms: Vec::new(),
-            topics,
-            // Rotation increments need images: none in measurement fidelity.
+            topics: cameras.iter().map(|c| format!("/vision/{}", c.name)).collect(),
             snapshots: None,
             rotation: match cfg.fidelity {
                 Fidelity::Rendered => crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
@@ -537,55 +749,44 @@ impl VisionRun {
     /// Saves crops of the frames around the first confirmed track into `dir`
     /// (the frame before, the first confirmed, 0.5 s and 1 s after).
     pub fn with_snapshots(mut self, dir: std::path::PathBuf) -> Self {
-        let previous = vec![None; self.pipelines.len()];
+        let previous = vec![None; self.cameras.len()];
         self.snapshots = Some(Snapshots { dir, previous, pending: None, done: false });
         self
     }
 
-    /// Runs every camera's frame through its pipeline; logs and scores the results.
-    pub fn process(
+    /// One capture's vision output: logged, counted, scored against the
+    /// truth of its capture instant (`truths`: per camera; `intruders`), and
+    /// handed on for the estimators.
+    pub fn take(
         &mut self,
         t: saa_types::SimTime,
-        frames: Vec<Frame>,
-        own: &OwnEstimator,
-        ground_alt_m: f64,
+        truths: &[render::FrameTruth],
+        out: VisionOutput,
         intruders: &[IntruderTruth],
         log: &mut crate::telemetry::Telemetry,
     ) -> crate::error::Result<VisionStep> {
         let t_s = t.seconds();
-        let ned_from_body = own.ned_from_body();
-        let mut out = VisionStep { cameras: Vec::with_capacity(frames.len()), rotation: None };
-        let height = own.baro_alt_m.map(|a| a - ground_alt_m);
-        // The frames are consumed: a gray frame's pixels become the image without a copy.
-        for (k, frame) in frames.into_iter().enumerate() {
-            let Some((_, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
-            let img = match frame.color {
-                render::ColorMode::Gray => {
-                    GrayImage::from_vec(frame.width as usize, frame.height as usize, frame.pixels)
-                }
-                render::ColorMode::Rgb => {
-                    GrayImage::from_rgb(frame.width as usize, frame.height as usize, &frame.pixels)
-                }
-            };
-            let Some(img) = img else { continue };
-            let own_est = match (ned_from_body, height) {
-                (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
-                _ => None,
-            };
-            #[allow(clippy::disallowed_methods)] // wall time of the pipeline for the report only
-            let started = std::time::Instant::now();
-            let result = pipe.process(&img, t_s, own_est.as_ref());
-            self.times_ms.push(started.elapsed().as_secs_f64() * 1e3);
-            if let Some(rot) = self.rotation.as_mut().filter(|r| r.camera_index() == k) {
-                let truth_pose = Matrix3::from_fn(|i, j| frame.truth.pose.cam_from_ned[i][j]);
-                let own = own_est.as_ref().map(|o| (o.ned_from_cam, o.height_agl_m));
-                out.rotation = Some(rot.process(t, &img, own, truth_pose, log)?);
+        let mut step = VisionStep { cameras: Vec::with_capacity(out.cameras.len()), rotation: out.synthetic_rotation };
+        if let (Some(rot), Some(r)) = (&mut self.rotation, out.rotation)
+            && let Some(truth) = truths.get(rot.camera_index())
+        {
+            let truth_pose = Matrix3::from_fn(|i, j| truth.pose.cam_from_ned[i][j]);
+            step.rotation = Some(rot.score(t, r, truth_pose, log)?);
+        }
+        let mut images = out.images.into_iter();
+        for (k, (cam, truth)) in out.cameras.into_iter().zip(truths).enumerate() {
+            let img = images.next().flatten();
+            let Some(cam) = cam else { continue };
+            if let Some(ms) = cam.ms {
+                self.times_ms.push(ms);
             }
             let confirmed_before = self.first_confirmed_t_s().is_some();
-            self.camera_done(k, t, &frame.truth, result, own_est.as_ref(), intruders, log, &mut out)?;
-            self.snapshot(k, t_s, confirmed_before, &img, out.cameras.last().map(|c| &c.result));
+            self.camera_done(k, t, truth, cam.result, cam.ned_from_cam, intruders, log, &mut step)?;
+            if let Some(img) = &img {
+                self.snapshot(k, t_s, confirmed_before, img, step.cameras.last().map(|c| &c.result));
+            }
         }
-        Ok(out)
+        Ok(step)
     }
 
     fn snapshot(&mut self, k: usize, t_s: f64, confirmed_before: bool, img: &GrayImage, result: Option<&FrameResult>) {
@@ -630,32 +831,6 @@ impl VisionRun {
         }
     }
 
-    /// Measurement fidelity: every camera's synthesised detections through
-    /// its tracker, measured and scored as in `process`.
-    pub fn process_measured(
-        &mut self,
-        t: saa_types::SimTime,
-        frames: Vec<crate::measured::MeasuredFrame>,
-        own: &OwnEstimator,
-        ground_alt_m: f64,
-        intruders: &[IntruderTruth],
-        log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<VisionStep> {
-        let ned_from_body = own.ned_from_body();
-        let height = own.baro_alt_m.map(|a| a - ground_alt_m);
-        let mut out = VisionStep { cameras: Vec::with_capacity(frames.len()), rotation: None };
-        for (k, frame) in frames.into_iter().enumerate() {
-            let Some((_, pipe, body_from_cam)) = self.pipelines.get_mut(k) else { continue };
-            let own_est = match (ned_from_body, height) {
-                (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
-                _ => None,
-            };
-            let result = pipe.process_detections(frame.detections, t.seconds(), own_est.as_ref());
-            self.camera_done(k, t, &frame.truth, result, own_est.as_ref(), intruders, log, &mut out)?;
-        }
-        Ok(out)
-    }
-
     /// Logs, counts and scores one camera's result and hands it on.
     #[allow(clippy::too_many_arguments)] // one camera's result with what scoring it needs
     fn camera_done(
@@ -664,24 +839,19 @@ impl VisionRun {
         t: saa_types::SimTime,
         truth: &render::FrameTruth,
         result: FrameResult,
-        own_est: Option<&vision::OwnEstimate>,
+        ned_from_cam: Option<Matrix3<f64>>,
         intruders: &[IntruderTruth],
         log: &mut crate::telemetry::Telemetry,
         out: &mut VisionStep,
     ) -> crate::error::Result<()> {
-        let (name, pipe, _) = &self.pipelines[k];
+        let Some((name, pixel_rad)) = self.cameras.get(k) else { return Ok(()) };
         // Image bytes depend on the adapter, and so does what is seen in
         // them: like the images, the results stay out of the fingerprint.
-        log.write_unhashed(self.topics[k], t, &VisionLog { camera: name, result: &result })?;
+        log.write_unhashed(&self.topics[k], t, &VisionLog { camera: name, result: &result })?;
         self.report.frames += 1;
         self.report.detections += result.detections.len() as u64;
         score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, truth, &result, intruders);
-        out.cameras.push(crate::saa::CameraResult {
-            camera: k,
-            ned_from_cam: own_est.map(|o| o.ned_from_cam),
-            pixel_rad: 1.0 / pipe.camera.fx,
-            result,
-        });
+        out.cameras.push(crate::saa::CameraResult { camera: k, ned_from_cam, pixel_rad: *pixel_rad, result });
         Ok(())
     }
 

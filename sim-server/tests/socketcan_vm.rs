@@ -14,7 +14,8 @@ use common::repo;
 fn kmod_order(table: &str, wanted: &[&str]) -> Result<Vec<String>, String> {
     let path = std::env::temp_dir().join(format!("saa-kmod-{}-{}.txt", std::process::id(), wanted.join("+")));
     std::fs::write(&path, table).unwrap();
-    let out = Command::new(repo().join("scripts/kmod-order")).arg("--depends").arg(&path).args(wanted).output().unwrap();
+    let out =
+        Command::new(repo().join("scripts/kmod-order")).arg("--depends").arg(&path).args(wanted).output().unwrap();
     let _ = std::fs::remove_file(&path);
     match out.status.success() {
         true => Ok(String::from_utf8_lossy(&out.stdout).lines().map(str::to_owned).collect()),
@@ -61,7 +62,8 @@ fn kernel_modules_load_after_what_they_depend_on() {
 #[test]
 fn kernel_module_ordering_skips_builtins_and_names_what_is_wrong() {
     // A kernel with virtio built in: nothing to load for it.
-    let builtin = "builtin virtio\nbuiltin virtio_ring\n9pnet depends=\n9pnet_virtio depends=virtio,9pnet,virtio_ring\n";
+    let builtin =
+        "builtin virtio\nbuiltin virtio_ring\n9pnet depends=\n9pnet_virtio depends=virtio,9pnet,virtio_ring\n";
     assert_eq!(kmod_order(builtin, &["9pnet_virtio"]).unwrap(), ["9pnet", "9pnet_virtio"]);
     let missing = kmod_order("vcan depends=can-dev\n", &["vcan"]).unwrap_err();
     assert!(missing.contains("can_dev not found (needed by vcan)"), "{missing}");
