@@ -65,7 +65,7 @@ pub struct RunOptions {
 /// The SAA computer's state in the loop that capture outputs act on.
 struct SaaSide<'a> {
     vision: &'a mut Option<VisionRun>,
-    saa: &'a mut Option<crate::saa::SaaComputer>,
+    saa: &'a mut Option<(crate::saa::SaaComputer, crate::saa::SaaScoring)>,
     own: &'a mut OwnEstimator,
 }
 
@@ -90,10 +90,12 @@ impl SaaSide<'_> {
         // The own motion as of the capture; with no latency, after this
         // frame's increment (the computer's order within one frame).
         let motion = if exact { self.own.motion() } else { c.own.motion };
-        if let (Some(s), Some(own)) = (self.saa.as_mut(), motion) {
+        if let (Some((saa, scoring)), Some(own)) = (self.saa.as_mut(), motion) {
+            let out = saa.step(c.t, &step.cameras, &own);
+            // Derived from the vision results, which depend on the render adapter: unhashed like them.
+            log.write_unhashed("/saa/estimates", c.t, &out)?;
             let truth = &c.truth;
-            let first = v.first_confirmed_t_s();
-            s.step(c.t, &step.cameras, &own, truth.own_pos_ned_m, truth.own_vel_ned_mps, &truth.intruders, first, log)?;
+            scoring.step(c.t.seconds(), &out, saa, truth.own_pos_ned_m, truth.own_vel_ned_mps, &truth.intruders);
         }
         Ok(())
     }
@@ -354,9 +356,10 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             false => v.with_snapshots(opts.out_dir.join("first-detection")),
         }
     });
-    let mut saa = vision_run
-        .as_ref()
-        .map(|_| crate::saa::SaaComputer::new(&scenario.estimator, &scenario.avoidance, &intruder_names));
+    let mut saa = vision_run.as_ref().map(|_| {
+        let computer = crate::saa::SaaComputer::new(&scenario.estimator, &scenario.avoidance);
+        (computer, crate::saa::SaaScoring::new(&intruder_names))
+    });
     // The attitude EKF runs with the vision (it feeds it and takes its rotation increments).
     let nav_cfg = (vision_on && scenario.estimator.attitude_ekf).then(|| scenario.estimator.attitude.clone());
     let mut own_estimate = OwnEstimator::new(fc.autopilot.mag_field_ned_ut, nav_cfg);
@@ -490,8 +493,8 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 altitude_m: g.altitude_m,
                 airspeed_mps: g.airspeed_mps,
             });
-            let level = saa.as_ref().map_or(0, |s| s.level() as u8);
-            let (wanted, status, source) = match saa.as_ref().and_then(|s| s.command()) {
+            let level = saa.as_ref().map_or(0, |(s, _)| s.level() as u8);
+            let (wanted, status, source) = match saa.as_ref().and_then(|(s, _)| s.command()) {
                 Some((g, st)) => (Some(g), st, "saa"),
                 None => (scripted, if scripted.is_some() { 2 } else { level }, "scripted"),
             };
@@ -592,7 +595,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
     let vision = vision_run.map(VisionRun::finish);
-    let saa = saa.map(crate::saa::SaaComputer::finish);
+    let saa = saa.map(|(computer, scoring)| {
+        let mut report = computer.finish();
+        let first_confirmed =
+            vision.as_ref().and_then(|v| v.intruders.iter().filter_map(|i| i.first_confirmed_t_s).reduce(f64::min));
+        scoring.finish(&mut report, first_confirmed);
+        report
+    });
     // The first confirmed track on any intruder.
     let first_confirmed = vision.as_ref().and_then(|v| {
         v.intruders

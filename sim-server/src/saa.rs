@@ -67,9 +67,6 @@ struct Filter {
     first_t_s: f64,
     /// Tracks (camera, track id) feeding it.
     tracks: Vec<(usize, u32)>,
-    /// Truth match for scoring (intruder index), decided at first sight.
-    truth: Option<usize>,
-    nees: Vec<f64>,
 }
 
 /// One filter's estimate, logged per vision frame (`/saa/estimates`).
@@ -87,10 +84,14 @@ pub struct EstimateLog {
     pub restarts: u64,
 }
 
-#[derive(Serialize)]
-struct SaaLog<'a> {
-    estimates: &'a [EstimateLog],
-    decision: &'a Decision,
+/// What one step of the estimation and decision produced (`/saa/estimates`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SaaStep {
+    /// Filters started in this step, with the line of sight each started on.
+    #[serde(skip)]
+    pub started: Vec<(u32, Vector3<f64>)>,
+    pub estimates: Vec<EstimateLog>,
+    pub decision: Decision,
 }
 
 /// Per intruder: estimation errors against the truth.
@@ -190,7 +191,8 @@ struct Scoring {
 
 const REPORT_AT_S: [f64; 4] = [5.0, 10.0, 15.0, 20.0];
 
-/// The estimation and avoidance stage.
+/// The estimation and avoidance stage of the SAA computer: it sees the
+/// vision's results and its own motion estimate, never the truth.
 #[derive(Debug)]
 pub struct SaaComputer {
     cfg: IntruderEkfConfig,
@@ -199,29 +201,25 @@ pub struct SaaComputer {
     avoider: Avoider,
     last_own_velocity: Option<Vector3<f64>>,
     report: SaaReport,
-    scoring: Vec<Scoring>,
     decision: Option<Decision>,
 }
 
 impl SaaComputer {
-    pub fn new(est: &EstimatorConfig, avoid: &AvoidanceConfig, intruder_names: &[String]) -> Self {
+    pub fn new(est: &EstimatorConfig, avoid: &AvoidanceConfig) -> Self {
         Self {
             cfg: est.intruder.clone(),
             filters: Vec::new(),
             next_id: 1,
             avoider: Avoider::new(avoid.clone()),
             last_own_velocity: None,
-            report: SaaReport {
-                avoidance_enabled: avoid.enabled,
-                intruders: intruder_names
-                    .iter()
-                    .map(|n| IntruderEstimate { name: n.clone(), ..IntruderEstimate::default() })
-                    .collect(),
-                ..SaaReport::default()
-            },
-            scoring: intruder_names.iter().map(|_| Scoring::default()).collect(),
+            report: SaaReport { avoidance_enabled: avoid.enabled, ..SaaReport::default() },
             decision: None,
         }
+    }
+
+    /// The live filters: id, the time it started, the EKF.
+    pub fn filters(&self) -> impl Iterator<Item = (u32, f64, &IntruderEkf)> {
+        self.filters.iter().map(|f| (f.id, f.first_t_s, &f.ekf))
     }
 
     /// The latest decision's guidance, if avoiding.
@@ -243,20 +241,10 @@ impl SaaComputer {
         self.decision.as_ref().map_or(Level::Clear, |d| d.level)
     }
 
-    /// One vision step: predict, associate, update, assess, decide, log.
-    #[allow(clippy::too_many_arguments)] // one step of the stage, inputs named
-    pub fn step(
-        &mut self,
-        t: saa_types::SimTime,
-        results: &[CameraResult],
-        own: &OwnMotion,
-        own_truth_pos_ned_m: Vector3<f64>,
-        own_truth_vel_ned_mps: Vector3<f64>,
-        intruders: &[IntruderTruth],
-        first_confirmed_t_s: Option<f64>,
-        log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<()> {
+    /// One vision step: predict, associate, update, assess, decide.
+    pub fn step(&mut self, t: saa_types::SimTime, results: &[CameraResult], own: &OwnMotion) -> SaaStep {
         let t_s = t.seconds();
+        let mut started = Vec::new();
         let dv = self.last_own_velocity.map_or(Vector3::zeros(), |v| own.velocity_ned_mps - v);
         self.last_own_velocity = Some(own.velocity_ned_mps);
         for f in &mut self.filters {
@@ -297,7 +285,6 @@ impl SaaComputer {
                     }
                     None => {
                         let ekf = IntruderEkf::new(&meas, &own.velocity_ned_mps, self.cfg.clone());
-                        let truth = match_truth(&meas.u_ned, own_truth_pos_ned_m, intruders);
                         self.filters.push(Filter {
                             id: self.next_id,
                             ekf,
@@ -305,16 +292,10 @@ impl SaaComputer {
                             last_update_t_s: t_s,
                             first_t_s: t_s,
                             tracks: vec![key],
-                            truth,
-                            nees: Vec::new(),
                         });
+                        started.push((self.next_id, meas.u_ned));
                         self.next_id += 1;
                         self.report.filters_started += 1;
-                        if let Some(k) = truth {
-                            let iv = &mut self.report.intruders[k];
-                            iv.filters += 1;
-                            iv.first_estimate_t_s.get_or_insert(t_s);
-                        }
                     }
                 }
             }
@@ -340,9 +321,6 @@ impl SaaComputer {
         }
         if decision.started {
             self.report.first_avoid_t_s.get_or_insert(t_s);
-            if self.report.detection_to_decision_s.is_none() {
-                self.report.detection_to_decision_s = first_confirmed_t_s.map(|d| t_s - d);
-            }
             if let Some(m) = decision.manoeuvre {
                 self.report.manoeuvres.push(ManoeuvreRecord {
                     start_t_s: t_s,
@@ -388,7 +366,6 @@ impl SaaComputer {
                 gave_way: false,
             });
         }
-        self.score(t_s, own_truth_pos_ned_m, own_truth_vel_ned_mps, intruders);
         let estimates: Vec<EstimateLog> = self
             .filters
             .iter()
@@ -405,10 +382,8 @@ impl SaaComputer {
                 restarts: f.ekf.restarts,
             })
             .collect();
-        // Derived from the vision results, which depend on the render adapter: unhashed like them.
-        log.write_unhashed("/saa/estimates", t, &SaaLog { estimates: &estimates, decision: &decision })?;
-        self.decision = Some(decision);
-        Ok(())
+        self.decision = Some(decision.clone());
+        SaaStep { started, estimates, decision }
     }
 
     /// The filter whose line of sight is within 3σ (+ 1°) of this one.
@@ -429,25 +404,69 @@ impl SaaComputer {
             .map(|(i, ..)| i)
     }
 
-    fn score(&mut self, t_s: f64, own_pos: Vector3<f64>, own_vel: Vector3<f64>, intruders: &[IntruderTruth]) {
-        for f in &mut self.filters {
-            let Some(k) = f.truth else { continue };
-            let Some(it) = intruders.get(k) else { continue };
+    /// The report of the computer's own doings (the scoring adds the errors).
+    pub fn finish(self) -> SaaReport {
+        self.report
+    }
+}
+
+/// The simulation's side of the estimation: each filter matched to the
+/// intruder it started on, its estimates scored against the truth of the
+/// capture instant (errors, NEES) for the summary.
+#[derive(Debug)]
+pub struct SaaScoring {
+    intruders: Vec<IntruderEstimate>,
+    scoring: Vec<Scoring>,
+    /// Filter id → the intruder it was matched to at its start.
+    truth_of: BTreeMap<u32, Option<usize>>,
+}
+
+impl SaaScoring {
+    pub fn new(intruder_names: &[String]) -> Self {
+        Self {
+            intruders: intruder_names
+                .iter()
+                .map(|n| IntruderEstimate { name: n.clone(), ..IntruderEstimate::default() })
+                .collect(),
+            scoring: intruder_names.iter().map(|_| Scoring::default()).collect(),
+            truth_of: BTreeMap::new(),
+        }
+    }
+
+    /// Scores one step of `saa` (`step`: what it returned) with the truth at its capture.
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        step: &SaaStep,
+        saa: &SaaComputer,
+        own_pos: Vector3<f64>,
+        own_vel: Vector3<f64>,
+        intruders: &[IntruderTruth],
+    ) {
+        for (id, u_ned) in &step.started {
+            let truth = match_truth(u_ned, own_pos, intruders);
+            self.truth_of.insert(*id, truth);
+            if let Some(iv) = truth.and_then(|k| self.intruders.get_mut(k)) {
+                iv.filters += 1;
+                iv.first_estimate_t_s.get_or_insert(t_s);
+            }
+        }
+        for (id, first_t_s, ekf) in saa.filters() {
+            let Some(k) = self.truth_of.get(&id).copied().flatten() else { continue };
+            let (Some(it), Some(s)) = (intruders.get(k), self.scoring.get_mut(k)) else { continue };
             let rel = Vector3::from(it.pos_ned_m) - own_pos;
             let vrel = Vector3::from(it.vel_ned_mps) - own_vel;
-            let s = &mut self.scoring[k];
             let r = rel.norm();
-            let err = f.ekf.range_m() - r;
+            let err = ekf.range_m() - r;
             s.range_err.push(err);
             s.bearing_err_deg
-                .push(f.ekf.position_ned_m().normalize().dot(&rel.normalize()).clamp(-1.0, 1.0).acos().to_degrees());
-            s.velocity_err.push((f.ekf.velocity_ned_mps() - vrel).norm());
+                .push(ekf.position_ned_m().normalize().dot(&rel.normalize()).clamp(-1.0, 1.0).acos().to_degrees());
+            s.velocity_err.push((ekf.velocity_ned_mps() - vrel).norm());
             let truth = State::from_iterator(rel.iter().chain(vrel.iter()).copied().chain([it.wingspan_m]));
-            if let Some(n) = f.ekf.nees(&truth) {
+            if let Some(n) = ekf.nees(&truth) {
                 s.nees.push(n);
-                f.nees.push(n);
             }
-            let age = t_s - f.first_t_s;
+            let age = t_s - first_t_s;
             for at in REPORT_AT_S {
                 let key = format!("{at:.0}");
                 if age >= at - 1e-6 && !s.rel_at.contains_key(&key) {
@@ -457,15 +476,21 @@ impl SaaComputer {
         }
     }
 
-    pub fn finish(mut self) -> SaaReport {
-        for (iv, s) in self.report.intruders.iter_mut().zip(&self.scoring) {
+    /// The per-intruder errors into the computer's report; the time from the
+    /// first confirmed track on an intruder to the first avoidance decision.
+    pub fn finish(mut self, report: &mut SaaReport, first_confirmed_t_s: Option<f64>) {
+        for (iv, s) in self.intruders.iter_mut().zip(&self.scoring) {
             iv.range_error_m = stats(&s.range_err);
             iv.bearing_error_deg = stats(&s.bearing_err_deg);
             iv.velocity_error_mps = stats(&s.velocity_err);
             iv.nees_mean = (!s.nees.is_empty()).then(|| s.nees.iter().sum::<f64>() / s.nees.len() as f64);
             iv.range_rel_error_at_s = s.rel_at.clone();
         }
-        self.report
+        report.intruders = self.intruders;
+        report.detection_to_decision_s = match (first_confirmed_t_s, report.first_avoid_t_s) {
+            (Some(d), Some(a)) if d <= a => Some(a - d),
+            _ => None,
+        };
     }
 }
 

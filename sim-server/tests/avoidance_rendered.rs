@@ -38,7 +38,12 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
     let rel5 = iv["range_rel_error_at_s"]["5"].as_f64().expect("estimated for 5 s");
     assert!(rel5 < 0.5, "range error {rel5} at 5 s");
     let bearing = iv["bearing_error_deg"]["rms"].as_f64().unwrap();
-    assert!(bearing < 3.0, "bearing error RMS {bearing}°");
+    // Seed 1 gives 2.3° with an instantaneous SAA computer and 3.1° with the
+    // default 0.1 s latency (the manoeuvre starts 0.1 s later and the worst
+    // errors come as the intruder passes close by). Across seeds the figure
+    // spreads widely (seed 2: 0.6°, seed 3: 7.3–7.8° at either latency): a
+    // check of this seed's run, not a statistic (issue 21).
+    assert!(bearing < 4.0, "bearing error RMS {bearing}°");
     assert!(!saa["manoeuvres"].as_array().unwrap().is_empty());
     // A ranging doublet (if the first estimates were traffic, not yet urgent)
     // never outlasts the avoidance decision: it gives way to it.

@@ -431,3 +431,38 @@ fn server_runs_against_an_emulator_process_over_udp() {
     assert!(server.terminate().success());
     drop(emu);
 }
+
+/// The server's resident memory, kB (Linux).
+fn rss_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmRSS:")).expect("VmRSS");
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_hundred_rendered_jobs_leave_the_servers_memory_flat() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let server = Server::start(&data, &["--workers", "1", "--queue", "8"]);
+    // Short runs with the camera stage on: one 752×480 camera, 0.5 s (six
+    // captures each), so every job builds and tears down a renderer, the
+    // stage's threads and the vision's topics.
+    let scenario = head_on().replace("duration_s = 60.0", "duration_s = 0.5") + "\n[camera]\npreset = \"cam752\"\n";
+    let mut rss = Vec::new();
+    for k in 0..100 {
+        let id = submit(&server, "", &scenario);
+        wait_state(&server, &id, "passed");
+        if k == 0 {
+            let summary = get_json(&server.url(&format!("/runs/{id}/summary")));
+            assert_eq!(summary["saa_pipeline"]["captures"], 6, "{}", summary["saa_pipeline"]);
+        }
+        if k == 19 || k == 99 {
+            rss.push(rss_kb(server.child.id()));
+        }
+    }
+    let grown_kb = rss[1] as i64 - rss[0] as i64;
+    eprintln!("server RSS after 20 jobs {} kB, after 100 {} kB", rss[0], rss[1]);
+    // Allocator noise is a few MB; a per-job leak of a renderer or a frame
+    // (≥ 350 kB) over 80 jobs would be ≥ 28 MB.
+    assert!(grown_kb < 16_000, "RSS after 20 jobs {} kB, after 100 {} kB", rss[0], rss[1]);
+}

@@ -222,8 +222,10 @@ fn the_vision_results_of_a_run_are_the_same_in_two_processes() {
     };
     let (a, b) = (vision_messages("a"), vision_messages("b"));
     // 31 frames × 5 cameras, with the terrain's clutter below the horizon in
-    // them, and 30 rotation increments of the forward camera.
-    assert_eq!(a.len(), 31 * 5 + 30);
-    assert_eq!(a.iter().filter(|m| m.0 == "/vision/rotation").count(), 30);
+    // them, and the forward camera's rotation increments: 30 frames and 29
+    // increments, since the last frame's outputs would take effect one
+    // latency (0.1 s) after the run's end.
+    assert_eq!(a.len(), 30 * 5 + 29);
+    assert_eq!(a.iter().filter(|m| m.0 == "/vision/rotation").count(), 29);
     assert!(a == b, "the vision topics differ between two runs");
 }
