@@ -169,10 +169,15 @@ impl std::fmt::Debug for CameraStage {
 }
 
 /// Lowers the calling thread's priority (and so that of the threads it
-/// starts, lavapipe's rasteriser included) below the loop's.
+/// starts, lavapipe's rasteriser included) below the loop's: Linux's
+/// SCHED_IDLE, which any runnable normal thread preempts at once (nice 19
+/// alone left the loop's wake-ups a few ms late under load).
 fn yield_to_the_loop() {
-    use thread_priority::{ThreadPriority, set_current_thread_priority};
-    if let Err(e) = set_current_thread_priority(ThreadPriority::Min) {
+    use thread_priority::unix::{
+        NormalThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy, thread_native_id,
+    };
+    let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
+    if let Err(e) = set_thread_priority_and_policy(thread_native_id(), thread_priority::ThreadPriority::Min, idle) {
         tracing::warn!("camera stage: cannot lower the worker's priority: {e:?}");
     }
 }
