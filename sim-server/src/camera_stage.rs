@@ -29,8 +29,9 @@ use render::{BodyPose, FrameTruth, IntruderPose};
 use saa_types::SimTime;
 use serde::Serialize;
 use std::collections::VecDeque;
-use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError, channel};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// How the stage runs.
 #[derive(Debug, Clone, Copy)]
@@ -42,7 +43,7 @@ pub struct StageOptions {
     /// Paced to the wall clock: never wait, count late and dropped captures.
     pub realtime: bool,
     /// Wall time added to each rendered capture's vision (a slower computer).
-    pub extra_compute: std::time::Duration,
+    pub extra_compute: Duration,
 }
 
 /// The stage's counts in `summary.json` (`saa_pipeline`).
@@ -59,6 +60,9 @@ pub struct StageReport {
     pub max_late_s: f64,
     /// Captures still in flight when the run ended (their vision output never took effect).
     pub unfinished: u64,
+    /// Of those, given up without waiting (`--realtime`, a computer more than
+    /// latency + 1 s behind at the end): their frames' truth is not in the log.
+    pub abandoned: u64,
 }
 
 /// What the simulation keeps of one capture for scoring: the truth at t.
@@ -378,6 +382,13 @@ impl CameraStage {
     /// captures still in flight come back (their frames' truth belongs in the
     /// telemetry; their vision output is past the run's end).
     pub fn finish(mut self) -> Result<(Vec<Completed>, Option<FramesReport>, StageReport)> {
+        if self.opts.realtime && !self.drain_within(Duration::from_secs_f64(self.opts.latency_s + 1.0))? {
+            // A starved or slow computer: what is still in flight is given up
+            // (the threads end on their own), so the run ends on time.
+            self.report.unfinished += self.in_flight.len() as u64;
+            self.report.abandoned = self.in_flight.len() as u64;
+            return Ok((Vec::new(), None, self.report));
+        }
         let mut rest = Vec::new();
         while let Some(seq) = self.in_flight.front().map(|f| f.seq) {
             if self.in_flight[0].done.is_none() {
@@ -404,6 +415,27 @@ impl CameraStage {
             Workers::Measured { .. } => None,
         };
         Ok((rest, frames, self.report))
+    }
+
+    /// Real time: waits at most `limit` of wall time for every capture in
+    /// flight to come back; whether they all did.
+    fn drain_within(&mut self, limit: Duration) -> Result<bool> {
+        #[allow(clippy::disallowed_methods)] // wall time: how long a real-time run's end may wait
+        let until = std::time::Instant::now() + limit;
+        loop {
+            self.poll()?;
+            if self.in_flight.iter().all(|f| f.done.is_some()) {
+                return Ok(true);
+            }
+            #[allow(clippy::disallowed_methods)]
+            let now = std::time::Instant::now();
+            let Workers::Rendered { done, .. } = &mut self.workers else { return Ok(true) };
+            match done.recv_timeout(until.saturating_duration_since(now)) {
+                Ok(d) => self.file(d),
+                Err(RecvTimeoutError::Timeout) => return Ok(false),
+                Err(RecvTimeoutError::Disconnected) => return Err(self.stopped()),
+            }
+        }
     }
 
     /// Files every finished capture that has come back, without waiting.

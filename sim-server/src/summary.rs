@@ -175,7 +175,11 @@ impl Summary {
                 p.late,
                 if p.late > 0 { format!(" (worst {:.0} ms past due)", p.max_late_s * 1e3) } else { String::new() },
                 p.dropped,
-                if p.unfinished > 0 { format!(", {} still in flight at the end", p.unfinished) } else { String::new() },
+                match (p.unfinished, p.abandoned) {
+                    (0, _) => String::new(),
+                    (u, 0) => format!(", {u} still in flight at the end"),
+                    (u, a) => format!(", {u} still in flight at the end ({a} given up)"),
+                },
             );
         }
         match &self.vision {

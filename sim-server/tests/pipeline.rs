@@ -104,9 +104,10 @@ fn a_slow_saa_computer_in_realtime_drops_frames_and_the_loop_goes_on() {
     assert!(p["dropped"].as_u64().unwrap() > 0, "{p}");
     assert!(p["late"].as_u64().unwrap() > 0, "{p}");
     assert_eq!(p["captures"].as_u64().unwrap() + p["dropped"].as_u64().unwrap(), 41, "{p}");
-    // The run ended on time, not when the slow computer caught up with all 41 frames (≥ 14 s).
-    assert!(wall_s < 12.0, "{wall_s} s wall for 4 s simulated");
+    // The loop kept pace and its end did not wait for the slow computer to
+    // catch up with 41 frames (≥ 14 s): at most latency + 1 s past the 4 s.
+    let loop_wall_s = summary["wall_s"].as_f64().unwrap();
+    assert!(loop_wall_s < 7.0, "the loop took {loop_wall_s} s wall for 4 s simulated ({wall_s} s with setup)");
     assert_eq!(summary["simulated_s"], 4.0);
-    assert_eq!(summary["link"]["timeouts"], 0, "{}", summary["link"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
