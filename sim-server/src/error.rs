@@ -9,6 +9,9 @@ pub enum SimError {
     Jsbsim(#[from] jsbsim::Error),
     #[error("{0}")]
     Setup(String),
+    /// A setup failure that one scenario field explains (the run names its file and line).
+    #[error("{field}: {message}")]
+    Field { field: String, message: String },
     #[error(transparent)]
     Controller(#[from] hil_bridge::Error),
     #[error(transparent)]

@@ -172,7 +172,8 @@ impl FrameRecorder {
         request: Option<FrameRequest>,
     ) -> Result<Self> {
         let cameras = s.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?;
-        let mesh = intruder_mesh(s, scenario_path).map_err(|m| SimError::Setup(format!("render.model: {m}")))?;
+        let mesh = intruder_mesh(s, scenario_path)
+            .map_err(|message| SimError::Field { field: "render.model".into(), message })?;
         let renderer = Renderer::new(&s.scene, seed, mesh, ground_down_m).map_err(|e| {
             SimError::Setup(format!(
                 "renderer: {e} (the cameras need a GPU or Mesa's lavapipe: scripts/setup-render installs it; \

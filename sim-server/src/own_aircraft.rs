@@ -126,11 +126,12 @@ impl OwnAircraft {
         fdm.set_by_name("propulsion/set-running", -1.0)?;
         init_ops.push(InitOp::Set { property: "propulsion/set-running".into(), value: -1.0 });
         if cfg.trim {
-            fdm.trim(TrimMode::Full).map_err(|e| {
-                SimError::Setup(format!(
+            fdm.trim(TrimMode::Full).map_err(|e| SimError::Field {
+                field: "own.airspeed_mps".into(),
+                message: format!(
                     "cannot trim '{}' straight and level at {} m/s and {} m ({e}); change own.airspeed_mps or own.alt_m, or set own.trim = false",
                     cfg.model, cfg.airspeed_mps, cfg.alt_m
-                ))
+                ),
             })?;
             init_ops.push(InitOp::Trim { mode: TrimMode::Full as i32 });
         }

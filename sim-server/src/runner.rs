@@ -152,8 +152,9 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
             let name = cfg.name.clone().unwrap_or_else(|| format!("intruder-{i}"));
             let (pos, vel) = match (&cfg.encounter, &cfg.initial) {
                 (Some(e), _) => {
-                    let st = encounter_start(own_pos, own_vel, s.own.heading_deg, e)
-                        .map_err(|m| SimError::Setup(format!("intruder[{i}].encounter.bearing_deg: {m}")))?;
+                    let st = encounter_start(own_pos, own_vel, s.own.heading_deg, e).map_err(|message| {
+                        SimError::Field { field: format!("intruder[{i}].encounter.bearing_deg"), message }
+                    })?;
                     (st.position_ned_m, st.velocity_ned_mps)
                 }
                 (None, Some(init)) => {
@@ -161,12 +162,16 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
                         (Some(p), ..) => Vector3::from(p),
                         (None, Some(lat), Some(lon), Some(alt)) => frame.to_ned(Geodetic::from_degrees(lat, lon, alt)),
                         _ => {
-                            return Err(SimError::Setup(format!("intruder[{i}].initial has no position")));
+                            let (field, message) = (format!("intruder[{i}].initial"), "has no position".into());
+                            return Err(SimError::Field { field, message });
                         }
                     };
                     (pos, Vector3::from(init.velocity_ned_mps))
                 }
-                (None, None) => return Err(SimError::Setup(format!("intruder[{i}] has no start"))),
+                (None, None) => {
+                    let message = "has neither `encounter` nor `initial`".into();
+                    return Err(SimError::Field { field: format!("intruder[{i}]"), message });
+                }
             };
             Ok(Intruder::new(name, cfg.wingspan_m, cfg.length_m, pos, vel, cfg.maneuvers.clone()))
         })
@@ -226,19 +231,17 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let located = |field: &str, message: String| {
         SimError::Scenario(Scenario::error_at(scenario_text, scenario_path, field, message))
     };
+    // A setup error one field explains names that field's file and line.
+    let locate = |e: SimError| match e {
+        SimError::Field { field, message } => located(&field, message),
+        other => other,
+    };
     let mut own = OwnAircraft::new(&root, &scenario.own, frame, dt_s).map_err(|e| match e {
         SimError::Jsbsim(e @ jsbsim::Error::ModelLoad { .. }) => located("own.model", e.to_string()),
-        SimError::Setup(m) if m.contains("cannot trim") => located("own.airspeed_mps", m),
-        other => other,
+        other => locate(other),
     })?;
     let mut truth = own.truth()?;
-    let mut intruders = build_intruders(scenario, &frame, &truth).map_err(|e| match e {
-        SimError::Setup(m) if m.starts_with("intruder[") => {
-            let field = m.split(':').next().unwrap_or("intruder").to_owned();
-            located(&field, m[field.len() + 1..].trim().to_owned())
-        }
-        other => other,
-    })?;
+    let mut intruders = build_intruders(scenario, &frame, &truth).map_err(locate)?;
     let mut separations: Vec<Separation> = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
 
     std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
@@ -322,12 +325,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         let (s, path) = (scenario.clone(), scenario_path.to_owned());
         let build = move || FrameRecorder::new(&s, &path, seed, ground_down_m, frame_request);
         let vision = vision_period_s.map(|_| VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads));
-        let stage = CameraStage::rendered(build, schedule, vision, stage_opts).map_err(|e| match e {
-            SimError::Setup(m) if m.starts_with("render.model: ") => {
-                located("render.model", m["render.model: ".len()..].to_owned())
-            }
-            other => other,
-        })?;
+        let stage = CameraStage::rendered(build, schedule, vision, stage_opts).map_err(locate)?;
         let mut m = BTreeMap::new();
         m.insert("adapter".into(), stage.adapter().unwrap_or_default().to_owned());
         log.metadata_unhashed("saa-hil.render", m)?;

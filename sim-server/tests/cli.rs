@@ -157,6 +157,14 @@ fn malformed_scenarios_fail_with_file_line_and_field() {
             "estimator.attitude.camera_sigma_deg",
         ),
         ("avoid-key.toml", format!("{base}[avoidance]\nalert_s = 20\n"), ":6:", "avoidance.alert_s"),
+        ("trim.toml", base.replace("30", "8"), ":4:", "own.airspeed_mps`: cannot trim"),
+        // Half a geodetic position, named by its field.
+        (
+            "no-position.toml",
+            format!("{base}[[intruder]]\n[intruder.initial]\nlat_deg = 47.0\nvelocity_ned_mps = [0, 0, 0]\n"),
+            ":6:",
+            "intruder[0].initial.position_ned_m",
+        ),
     ];
     for (name, text, line, field) in cases {
         let path = write(tmp.path(), name, &text);
