@@ -177,11 +177,10 @@ impl RotationComputer {
     pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
         let idx = rotation_camera(cfg, cameras)?;
         let c = cameras.get(idx)?;
-        let k = &c.intrinsics;
         Some(Self {
             cfg: cfg.clone(),
             camera_index: idx,
-            pin: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
+            pin: crate::vision::pinhole(c),
             cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
             prev: None,
         })

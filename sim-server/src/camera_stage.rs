@@ -151,7 +151,8 @@ enum Workers {
         vision: Option<JoinHandle<()>>,
     },
     /// Synthesised detections through the trackers, on the loop's thread.
-    Measured { cameras: Box<MeasuredCameras>, vision: Box<VisionComputer>, ready: VecDeque<Done> },
+    /// Their outputs are done at the capture; only their effect waits.
+    Measured { cameras: Box<MeasuredCameras>, vision: Box<VisionComputer> },
 }
 
 /// The camera and vision stage.
@@ -264,8 +265,7 @@ impl CameraStage {
     /// Measurement fidelity: detections synthesised from the geometry.
     pub fn measured(cameras: MeasuredCameras, vision: VisionComputer, vision_rate_hz: f64, opts: StageOptions) -> Self {
         let schedule = CaptureSchedule::new(None, Some(1.0 / vision_rate_hz));
-        let workers =
-            Workers::Measured { cameras: Box::new(cameras), vision: Box::new(vision), ready: VecDeque::new() };
+        let workers = Workers::Measured { cameras: Box::new(cameras), vision: Box::new(vision) };
         Self::with(schedule, workers, opts, None)
     }
 
@@ -315,7 +315,7 @@ impl CameraStage {
         };
         let own_now =
             CaptureOwn { motion: own.motion(), nav_ned_from_body: own.nav.as_ref().map(|n| n.ned_from_body()) };
-        match &mut self.workers {
+        let done = match &mut self.workers {
             Workers::Rendered { jobs, .. } => {
                 let job = RenderJob {
                     seq,
@@ -329,19 +329,20 @@ impl CameraStage {
                 if !sent {
                     return Err(self.stopped());
                 }
+                None
             }
-            Workers::Measured { cameras, vision, ready } => {
+            Workers::Measured { cameras, vision } => {
                 let m = cameras.frame(t_s, own_truth, intruders);
                 let (truths, detections): (Vec<FrameTruth>, Vec<_>) =
                     m.frames.into_iter().map(|f| (f.truth, f.detections)).unzip();
                 let mut out = vision.process_detections(t_s, detections, &snapshot);
                 out.synthetic_rotation = m.rotation;
                 let processed = Processed { truths, written: false, images: Vec::new(), vision: Some(out) };
-                ready.push_back(Done { seq, result: Ok(processed) });
+                Some(Done { seq, result: Ok(processed) })
             }
-        }
+        };
         let due_t_s = t_s + self.opts.latency_s;
-        self.in_flight.push_back(InFlight { seq, t, due_t_s, truth, own: own_now, done: None, late: false });
+        self.in_flight.push_back(InFlight { seq, t, due_t_s, truth, own: own_now, done, late: false });
         Ok(())
     }
 
@@ -441,16 +442,11 @@ impl CameraStage {
     /// Files every finished capture that has come back, without waiting.
     fn poll(&mut self) -> Result<()> {
         loop {
-            let done = match &mut self.workers {
-                Workers::Rendered { done, .. } => match done.try_recv() {
-                    Ok(d) => d,
-                    Err(TryRecvError::Empty) => return Ok(()),
-                    Err(TryRecvError::Disconnected) => return Err(self.stopped()),
-                },
-                Workers::Measured { ready, .. } => match ready.pop_front() {
-                    Some(d) => d,
-                    None => return Ok(()),
-                },
+            let Workers::Rendered { done, .. } = &mut self.workers else { return Ok(()) };
+            let done = match done.try_recv() {
+                Ok(d) => d,
+                Err(TryRecvError::Empty) => return Ok(()),
+                Err(TryRecvError::Disconnected) => return Err(self.stopped()),
             };
             self.file(done);
         }
@@ -459,15 +455,12 @@ impl CameraStage {
     /// Waits until capture `seq` is back.
     fn wait_for(&mut self, seq: u64) -> Result<()> {
         while self.in_flight.iter().any(|f| f.seq == seq && f.done.is_none()) {
-            let done = match &mut self.workers {
-                Workers::Rendered { done, .. } => match done.recv() {
-                    Ok(d) => d,
-                    Err(_) => return Err(self.stopped()),
-                },
-                Workers::Measured { ready, .. } => match ready.pop_front() {
-                    Some(d) => d,
-                    None => return Err(SimError::Setup(format!("camera stage: capture {seq} was never taken"))),
-                },
+            let Workers::Rendered { done, .. } = &mut self.workers else {
+                return Err(SimError::Setup(format!("camera stage: capture {seq} was never taken")));
+            };
+            let done = match done.recv() {
+                Ok(d) => d,
+                Err(_) => return Err(self.stopped()),
             };
             self.file(done);
         }
@@ -532,11 +525,6 @@ fn completed(f: InFlight) -> Result<Completed> {
         truth: f.truth,
         own: f.own,
     })
-}
-
-/// The default latency: one vision period (a frame is done before the next).
-pub fn default_latency_s(vision_rate_hz: f64) -> f64 {
-    1.0 / vision_rate_hz
 }
 
 /// Threads for the vision's cameras by default: the machine's.

@@ -549,6 +549,12 @@ enum TaskDone {
     Rotation(crate::camera_rotation::RotationOutput),
 }
 
+/// A rig camera as the vision's pinhole model.
+pub fn pinhole(c: &Camera) -> PinholeCamera {
+    let k = &c.intrinsics;
+    PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }
+}
+
 /// Runs `tasks` on up to `threads` threads (contiguous chunks; the first on
 /// this thread) and returns their results in order.
 fn run_split<T: Send, R: Send>(tasks: Vec<T>, threads: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
@@ -576,11 +582,7 @@ impl VisionComputer {
     pub fn new(cameras: &[Camera], cfg: &VisionConfig, threads: usize) -> Self {
         let pipelines = cameras
             .iter()
-            .map(|c| {
-                let k = &c.intrinsics;
-                let pin = PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
-                (CameraPipeline::new(pin, cfg.pipeline.clone()), c.cam_from_body().transpose())
-            })
+            .map(|c| (CameraPipeline::new(pinhole(c), cfg.pipeline.clone()), c.cam_from_body().transpose()))
             .collect();
         Self {
             pipelines,
@@ -596,16 +598,17 @@ impl VisionComputer {
     /// Every camera's frame through its pipeline, and the rotation camera's
     /// increment, with the own estimate taken at the frames' capture.
     pub fn process_frames(&mut self, t_s: f64, images: Vec<Option<GrayImage>>, own: &OwnSnapshot) -> VisionOutput {
+        let own_cams: Vec<Option<vision::OwnEstimate>> = self.pipelines.iter().map(|(_, b)| own.camera(b)).collect();
         let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
-        let rot_own = rot_k.and_then(|k| self.pipelines.get(k)).and_then(|(_, b)| own.camera(b));
         let mut tasks: Vec<Task<'_>> = Vec::with_capacity(self.pipelines.len() + 1);
-        for (k, (pipe, body_from_cam)) in self.pipelines.iter_mut().enumerate() {
-            tasks.push(Task::Camera(pipe, images.get(k).and_then(Option::as_ref), own.camera(body_from_cam)));
+        for (k, (pipe, _)) in self.pipelines.iter_mut().enumerate() {
+            tasks.push(Task::Camera(pipe, images.get(k).and_then(Option::as_ref), own_cams[k]));
         }
         if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
             && let Some(img) = images.get(k).and_then(Option::as_ref)
         {
-            tasks.push(Task::Rotation(rot, img, rot_own.map(|o| (o.ned_from_cam, o.height_agl_m))));
+            let own_cam = own_cams.get(k).copied().flatten();
+            tasks.push(Task::Rotation(rot, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
         }
         let done = run_split(tasks, self.threads, |task| match task {
             Task::Camera(pipe, Some(img), own_est) => {
@@ -622,7 +625,7 @@ impl VisionComputer {
         for d in done {
             match d {
                 TaskDone::Camera(r) => {
-                    let ned_from_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b)).map(|o| o.ned_from_cam);
+                    let ned_from_cam = own_cams.get(k).copied().flatten().map(|o| o.ned_from_cam);
                     out.cameras.push(r.map(|(result, ms)| CameraOutput { result, ned_from_cam, ms: Some(ms) }));
                     k += 1;
                 }
