@@ -25,6 +25,10 @@ struct Server {
 impl Server {
     /// Starts a server on a free port; `args` are added to the command line.
     fn start(data: &Path, args: &[&str]) -> Self {
+        Self::start_with_env(data, args, &[])
+    }
+
+    fn start_with_env(data: &Path, args: &[&str], env: &[(&str, &str)]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
             .args(["serve", "--listen", "127.0.0.1:0", "--data"])
             .arg(data)
@@ -33,6 +37,7 @@ impl Server {
             .args(args)
             // The runs here need the camera chain (measurement fidelity renders nothing).
             .env_remove("SAA_SIM_NO_VISION")
+            .envs(env.iter().copied())
             .stderr(Stdio::piped())
             .spawn()
             .expect("saa-sim serve starts");
@@ -443,26 +448,40 @@ fn rss_kb(pid: u32) -> u64 {
 fn a_hundred_rendered_jobs_leave_the_servers_memory_flat() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let server = Server::start(&data, &["--workers", "1", "--queue", "8"]);
+    // One malloc arena: with one per thread (each job starts new render and
+    // vision threads) glibc's RSS swings by tens of MB from job to job,
+    // which would drown the per-job trend this test is about.
+    let server = Server::start_with_env(&data, &["--workers", "1", "--queue", "8"], &[("MALLOC_ARENA_MAX", "1")]);
     // Short runs with the camera stage on: one 752×480 camera, 0.5 s (six
     // captures each), so every job builds and tears down a renderer, the
     // stage's threads and the vision's topics.
     let scenario = head_on().replace("duration_s = 60.0", "duration_s = 0.5") + "\n[camera]\npreset = \"cam752\"\n";
-    let mut rss = Vec::new();
-    for k in 0..100 {
+    let mut samples = Vec::new();
+    for k in 1..=100 {
         let id = submit(&server, "", &scenario);
         wait_state(&server, &id, "passed");
-        if k == 0 {
+        if k == 1 {
             let summary = get_json(&server.url(&format!("/runs/{id}/summary")));
             assert_eq!(summary["saa_pipeline"]["captures"], 6, "{}", summary["saa_pipeline"]);
         }
-        if k == 19 || k == 99 {
-            rss.push(rss_kb(server.child.id()));
+        // From job 20 on (caches warm), every tenth job.
+        if k >= 20 && k % 10 == 0 {
+            samples.push((k as f64, rss_kb(server.child.id()) as f64));
         }
     }
-    let grown_kb = rss[1] as i64 - rss[0] as i64;
-    eprintln!("server RSS after 20 jobs {} kB, after 100 {} kB", rss[0], rss[1]);
-    // Allocator noise is a few MB; a per-job leak of a renderer or a frame
-    // (≥ 350 kB) over 80 jobs would be ≥ 28 MB.
-    assert!(grown_kb < 16_000, "RSS after 20 jobs {} kB, after 100 {} kB", rss[0], rss[1]);
+    let slope_kb = least_squares_slope(&samples);
+    eprintln!("server RSS (job, kB): {samples:?}; trend {slope_kb:.1} kB per job");
+    // A renderer or a frame kept per job is ≥ 350 kB a job, a finished job's
+    // event channel was ~73 kB (measured); what stays now is 12–19 kB a job.
+    assert!(slope_kb < 40.0, "RSS grows {slope_kb:.1} kB per job: {samples:?}");
+}
+
+/// The slope of the least-squares line through `(x, y)` points.
+fn least_squares_slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let mean_x = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let mean_y = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = points.iter().map(|(x, y)| (x - mean_x) * (y - mean_y)).sum();
+    let sxx: f64 = points.iter().map(|(x, _)| (x - mean_x).powi(2)).sum();
+    sxy / sxx
 }

@@ -423,7 +423,8 @@ impl Drop for ListenerGuard {
 }
 
 struct Stream {
-    rx: tokio::sync::broadcast::Receiver<crate::live::LiveEvent>,
+    /// `None` once the job has ended (its channel is gone).
+    rx: Option<tokio::sync::broadcast::Receiver<crate::live::LiveEvent>>,
     first: Option<Event>,
     /// The job had ended when the stream opened: its status, then `end`.
     ended: bool,
@@ -451,13 +452,13 @@ async fn events(State(st): State<AppState>, Path(id): Path<String>) -> ApiResult
         if s.done {
             return None;
         }
-        if s.ended {
+        let Some(rx) = s.rx.as_mut().filter(|_| !s.ended) else {
             s.done = true;
             let state = r#"{"state":"ended"}"#;
             return Some((Ok(Event::default().event("end").data(state)), s));
-        }
+        };
         use tokio::sync::broadcast::error::RecvError;
-        match s.rx.recv().await {
+        match rx.recv().await {
             Ok(e) => {
                 s.done = e.event == "end";
                 Some((Ok(Event::default().event(e.event).data(&*e.data)), s))

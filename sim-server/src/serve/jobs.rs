@@ -114,7 +114,10 @@ struct Job {
     info: JobInfo,
     dir: PathBuf,
     stop: Arc<AtomicBool>,
-    live: LiveSender,
+    /// The job's event channel while it can still change; dropped when it
+    /// ends, because every channel holds a ring of 1024 slots (~70 kB) that
+    /// a server with thousands of finished jobs would keep for nothing.
+    live: Option<LiveSender>,
     done: Arc<AtomicUsize>,
     request: Option<Request>,
 }
@@ -127,6 +130,13 @@ impl Job {
             p.done = p.done.max(self.done.load(Ordering::Relaxed));
         }
         info
+    }
+
+    /// Tells the job's listeners, if it still has a channel.
+    fn announce(&self, event: LiveEvent) {
+        if let Some(live) = &self.live {
+            let _ = live.send(event);
+        }
     }
 }
 
@@ -226,14 +236,7 @@ impl Manager {
                 write_info(&dir, &info);
             }
             inner.next_id = inner.next_id.max(n + 1);
-            let job = Job {
-                info,
-                dir,
-                stop: Arc::default(),
-                live: crate::live::channel(),
-                done: Arc::default(),
-                request: None,
-            };
+            let job = Job { info, dir, stop: Arc::default(), live: None, done: Arc::default(), request: None };
             inner.jobs.insert(n, job);
         }
         let manager = Arc::new(Self {
@@ -315,7 +318,7 @@ impl Manager {
             info,
             dir,
             stop: Arc::default(),
-            live: crate::live::channel(),
+            live: Some(crate::live::channel()),
             done: Arc::default(),
             request: Some(request),
         };
@@ -357,9 +360,9 @@ impl Manager {
 
     /// The job's info and a receiver of its events from now on (taken under
     /// the lock, so a job that ends after this call is seen ending).
-    pub fn subscribe(&self, id: &str) -> Option<(JobInfo, tokio::sync::broadcast::Receiver<LiveEvent>)> {
+    pub fn subscribe(&self, id: &str) -> Option<(JobInfo, Option<tokio::sync::broadcast::Receiver<LiveEvent>>)> {
         let inner = self.lock();
-        inner.jobs.get(&Self::key(id)?).map(|j| (j.view(), j.live.subscribe()))
+        inner.jobs.get(&Self::key(id)?).map(|j| (j.view(), j.live.as_ref().map(LiveSender::subscribe)))
     }
 
     /// Cancels a queued job at once, asks a running one to stop; `None` for
@@ -386,7 +389,7 @@ impl Manager {
                 job.info.message = Some(why.to_owned());
                 job.stop.store(true, Ordering::Relaxed);
                 write_info(&job.dir, &job.info);
-                let _ = job.live.send(status_event(&job.view()));
+                job.announce(status_event(&job.view()));
                 Some(Ok(job.view()))
             }
         }
@@ -404,8 +407,10 @@ impl Manager {
         }
         write_info(&job.dir, &job.info);
         *counters.finished.entry(state.name()).or_default() += 1;
-        let _ = job.live.send(status_event(&job.info));
-        let _ = job.live.send(LiveEvent::new("end", format!(r#"{{"state":"{}"}}"#, state.name())));
+        job.announce(status_event(&job.info));
+        job.announce(LiveEvent::new("end", format!(r#"{{"state":"{}"}}"#, state.name())));
+        // Listeners still get what is buffered, then the stream closes.
+        job.live = None;
     }
 
     /// Stops taking jobs, cancels the queued ones, stops the running ones
@@ -484,9 +489,9 @@ impl Manager {
                 job.info.state = JobState::Running;
                 job.info.started_unix_s = Some(unix_now_s());
                 write_info(&job.dir, &job.info);
-                let _ = job.live.send(status_event(&job.info));
-                let taken =
-                    (n, job.request.take(), job.dir.clone(), job.stop.clone(), job.live.clone(), job.done.clone());
+                job.announce(status_event(&job.info));
+                let live = job.live.get_or_insert_with(crate::live::channel).clone();
+                let taken = (n, job.request.take(), job.dir.clone(), job.stop.clone(), live, job.done.clone());
                 inner.running += 1;
                 taken
             };
