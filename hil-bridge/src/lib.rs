@@ -20,6 +20,7 @@ pub mod framing;
 pub mod link;
 pub mod mav;
 pub mod protocol;
+pub mod px4;
 pub mod session;
 pub mod slcan;
 #[cfg(target_os = "linux")]
@@ -50,6 +51,9 @@ pub enum ControllerSpec {
     /// Listen on TCP and serve the first controller that connects (PX4 SITL's
     /// simulator side, port 4560), `tcp-listen:HOST:PORT`.
     TcpListen { addr: std::net::SocketAddr },
+    /// A PX4 SITL build the run starts and stops itself, `px4-sitl:DIR`
+    /// (MAVLink HIL on 4560 + instance, its API link on 14580 + instance).
+    Px4Sitl { dir: std::path::PathBuf },
 }
 
 /// What the link speaks: our packet protocol or MAVLink HIL.
@@ -75,6 +79,7 @@ impl FcSpec {
             Some((m, "mavlink")) => (m, Protocol::Mavlink),
             Some((m, "dronecan")) => (m, Protocol::Dronecan),
             Some((_, p)) => return Err(err(format!("unknown protocol '{p}': native, mavlink or dronecan"))),
+            None if spec.trim().starts_with("px4-sitl:") => (spec.trim(), Protocol::Mavlink),
             None => (spec.trim(), Protocol::Native),
         };
         let medium = ControllerSpec::parse(medium).map_err(|e| match e {
@@ -85,6 +90,9 @@ impl FcSpec {
                 ControllerSpec::Loopback | ControllerSpec::Slcan { .. } | ControllerSpec::Can { .. },
                 Protocol::Mavlink,
             ) => Err(err("MAVLink runs on serial:, udp: or tcp-listen:".into())),
+            (ControllerSpec::Px4Sitl { .. }, p) if p != Protocol::Mavlink => {
+                Err(err("px4-sitl: speaks MAVLink (leave the protocol out)".into()))
+            }
             (ControllerSpec::TcpListen { .. }, Protocol::Native) => {
                 Err(err("tcp-listen: is for MAVLink (PX4 SITL); add ,mavlink".into()))
             }
@@ -101,6 +109,7 @@ impl std::fmt::Display for FcSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self.protocol {
             Protocol::Native => write!(f, "{}", self.medium),
+            Protocol::Mavlink if matches!(self.medium, ControllerSpec::Px4Sitl { .. }) => write!(f, "{}", self.medium),
             Protocol::Mavlink => write!(f, "{},mavlink", self.medium),
             Protocol::Dronecan => write!(f, "{},dronecan", self.medium),
         }
@@ -146,6 +155,12 @@ impl ControllerSpec {
                 .ok_or_else(|| err(format!("'{rest}' is not HOST:PORT")))?;
             return Ok(Self::TcpListen { addr });
         }
+        if let Some(dir) = spec_t.strip_prefix("px4-sitl:") {
+            if dir.is_empty() {
+                return Err(err("no PX4 SITL directory (px4-sitl:DIR)".into()));
+            }
+            return Ok(Self::Px4Sitl { dir: dir.into() });
+        }
         for (prefix, fd) in [("can:", false), ("canfd:", true)] {
             if let Some(iface) = spec_t.strip_prefix(prefix) {
                 if iface.is_empty() {
@@ -155,7 +170,7 @@ impl ControllerSpec {
             }
         }
         Err(err(
-            "expected loopback, serial:PATH[@BAUD], udp:HOST:PORT, slcan:PATH[@BAUD], can:IFACE or canfd:IFACE".into()
+            "expected loopback, serial:PATH[@BAUD], udp:HOST:PORT, slcan:PATH[@BAUD], can:IFACE, canfd:IFACE, tcp-listen:HOST:PORT or px4-sitl:DIR".into()
         ))
     }
 }
@@ -169,6 +184,7 @@ impl std::fmt::Display for ControllerSpec {
             Self::Slcan { path, baud } => write!(f, "slcan:{path}@{baud}"),
             Self::Can { iface, fd } => write!(f, "{}:{iface}", if *fd { "canfd" } else { "can" }),
             Self::TcpListen { addr } => write!(f, "tcp-listen:{addr}"),
+            Self::Px4Sitl { dir } => write!(f, "px4-sitl:{}", dir.display()),
         }
     }
 }
@@ -215,6 +231,9 @@ pub async fn open(
             spec: spec.to_string(),
             reason: "tcp-listen: carries MAVLink only (add ,mavlink)".into(),
         }),
+        ControllerSpec::Px4Sitl { .. } => {
+            Err(Error::Spec { spec: spec.to_string(), reason: "px4-sitl: speaks MAVLink only".into() })
+        }
         #[cfg(not(target_os = "linux"))]
         ControllerSpec::Can { .. } => {
             Err(Error::Spec { spec: spec.to_string(), reason: "SocketCAN exists on Linux only; use slcan:PATH".into() })

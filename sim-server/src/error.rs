@@ -18,6 +18,8 @@ pub enum SimError {
     Session(#[from] hil_bridge::session::SessionError),
     #[error(transparent)]
     Link(#[from] hil_bridge::controller::ControllerError),
+    #[error("the flight dynamics diverged at t = {t_s:.3} s: {property} is not a number")]
+    Diverged { t_s: f64, property: &'static str },
     #[error("telemetry: {0}")]
     Telemetry(String),
     #[error("{}: {source}", path.display())]

@@ -2,7 +2,7 @@
 //! truth it exposes each step, and the actuator inputs the controller drives.
 
 use crate::error::{Result, SimError};
-use crate::scenario::OwnConfig;
+use crate::scenario::{OwnConfig, StartKind};
 use jsbsim::{Fdm, Property, TrimMode};
 use nalgebra::Vector3;
 use saa_types::{ActuatorCommand, FT_TO_M, Geodetic, KT_TO_MPS, LocalFrame, M_TO_FT, PSF_TO_PA, SLUG_FT3_TO_KG_M3};
@@ -98,15 +98,35 @@ pub struct OwnAircraft {
     input_names: Vec<String>,
     init_ops: Vec<InitOp>,
     dt_s: f64,
+    catapult: Option<Property>,
 }
+
+/// Where the CG rests above the ground on the skids, m.
+pub const GROUND_CG_HEIGHT_M: f64 = 0.16;
+const CATAPULT_PROPERTY: &str = "external_reactions/catapult/magnitude";
+const N_TO_LBF: f64 = 1.0 / 4.448_221_615_260_5;
 
 impl OwnAircraft {
     /// Loads the model, applies the initial conditions and trims (if asked).
-    pub fn new(root: &Path, cfg: &OwnConfig, frame: LocalFrame, dt_s: f64) -> Result<Self> {
+    /// A catapult start puts it at rest on the ground (`ground_alt_m`, the
+    /// height of the terrain above the ellipsoid) instead.
+    pub fn new(root: &Path, cfg: &OwnConfig, frame: LocalFrame, dt_s: f64, ground_alt_m: f64) -> Result<Self> {
         let mut fdm = Fdm::with_model(root, &cfg.model)?;
         fdm.set_dt(dt_s)?;
         let mut init_ops = Vec::new();
-        let ic = [
+        let on_ground = cfg.start == StartKind::Catapult;
+        let ground = [
+            ("ic/lat-geod-deg", cfg.lat_deg),
+            ("ic/long-gc-deg", cfg.lon_deg),
+            ("ic/terrain-elevation-ft", ground_alt_m * M_TO_FT),
+            // The skids are 0.15 m below the CG: resting, barely loaded.
+            ("ic/h-sl-ft", (ground_alt_m + GROUND_CG_HEIGHT_M) * M_TO_FT),
+            ("ic/psi-true-deg", cfg.heading_deg.rem_euclid(360.0)),
+            ("ic/vt-kts", 0.0),
+            ("ic/phi-deg", 0.0),
+            ("ic/theta-deg", 0.0),
+        ];
+        let air = [
             ("ic/lat-geod-deg", cfg.lat_deg),
             ("ic/long-gc-deg", cfg.lon_deg),
             // JSBSim measures h-sl from the WGS-84 ellipsoid (equal to the geodetic
@@ -117,7 +137,8 @@ impl OwnAircraft {
             ("ic/phi-deg", 0.0),
             ("ic/gamma-deg", 0.0),
         ];
-        for (property, value) in ic {
+        let ic: &[(&str, f64)] = if on_ground { &ground } else { &air };
+        for &(property, value) in ic {
             fdm.set_by_name(property, value)?;
             init_ops.push(InitOp::Set { property: property.into(), value });
         }
@@ -125,7 +146,7 @@ impl OwnAircraft {
         init_ops.push(InitOp::RunIc);
         fdm.set_by_name("propulsion/set-running", -1.0)?;
         init_ops.push(InitOp::Set { property: "propulsion/set-running".into(), value: -1.0 });
-        if cfg.trim {
+        if cfg.trim && !on_ground {
             fdm.trim(TrimMode::Full).map_err(|e| SimError::Field {
                 field: "own.airspeed_mps".into(),
                 message: format!(
@@ -156,7 +177,20 @@ impl OwnAircraft {
         }
         let input_props = input_names.iter().map(|p| fdm.property(p)).collect::<jsbsim::Result<Vec<_>>>()?;
         let truth_buf = vec![0.0; truth_props.len()];
-        Ok(Self { fdm, frame, truth_props, truth_buf, input_props, input_names, init_ops, dt_s })
+        let catapult = match on_ground {
+            true if fdm.has_property(CATAPULT_PROPERTY)? => Some(fdm.property(CATAPULT_PROPERTY)?),
+            true => {
+                return Err(SimError::Field {
+                    field: "own.start".into(),
+                    message: format!(
+                        "aircraft '{}' has no catapult (external_reactions/catapult): it cannot start on the ground",
+                        cfg.model
+                    ),
+                });
+            }
+            false => None,
+        };
+        Ok(Self { fdm, frame, truth_props, truth_buf, input_props, input_names, init_ops, dt_s, catapult })
     }
 
     pub fn model(&self) -> &str {
@@ -190,6 +224,10 @@ impl OwnAircraft {
     pub fn truth(&mut self) -> Result<OwnTruth> {
         self.fdm.get_many(&self.truth_props, &mut self.truth_buf)?;
         let v = &self.truth_buf;
+        // alpha and beta are undefined at rest; everything else must be a number.
+        if let Some(k) = (0..v.len()).find(|&k| !v[k].is_finite() && !(19..=20).contains(&k)) {
+            return Err(SimError::Diverged { t_s: v[0], property: TRUTH_PROPERTIES[k] });
+        }
         let geo = Geodetic { lat_rad: v[1], lon_rad: v[2], alt_m: v[3] * FT_TO_M };
         let pos = self.frame.to_ned(geo);
         // Velocity in the aircraft's local NED, rotated into the origin's NED axes.
@@ -237,6 +275,19 @@ impl OwnAircraft {
             written.push(value);
         }
         Ok(written)
+    }
+
+    /// The catapult's push along its rail, N (0 once the stroke is over).
+    pub fn set_catapult_force_n(&mut self, force_n: f64) -> Result<()> {
+        if let Some(p) = self.catapult {
+            self.fdm.set(p, force_n * N_TO_LBF)?;
+        }
+        Ok(())
+    }
+
+    /// The aircraft's mass, kg.
+    pub fn mass_kg(&mut self) -> Result<f64> {
+        Ok(self.fdm.get_by_name("inertia/mass-slugs")? * 14.593_902_937_206_4)
     }
 
     /// Advances one FDM step.

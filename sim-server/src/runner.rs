@@ -15,17 +15,21 @@ use crate::clock::Clock;
 use crate::error::{Result, SimError};
 use crate::frames::{CaptureSchedule, FrameRecorder, FrameRequest};
 use crate::intruder::Intruder;
+use crate::launch::{Launch, LaunchOutcome};
 use crate::measured::MeasuredCameras;
 use crate::metrics::{Separation, SeparationSample};
 use crate::own_aircraft::{OwnAircraft, OwnTruth};
-use crate::scenario::{Scenario, encounter_start};
+use crate::px4_flight::Px4FlightPlan;
+use crate::scenario::{Scenario, StartKind, encounter_start};
 use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
-use crate::summary::{Counts, FdmInfo, PassResult, Summary};
+use crate::summary::{Counts, FdmInfo, GroundImpact, PassResult, Summary};
 use crate::telemetry::Telemetry;
 use crate::vision::{Fidelity, OwnEstimator, VisionComputer, VisionRun};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
+use hil_bridge::mav::{HilOptions, Mixer, MixerPreset};
+use hil_bridge::px4::Px4Launch;
 use hil_bridge::session::SessionConfig;
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
@@ -142,9 +146,16 @@ struct Separations<'a> {
 }
 
 /// Builds the intruders from the scenario, in the origin frame.
-fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<Vec<Intruder>> {
+/// `t0_s`: when the encounter starts (0 after an air start; where the climb-out
+/// ends after a ground start): the geometry is solved from the own state
+/// then, and the manoeuvre times count from then.
+fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth, t0_s: f64) -> Result<Vec<Intruder>> {
     let own_pos = Vector3::from(own.pos_ned_m);
     let own_vel = Vector3::from(own.vel_ned_mps);
+    let heading_deg = match &s.own.climb_out {
+        Some(c) if s.own.start == StartKind::Catapult => c.course_deg,
+        _ => s.own.heading_deg,
+    };
     s.intruders
         .iter()
         .enumerate()
@@ -152,8 +163,9 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
             let name = cfg.name.clone().unwrap_or_else(|| format!("intruder-{i}"));
             let (pos, vel) = match (&cfg.encounter, &cfg.initial) {
                 (Some(e), _) => {
-                    let st = encounter_start(own_pos, own_vel, s.own.heading_deg, e).map_err(|message| {
-                        SimError::Field { field: format!("intruder[{i}].encounter.bearing_deg"), message }
+                    let st = encounter_start(own_pos, own_vel, heading_deg, e).map_err(|message| SimError::Field {
+                        field: format!("intruder[{i}].encounter.bearing_deg"),
+                        message,
                     })?;
                     (st.position_ned_m, st.velocity_ned_mps)
                 }
@@ -173,9 +185,40 @@ fn build_intruders(s: &Scenario, frame: &LocalFrame, own: &OwnTruth) -> Result<V
                     return Err(SimError::Field { field: format!("intruder[{i}]"), message });
                 }
             };
-            Ok(Intruder::new(name, cfg.wingspan_m, cfg.length_m, pos, vel, cfg.maneuvers.clone()))
+            let mut maneuvers = cfg.maneuvers.clone();
+            for m in &mut maneuvers {
+                m.start_s += t0_s;
+            }
+            Ok(Intruder::new(name, cfg.wingspan_m, cfg.length_m, pos, vel, maneuvers))
         })
         .collect()
+}
+
+/// Above this height the own aircraft counts as flying, m.
+const AIRBORNE_AGL_M: f64 = 5.0;
+/// A flying aircraft whose CG comes this close to the ground has hit it
+/// (resting on its skids the CG is 0.16 m up), m.
+const IMPACT_AGL_M: f64 = 0.3;
+
+/// How `--fc px4-sitl:DIR` starts PX4 for this scenario: the airframe, the
+/// parameter file (relative to the scenario's folder), a fresh working
+/// directory in the run's output folder (PX4's log stays with the run).
+fn px4_launch(s: &Scenario, scenario_path: &Path, out_dir: &Path) -> Result<Px4Launch> {
+    let cfg = &s.flight_controller.px4;
+    let params = match &cfg.params {
+        Some(p) => {
+            let path = scenario_path.parent().unwrap_or(Path::new(".")).join(p);
+            hil_bridge::px4::read_params(&path)
+                .map_err(|e| SimError::Field { field: "flight_controller.px4.params".into(), message: e.to_string() })?
+        }
+        None => Vec::new(),
+    };
+    let work_dir = out_dir.join("px4");
+    // Fresh: PX4 keeps its parameters in its working directory.
+    if work_dir.exists() {
+        std::fs::remove_dir_all(&work_dir).map_err(|source| SimError::Io { path: work_dir.clone(), source })?;
+    }
+    Ok(Px4Launch { build_dir: PathBuf::new(), work_dir, model: cfg.model.clone(), params })
 }
 
 /// The ground truth a MAVLink autopilot receives as HIL_STATE_QUATERNION.
@@ -220,6 +263,10 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
 
     let origin = match &scenario.origin {
         Some(o) => Geodetic::from_degrees(o.lat_deg, o.lon_deg, o.alt_m),
+        // On the ground at a catapult start; own.alt_m is for air starts.
+        None if scenario.own.start == StartKind::Catapult => {
+            Geodetic::from_degrees(scenario.own.lat_deg, scenario.own.lon_deg, scenario.scene.ground_alt_m)
+        }
         None => Geodetic::from_degrees(scenario.own.lat_deg, scenario.own.lon_deg, scenario.own.alt_m),
     };
     let frame = LocalFrame::new(origin);
@@ -236,12 +283,21 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         SimError::Field { field, message } => located(&field, message),
         other => other,
     };
-    let mut own = OwnAircraft::new(&root, &scenario.own, frame, dt_s).map_err(|e| match e {
+    let ground_alt_m = scenario.scene.ground_alt_m;
+    let mut own = OwnAircraft::new(&root, &scenario.own, frame, dt_s, ground_alt_m).map_err(|e| match e {
         SimError::Jsbsim(e @ jsbsim::Error::ModelLoad { .. }) => located("own.model", e.to_string()),
         other => locate(other),
     })?;
     let mut truth = own.truth()?;
-    let mut intruders = build_intruders(scenario, &frame, &truth).map_err(locate)?;
+    // After a ground start the intruders appear when the encounter starts.
+    let mut launch = match (scenario.own.start, scenario.own.climb_out) {
+        (StartKind::Catapult, Some(climb)) => Some(Launch::new(scenario.own.catapult, climb, own.mass_kg()?)),
+        _ => None,
+    };
+    let mut intruders = match launch {
+        None => build_intruders(scenario, &frame, &truth, 0.0).map_err(locate)?,
+        Some(_) => Vec::new(),
+    };
     let mut separations: Vec<Separation> = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
 
     std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
@@ -278,15 +334,43 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         failsafe: fc.failsafe,
         session_id: (seed & 0xffff_ffff) as u32,
     };
+    let px4_sitl = matches!(fc_spec.medium, ControllerSpec::Px4Sitl { .. });
+    let mixer = match (fc.mavlink.mixer, px4_sitl) {
+        (Some(m), _) => m.mixer(),
+        (None, true) => Mixer::preset(MixerPreset::Px4Plane),
+        (None, false) => Mixer::default(),
+    };
+    let hil = HilOptions {
+        epoch_unix_us: scenario.simulation.start_unix_us().map_err(SimError::Setup)?,
+        geoid_height_m: fc.mavlink.geoid_height_m,
+        gps_eph_m: sensors.gps.horizontal_sigma_m,
+        gps_epv_m: sensors.gps.vertical_sigma_m,
+        ..HilOptions::default()
+    };
+    let px4 = match px4_sitl {
+        true => Some(px4_launch(scenario, scenario_path, &opts.out_dir).map_err(locate)?),
+        false => None,
+    };
     let options = ControllerOptions {
         faults,
         emulator: emulator_cfg,
         session: session_cfg,
-        mixer: fc.mavlink.mixer,
+        mixer,
+        hil,
+        px4,
         dronecan: fc.dronecan,
         trim: initial_cmd,
     };
     let (mut controller, emulator_task) = Controller::connect(&fc_spec, options).await?;
+    let mut px4_plan = match (px4_sitl, scenario.own.climb_out) {
+        (true, Some(climb)) => Some(Px4FlightPlan::new(
+            climb,
+            (scenario.own.lat_deg, scenario.own.lon_deg),
+            ground_alt_m,
+            fc.mavlink.geoid_height_m,
+        )),
+        _ => None,
+    };
     // MAVLink autopilots get the ground truth too (HIL_STATE_QUATERNION).
     let state_every = match (controller.is_mavlink(), fc.mavlink.state_rate_hz) {
         (true, hz) if hz > 0 => Some((fdm_group.hz / hz.min(fdm_group.hz)).max(1)),
@@ -302,7 +386,13 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let measurement = vision_on && scenario.vision.fidelity == Fidelity::Measurement;
     // Rendered frames feed the vision only at rendered fidelity.
     let vision_period_s = (vision_on && !measurement).then(|| 1.0 / scenario.vision.rate_hz);
-    let intruder_names: Vec<String> = intruders.iter().map(|i| i.name.clone()).collect();
+    // From the scenario: after a ground start the intruders appear later.
+    let intruder_names: Vec<String> = scenario
+        .intruders
+        .iter()
+        .enumerate()
+        .map(|(i, cfg)| cfg.name.clone().unwrap_or_else(|| format!("intruder-{i}")))
+        .collect();
     let vision_cfg = &scenario.vision;
     let stage_opts = StageOptions {
         latency_s: vision_cfg.latency_s(),
@@ -310,7 +400,6 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         realtime: opts.realtime,
         extra_compute: Duration::from_secs_f64(vision_cfg.extra_compute_ms / 1e3),
     };
-    let ground_alt_m = scenario.scene.ground_alt_m;
     let ground_down_m = origin.alt_m - ground_alt_m;
     let needs_cameras = frame_request.is_some() || vision_on;
     let cameras = match needs_cameras {
@@ -341,7 +430,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             seed,
             ground_down_m,
             scenario.vision.rate_hz,
-            intruders.len(),
+            scenario.intruders.len(),
             scenario.vision.rotation.enabled,
         );
         let vision = VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads);
@@ -369,9 +458,17 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
 
     // Foxglove's views of the truth at 10 Hz.
     let foxglove_every = u64::from((fdm_group.hz / 10).max(1));
-    let end_tick = clock.ticks_for(scenario.duration_s);
     // The run ends on an FDM tick: round the duration to whole FDM steps.
-    let end_tick = end_tick - end_tick % fdm_group.period_ticks();
+    let end_after = |duration_s: f64| {
+        let t = clock.ticks_for(duration_s);
+        t - t % fdm_group.period_ticks()
+    };
+    // A ground start's encounter clock starts when the climb-out ends; until
+    // then the run may last the climb-out's limit.
+    let mut end_tick =
+        end_after(scenario.duration_s + scenario.own.climb_out.filter(|_| launch.is_some()).map_or(0.0, |c| c.max_s));
+    let mut airborne = truth.alt_m - ground_alt_m > AIRBORNE_AGL_M;
+    let mut ground_impact: Option<GroundImpact> = None;
     let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
     let mut aborted: Option<String> = None;
     let mut guidance_sent: Option<saa_types::Guidance> = None;
@@ -516,6 +613,12 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 status_sent = status;
             }
         }
+        if ctrl_group.due(tick)
+            && let (Some(plan), Some(px4)) = (&mut px4_plan, controller.px4())
+        {
+            let avoidance = guidance_sent.filter(|g| g.course_rad.is_some());
+            plan.step(t_s, &truth, &mut px4.api, avoidance.as_ref()).await;
+        }
         if ctrl_group.due(tick) {
             match controller.step(t_s, tick, ctrl_group.period_s()).await {
                 Ok(outcome) => {
@@ -542,6 +645,39 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             break;
         }
         if fdm_due {
+            let agl_m = truth.alt_m - ground_alt_m;
+            airborne |= agl_m > AIRBORNE_AGL_M;
+            if airborne && agl_m < IMPACT_AGL_M {
+                let [vn, ve, vd] = truth.vel_ned_mps;
+                let g = GroundImpact { t_s, ground_speed_mps: vn.hypot(ve), descent_rate_mps: vd };
+                aborted = Some(format!(
+                    "the own aircraft hit the ground at t = {:.2} s ({:.1} m/s, descending {:.1} m/s)",
+                    g.t_s, g.ground_speed_mps, g.descent_rate_mps
+                ));
+                ground_impact = Some(g);
+                break;
+            }
+            if let Some(l) = &mut launch {
+                let (force_n, outcome) = l.step(t_s, controller.armed().unwrap_or(false), &truth);
+                own.set_catapult_force_n(force_n)?;
+                match outcome {
+                    LaunchOutcome::Continue => {}
+                    LaunchOutcome::EncounterStarts => {
+                        intruders = build_intruders(scenario, &frame, &truth, t_s).map_err(locate)?;
+                        separations = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
+                        seps = vec![
+                            SeparationSample { range_3d_m: 0.0, horizontal_m: 0.0, vertical_m: 0.0 };
+                            intruders.len()
+                        ];
+                        end_tick = tick + end_after(scenario.duration_s);
+                        tracing::info!(t_s, "the encounter starts: intruders placed");
+                    }
+                    LaunchOutcome::Failed(why) => {
+                        aborted = Some(why);
+                        break;
+                    }
+                }
+            }
             let written = own.apply(&cmd)?;
             log.write("/fdm/inputs", t, &FdmInputs { step: fdm_step, values: &written })?;
             own.step()?;
@@ -631,6 +767,12 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     if let Some(why) = &aborted {
         failures.push(format!("aborted: {why}"));
     }
+    if link.timeouts > 0 && !scenario.pass.allow_controller_loss {
+        failures.push(format!(
+            "the flight controller stopped answering {} time(s) ({} steps on failsafe; pass.allow_controller_loss is not set)",
+            link.timeouts, link.failsafe_steps
+        ));
+    }
     if let (Some(limit), Some((min, _))) = (scenario.pass.min_separation_m, min3d)
         && min < limit
     {
@@ -682,6 +824,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         aborted,
         link,
         emulator,
+        launch: launch.map(|l| l.report),
+        px4: px4_plan.map(|p| p.report),
+        ground_impact,
     };
     let path = opts.out_dir.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Telemetry(e.to_string()))?;

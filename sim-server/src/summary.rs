@@ -87,6 +87,23 @@ pub struct Summary {
     pub frames: Option<crate::frames::FramesReport>,
     /// The camera and vision stage: latency, captures, late and dropped ones.
     pub saa_pipeline: Option<crate::camera_stage::StageReport>,
+    /// A ground start's milestones.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub launch: Option<crate::launch::LaunchReport>,
+    /// What the ground station / companion did with a PX4 SITL, and what PX4 said.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub px4: Option<crate::px4_flight::Px4FlightReport>,
+    /// The own aircraft hit the ground (the run ended there).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_impact: Option<GroundImpact>,
+}
+
+/// Where and how the own aircraft hit the ground.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct GroundImpact {
+    pub t_s: f64,
+    pub ground_speed_mps: f64,
+    pub descent_rate_mps: f64,
 }
 
 fn opt_m(v: Option<f64>) -> String {
@@ -138,6 +155,45 @@ impl Summary {
             opt_s(self.min_separation_vertical_t_s)
         );
         s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
+        if let Some(l) = &self.launch {
+            s += &format!(
+                "launch       armed {}, catapult fired {}, released {} at {}, encounter started {}\n",
+                opt_s(l.armed_t_s),
+                opt_s(l.fired_t_s),
+                opt_s(l.released_t_s),
+                l.release_speed_mps.map_or_else(|| "—".into(), |v| format!("{v:.1} m/s")),
+                opt_s(l.encounter_start_t_s),
+            );
+        }
+        if let Some(p) = &self.px4 {
+            s += &format!(
+                "PX4          modes {}; {} repositions ({} for the avoidance{}), resumed {} time(s){}\n",
+                p.modes_seen.join(" → "),
+                p.repositions_sent,
+                p.avoidance_repositions,
+                match (p.course_at_avoidance_deg, p.commanded_course_deg, p.flown_course_change_deg) {
+                    (Some(from), Some(to), Some(flown)) => format!(
+                        ": course {:.0}° → commanded {:.0}°, flown {:+.0}°",
+                        from.rem_euclid(360.0),
+                        to.rem_euclid(360.0),
+                        flown
+                    ),
+                    _ => String::new(),
+                },
+                p.resumed_t_s.len(),
+                if p.refused_commands.is_empty() {
+                    String::new()
+                } else {
+                    format!("; refused: {}", p.refused_commands.join(", "))
+                },
+            );
+        }
+        if let Some(g) = &self.ground_impact {
+            s += &format!(
+                "GROUND       hit the ground at t = {:.2} s, {:.1} m/s, descending {:.1} m/s\n",
+                g.t_s, g.ground_speed_mps, g.descent_rate_mps
+            );
+        }
         let c = &self.link.counters;
         s += &format!(
             "link         {} ({}): {} packets out, {} in, {} bad, {} retries, {} time-outs{}{}\n",

@@ -113,9 +113,19 @@ fn an_outage_longer_than_the_timeout_triggers_the_failsafe() {
     let tmp = tempfile::tempdir().unwrap();
     let link = "rate_hz = 40\nretry_ms = 30\ntimeout_ms = 300\n";
     let outage = "[flight_controller.faults]\noutages = [[2.0, 3.5]]\n";
+    // The failsafe flies, but a lost controller fails the verdict, unless the
+    // scenario says that is what it tests.
+    let s = scenario(tmp.path(), "lost", 5.0, &format!("[flight_controller]\n{link}failsafe = \"hold\"\n{outage}"));
+    let out = tmp.path().join("lost");
+    let o = sim(&["run", s.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let failures = summary(&out)["pass"]["failures"].to_string();
+    assert!(failures.contains("stopped answering 1 time(s)"), "{failures}");
     let s = scenario(tmp.path(), "hold", 5.0, &format!("[flight_controller]\n{link}failsafe = \"hold\"\n{outage}"));
+    let text = std::fs::read_to_string(&s).unwrap().replace("[pass]\n", "[pass]\nallow_controller_loss = true\n");
+    std::fs::write(&s, text).unwrap();
     let out = tmp.path().join("hold");
-    let o = sim(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = sim(&["run", s.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sm = summary(&out);
     assert_eq!(sm["link"]["timeouts"], 1, "{}", sm["link"]);
@@ -249,4 +259,26 @@ fn real_time_mode_with_a_free_running_board_over_a_pty() {
     assert!(sm["link"]["counters"]["rx_packets"].as_u64().unwrap() > 200, "{}", sm["link"]);
     assert!(sm["link"]["rtt_median_us"].as_f64().unwrap() > 0.0);
     assert!(sm["deadline_misses"].is_u64());
+}
+
+#[test]
+fn hitting_the_ground_ends_the_run_failed_with_a_clear_line() {
+    // The scenario's own guidance sends the aircraft 100 m below the terrain.
+    let tmp = tempfile::tempdir().unwrap();
+    let extra = "[[guidance]]\nstart_s = 0.0\nend_s = 60.0\naltitude_m = 850.0\n";
+    let s = scenario(tmp.path(), "dive", 60.0, extra);
+    let text = std::fs::read_to_string(&s).unwrap().replace("[scene]\n", "[scene]\nground_alt_m = 950.0\n");
+    std::fs::write(&s, text).unwrap();
+    let out = tmp.path().join("dive");
+    let o = sim(&["run", s.to_str().unwrap(), "--no-vision", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(5), "{err}");
+    assert!(err.contains("hit the ground"), "{err}");
+    let sm = summary(&out);
+    let impact = &sm["ground_impact"];
+    let t = impact["t_s"].as_f64().unwrap();
+    assert!(t > 1.0 && t < 60.0, "{impact}");
+    assert!(impact["descent_rate_mps"].as_f64().unwrap() > 0.0, "{impact}");
+    assert_eq!(sm["pass"]["passed"], false);
+    assert!(sm["simulated_s"].as_f64().unwrap() < 60.0, "the run ends at the impact");
 }

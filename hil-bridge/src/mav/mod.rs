@@ -35,7 +35,8 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 /// One output of HIL_ACTUATOR_CONTROLS mapped to one of our actuators:
-/// `value = offset + scale · controls[channel]`.
+/// `value = offset + scale · (controls[channel] − controls[minus])`, the
+/// second term only with `minus` (a split aileron: right − left).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MixChannel {
@@ -43,6 +44,42 @@ pub struct MixChannel {
     pub scale: f64,
     #[serde(default)]
     pub offset: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minus: Option<usize>,
+}
+
+impl MixChannel {
+    const fn one(channel: usize, scale: f64) -> Self {
+        Self { channel, scale, offset: 0.0, minus: None }
+    }
+}
+
+/// Named output layouts, for `mixer = "NAME"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MixerPreset {
+    /// 0 roll, 1 pitch, 2 yaw, 3 throttle (PX4's fixed-wing control group order).
+    Px4ControlGroups,
+    /// PX4's stock SITL planes (airframes 1030–1039): 2 rudder, 4 motor,
+    /// 5 left aileron, 6 right aileron, 7 elevator.
+    Px4Plane,
+}
+
+/// A mixer as a scenario gives it: a preset's name or the channel table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MixerSetting {
+    Preset(MixerPreset),
+    Table(Mixer),
+}
+
+impl MixerSetting {
+    pub fn mixer(&self) -> Mixer {
+        match *self {
+            Self::Preset(p) => Mixer::preset(p),
+            Self::Table(m) => m,
+        }
+    }
 }
 
 /// HIL_ACTUATOR_CONTROLS → our surfaces and throttle.
@@ -60,16 +97,32 @@ impl Default for Mixer {
     /// +pitch is nose up and +yaw nose right; JSBSim's +elevator is nose down
     /// and +rudder nose left, hence the −1 scales.
     fn default() -> Self {
-        Self {
-            aileron: MixChannel { channel: 0, scale: 1.0, offset: 0.0 },
-            elevator: MixChannel { channel: 1, scale: -1.0, offset: 0.0 },
-            rudder: MixChannel { channel: 2, scale: -1.0, offset: 0.0 },
-            throttle: MixChannel { channel: 3, scale: 1.0, offset: 0.0 },
-        }
+        Self::preset(MixerPreset::Px4ControlGroups)
     }
 }
 
 impl Mixer {
+    /// PX4's servo outputs are torque-signed (`CA_SV_CS*_TRQ_*`): a positive
+    /// roll torque moves the left aileron by −0.5 and the right by +0.5, a
+    /// positive pitch (nose up) or yaw (nose right) torque moves elevator or
+    /// rudder positive; JSBSim's elevator and rudder are the other way round.
+    pub const fn preset(p: MixerPreset) -> Self {
+        match p {
+            MixerPreset::Px4ControlGroups => Self {
+                aileron: MixChannel::one(0, 1.0),
+                elevator: MixChannel::one(1, -1.0),
+                rudder: MixChannel::one(2, -1.0),
+                throttle: MixChannel::one(3, 1.0),
+            },
+            MixerPreset::Px4Plane => Self {
+                aileron: MixChannel { channel: 6, scale: 1.0, offset: 0.0, minus: Some(5) },
+                elevator: MixChannel::one(7, -1.0),
+                rudder: MixChannel::one(2, -1.0),
+                throttle: MixChannel::one(4, 1.0),
+            },
+        }
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         for (name, c) in [
             ("aileron", self.aileron),
@@ -77,8 +130,8 @@ impl Mixer {
             ("rudder", self.rudder),
             ("throttle", self.throttle),
         ] {
-            if c.channel >= 16 {
-                return Err(format!("{name}.channel {} is not one of HIL_ACTUATOR_CONTROLS' 16", c.channel));
+            if c.channel >= 16 || c.minus.is_some_and(|m| m >= 16) {
+                return Err(format!("{name}: channels are 0..15 (HIL_ACTUATOR_CONTROLS has 16)"));
             }
             if !(c.scale.is_finite() && c.offset.is_finite()) {
                 return Err(format!("{name}: scale and offset must be finite"));
@@ -88,7 +141,10 @@ impl Mixer {
     }
 
     pub fn apply(&self, controls: &[f32; 16]) -> ActuatorCommand {
-        let v = |c: MixChannel| c.offset + c.scale * f64::from(controls[c.channel]);
+        let v = |c: MixChannel| {
+            let minus = c.minus.map_or(0.0, |m| f64::from(controls[m]));
+            c.offset + c.scale * (f64::from(controls[c.channel]) - minus)
+        };
         ActuatorCommand {
             aileron: v(self.aileron),
             elevator: v(self.elevator),
@@ -252,6 +308,12 @@ impl MavLink {
     /// and serve the first autopilot that connects.
     pub async fn tcp_listen(bind: SocketAddr, accept_timeout: Duration) -> std::io::Result<MavLink> {
         let listener = tokio::net::TcpListener::bind(bind).await?;
+        Self::tcp_accept(listener, accept_timeout).await
+    }
+
+    /// Serves the first autopilot that connects to a bound listener.
+    pub async fn tcp_accept(listener: tokio::net::TcpListener, accept_timeout: Duration) -> std::io::Result<MavLink> {
+        let bind = listener.local_addr()?;
         let (sock, from) = tokio::time::timeout(accept_timeout, listener.accept()).await.map_err(|_| {
             std::io::Error::new(
                 std::io::ErrorKind::TimedOut,
@@ -264,6 +326,11 @@ impl MavLink {
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// Our MAVLink system and component ids (default 1, 1: the HIL simulator).
+    pub fn set_ids(&mut self, system: u8, component: u8) {
+        self.header = (system, component);
     }
 
     pub async fn send(&mut self, message: &MavMessage) -> bool {
@@ -291,10 +358,49 @@ pub enum MavError {
     NoHeartbeat { spec: String, timeout: Duration },
     #[error("MAVLink autopilot on {spec}: the link closed")]
     Closed { spec: String },
+    #[error("MAVLink autopilot on {spec}: no HIL_ACTUATOR_CONTROLS within {waited:?} of connecting")]
+    NoActuators { spec: String, waited: Duration },
     #[error(
         "MAVLink autopilot on {spec} stopped answering at t = {t_s:.3} s (no HIL_ACTUATOR_CONTROLS for {timeout:?}); failsafe = abort"
     )]
     Lost { spec: String, t_s: f64, timeout: Duration },
+}
+
+/// PX4 reads a `time_usec` of 0 as "no timestamp" (`timestamp_sample: 0`):
+/// HIL_SENSOR and HIL_STATE_QUATERNION time starts 1 s after boot.
+pub const HIL_TIME_OFFSET_US: u64 = 1_000_000;
+
+/// What the HIL messages carry beyond the samples themselves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HilOptions {
+    /// UTC at simulated t = 0, µs since the Unix epoch: HIL_GPS `time_usec`,
+    /// which PX4 takes for its UTC clock.
+    pub epoch_unix_us: u64,
+    /// The geoid's height above the WGS-84 ellipsoid at the site, m: MAVLink
+    /// altitudes are MSL, ours are ellipsoidal.
+    pub geoid_height_m: f64,
+    /// The receiver's 1σ accuracies, m (HIL_GPS `eph`/`epv`, which PX4 reads as cm).
+    pub gps_eph_m: f64,
+    pub gps_epv_m: f64,
+    /// How long the autopilot may take from connecting to its first
+    /// HIL_ACTUATOR_CONTROLS (PX4 starts its loop ~1–2 s after the first sensors).
+    pub startup_timeout: Duration,
+}
+
+impl Default for HilOptions {
+    fn default() -> Self {
+        Self {
+            epoch_unix_us: 1_781_000_000_000_000,
+            geoid_height_m: 0.0,
+            gps_eph_m: 1.5,
+            gps_epv_m: 3.0,
+            startup_timeout: Duration::from_secs(30),
+        }
+    }
+}
+
+fn hil_time_us(t_s: f64) -> u64 {
+    HIL_TIME_OFFSET_US + (t_s.max(0.0) * 1e6).round() as u64
 }
 
 /// The simulator's side of a MAVLink HIL session.
@@ -302,6 +408,7 @@ pub enum MavError {
 pub struct MavSession {
     link: MavLink,
     cfg: SessionConfig,
+    hil: HilOptions,
     mixer: Mixer,
     trim: ActuatorCommand,
     last: ActuatorCommand,
@@ -318,6 +425,10 @@ pub struct MavSession {
     rtts_us: Vec<f64>,
     counts: (u64, u64), // steps, HIL_SENSOR sent
     boot: Instant,
+    /// The first HIL_ACTUATOR_CONTROLS has come: from then on silence counts.
+    started: bool,
+    /// The autopilot's arming state (HIL_ACTUATOR_CONTROLS `mode`).
+    armed: bool,
 }
 
 impl MavSession {
@@ -325,6 +436,7 @@ impl MavSession {
     pub async fn connect(
         mut link: MavLink,
         cfg: SessionConfig,
+        hil: HilOptions,
         mixer: Mixer,
         trim: ActuatorCommand,
     ) -> Result<Self, MavError> {
@@ -344,17 +456,20 @@ impl MavSession {
             if !link.send(&heartbeat).await {
                 return Err(MavError::Closed { spec });
             }
-            match tokio::time::timeout(Duration::from_millis(250), link.recv()).await {
-                Ok(Some(Received { message: MavMessage::HEARTBEAT(_), .. })) => break,
-                Ok(Some(_)) => continue,
+            // Any message says the autopilot is there (PX4 SITL's first are
+            // not always HEARTBEATs); the deadline holds for chatty peers too.
+            match tokio::time::timeout_at(deadline.min(Instant::now() + Duration::from_millis(250)), link.recv()).await
+            {
+                Ok(Some(_)) => break,
                 Ok(None) => return Err(MavError::Closed { spec }),
-                Err(_) if Instant::now() > deadline => return Err(MavError::NoHeartbeat { spec, timeout }),
+                Err(_) if Instant::now() >= deadline => return Err(MavError::NoHeartbeat { spec, timeout }),
                 Err(_) => {}
             }
         }
         Ok(Self {
             link,
             cfg,
+            hil,
             mixer,
             trim,
             last: trim,
@@ -371,6 +486,8 @@ impl MavSession {
             rtts_us: Vec::new(),
             counts: (0, 0),
             boot: Instant::now(),
+            started: false,
+            armed: false,
         })
     }
 
@@ -410,7 +527,7 @@ impl MavSession {
             | HilSensorUpdatedFlags::HIL_SENSOR_UPDATED_ZGYRO;
         self.fresh = HilSensorUpdatedFlags::empty();
         let msg = MavMessage::HIL_SENSOR(HIL_SENSOR_DATA {
-            time_usec: (s.t_s * 1e6).round() as u64,
+            time_usec: hil_time_us(s.t_s),
             xacc: s.accel_body_mps2[0] as f32,
             yacc: s.accel_body_mps2[1] as f32,
             zacc: s.accel_body_mps2[2] as f32,
@@ -439,12 +556,12 @@ impl MavSession {
         self.last_position = Some((f.lat_deg, f.lon_deg));
         let cm = |v: f64| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
         let msg = MavMessage::HIL_GPS(HIL_GPS_DATA {
-            time_usec: (f.t_valid_s * 1e6).round() as u64,
+            time_usec: self.hil.epoch_unix_us + (f.t_valid_s.max(0.0) * 1e6).round() as u64,
             lat: (f.lat_deg * 1e7).round() as i32,
             lon: (f.lon_deg * 1e7).round() as i32,
-            alt: (f.alt_m * 1e3).round() as i32,
-            eph: (f.hdop * 100.0).round().min(65534.0) as u16,
-            epv: (f.hdop * 150.0).round().min(65534.0) as u16,
+            alt: ((f.alt_m - self.hil.geoid_height_m) * 1e3).round() as i32,
+            eph: (self.hil.gps_eph_m * 100.0).round().clamp(1.0, 65534.0) as u16,
+            epv: (self.hil.gps_epv_m * 100.0).round().clamp(1.0, 65534.0) as u16,
             vel: (vn.hypot(ve) * 100.0).round().min(65534.0) as u16,
             vn: cm(vn),
             ve: cm(ve),
@@ -474,14 +591,14 @@ impl MavSession {
         let cm = |v: f64| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
         let mg = |a: f64| (a / saa_types::G0_MPS2 * 1000.0).round().clamp(-32768.0, 32767.0) as i16;
         let msg = MavMessage::HIL_STATE_QUATERNION(HIL_STATE_QUATERNION_DATA {
-            time_usec: (t_s * 1e6).round() as u64,
+            time_usec: hil_time_us(t_s),
             attitude_quaternion: quaternion_wxyz.map(|q| q as f32),
             rollspeed: rates_body_radps[0] as f32,
             pitchspeed: rates_body_radps[1] as f32,
             yawspeed: rates_body_radps[2] as f32,
             lat: (lat_deg * 1e7).round() as i32,
             lon: (lon_deg * 1e7).round() as i32,
-            alt: (alt_m * 1e3).round() as i32,
+            alt: ((alt_m - self.hil.geoid_height_m) * 1e3).round() as i32,
             vx: cm(vel_ned_mps[0]),
             vy: cm(vel_ned_mps[1]),
             vz: cm(vel_ned_mps[2]),
@@ -537,6 +654,8 @@ impl MavSession {
         if let MavMessage::HIL_ACTUATOR_CONTROLS(a) = &r.message {
             self.last = self.mixer.apply(&a.controls);
             self.lockstep_seen |= a.flags.contains(HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
+            self.armed = a.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+            self.started = true;
             self.last_answer = Instant::now();
             if let Some(sent) = self.pending_sensor_sent.take() {
                 self.rtts_us.push(sent.elapsed().as_secs_f64() * 1e6);
@@ -553,6 +672,9 @@ impl MavSession {
         self.counts.0 += 1;
         while let Some(r) = self.link.try_recv() {
             self.take(&r);
+        }
+        if !self.started {
+            return self.starting().await;
         }
         let wait = self.cfg.lockstep && (self.lockstep_seen || self.counts.1 <= 1) && !self.answered_since_sensor;
         if wait {
@@ -583,6 +705,37 @@ impl MavSession {
             Loss::Fine => {}
         }
         Ok((self.last, false))
+    }
+
+    /// Before the autopilot's first answer it is still booting, so nothing
+    /// counts as a time-out. The first step waits up to 0.5 s (a peer that
+    /// answers every sensor message stays in lockstep from the start; PX4,
+    /// which needs a few sensor messages before its loop runs, logs a poll
+    /// time-out after 1 s without one); later ones give it a little wall
+    /// time each and fly the trim.
+    async fn starting(&mut self) -> Result<(ActuatorCommand, bool), MavError> {
+        if self.boot.elapsed() > self.hil.startup_timeout {
+            return Err(MavError::NoActuators { spec: self.link.name().into(), waited: self.hil.startup_timeout });
+        }
+        let budget = match self.counts.0 {
+            0 | 1 => self.cfg.timeout.min(Duration::from_millis(500)),
+            _ => self.cfg.retry.min(Duration::from_millis(20)),
+        };
+        let until = Instant::now() + budget;
+        while let Ok(got) = tokio::time::timeout_at(until, self.link.recv()).await {
+            match got {
+                Some(r) if self.take(&r) => break,
+                Some(_) => {}
+                None => return Err(MavError::Closed { spec: self.link.name().into() }),
+            }
+        }
+        self.last_answer = Instant::now();
+        Ok((self.last, false))
+    }
+
+    /// Whether the autopilot says it is armed (HIL_ACTUATOR_CONTROLS `mode`).
+    pub fn armed(&self) -> bool {
+        self.armed
     }
 
     pub fn health_line(&self) -> String {
@@ -628,5 +781,46 @@ impl MavSession {
 
     pub fn mav_counters(&self) -> MavCounters {
         self.link.counters()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_px4_plane_preset_reads_pxs_stock_plane_outputs() {
+        // PX4 rolling right with full torque: left aileron -0.5, right +0.5;
+        // pitching up (+0.4 on the elevator), yawing right (+0.2), motor 0.7.
+        let mut c = [0.0f32; 16];
+        (c[5], c[6], c[7], c[2], c[4]) = (-0.5, 0.5, 0.4, 0.2, 0.7);
+        let a = Mixer::preset(MixerPreset::Px4Plane).apply(&c);
+        assert!((a.aileron - 1.0).abs() < 1e-6, "{a:?}");
+        assert!((a.elevator + 0.4).abs() < 1e-6, "JSBSim's +elevator is nose down: {a:?}");
+        assert!((a.rudder + 0.2).abs() < 1e-6, "JSBSim's +rudder is nose left: {a:?}");
+        assert!((a.throttle - 0.7).abs() < 1e-6, "{a:?}");
+        // The control-group order is what the default always was.
+        assert_eq!(Mixer::default(), Mixer::preset(MixerPreset::Px4ControlGroups));
+    }
+
+    #[test]
+    fn a_mixer_is_a_preset_name_or_a_table() {
+        #[derive(Deserialize)]
+        struct T {
+            mixer: MixerSetting,
+        }
+        let t: T = toml::from_str("mixer = \"px4-plane\"").unwrap();
+        assert_eq!(t.mixer.mixer(), Mixer::preset(MixerPreset::Px4Plane));
+        let table = "[mixer]\naileron = { channel = 6, scale = 1.0, minus = 5 }\nelevator = { channel = 7, scale = -1.0 }\n\
+                     rudder = { channel = 2, scale = -1.0 }\nthrottle = { channel = 4, scale = 1.0 }\n";
+        let t: T = toml::from_str(table).unwrap();
+        assert_eq!(t.mixer.mixer(), Mixer::preset(MixerPreset::Px4Plane));
+        assert!(toml::from_str::<T>("mixer = \"ardupilot\"").is_err());
+    }
+
+    #[test]
+    fn hil_time_starts_after_zero() {
+        assert_eq!(hil_time_us(0.0), HIL_TIME_OFFSET_US);
+        assert_eq!(hil_time_us(2.5), HIL_TIME_OFFSET_US + 2_500_000);
     }
 }

@@ -134,12 +134,62 @@ pub struct RenderConfig {
 pub struct SimulationConfig {
     #[serde(default = "default_fdm_rate")]
     pub fdm_rate_hz: u32,
+    /// UTC at t = 0 (`YYYY-MM-DDTHH:MM:SSZ`): the GPS time a flight controller gets.
+    #[serde(default = "default_start_utc")]
+    pub start_utc: String,
 }
 
 impl Default for SimulationConfig {
     fn default() -> Self {
-        Self { fdm_rate_hz: default_fdm_rate() }
+        Self { fdm_rate_hz: default_fdm_rate(), start_utc: default_start_utc() }
     }
+}
+
+fn default_start_utc() -> String {
+    "2026-06-21T10:00:00Z".into()
+}
+
+impl SimulationConfig {
+    /// `start_utc` as µs since the Unix epoch.
+    pub fn start_unix_us(&self) -> std::result::Result<u64, String> {
+        parse_utc_unix_s(&self.start_utc).map(|s| s * 1_000_000)
+    }
+}
+
+/// A relative path with no `..`: it stays inside the folder it is relative to.
+pub fn relative_inside(p: &str) -> bool {
+    let path = Path::new(p);
+    !p.is_empty()
+        && path.components().all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+}
+
+/// `YYYY-MM-DDTHH:MM:SSZ` → seconds since 1970-01-01T00:00:00Z (proleptic
+/// Gregorian calendar, no leap seconds, as Unix time counts).
+pub fn parse_utc_unix_s(text: &str) -> std::result::Result<u64, String> {
+    let bad = || format!("'{text}' is not a UTC time like 2026-06-21T10:00:00Z");
+    let b = text.as_bytes();
+    if b.len() != 20 || b[4] != b'-' || b[7] != b'-' || b[10] != b'T' || b[13] != b':' || b[16] != b':' || b[19] != b'Z'
+    {
+        return Err(bad());
+    }
+    let num = |r: std::ops::Range<usize>| text.get(r).and_then(|t| t.parse::<i64>().ok()).ok_or_else(bad);
+    let (y, mo, d, h, mi, se) = (num(0..4)?, num(5..7)?, num(8..10)?, num(11..13)?, num(14..16)?, num(17..19)?);
+    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+    let month_days = [31, if leap { 29 } else { 28 }, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    if !(1970..=2100).contains(&y) || !(1..=12).contains(&mo) || d < 1 || d > month_days[(mo - 1) as usize] {
+        return Err(bad());
+    }
+    if h > 23 || mi > 59 || se > 59 {
+        return Err(bad());
+    }
+    // Days from the civil date (H. Hinnant's algorithm).
+    let (yy, mm) = if mo <= 2 { (y - 1, mo + 9) } else { (y, mo - 3) };
+    let era = yy.div_euclid(400);
+    let yoe = yy - era * 400;
+    let doy = (153 * mm + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Ok((days * 86_400 + h * 3600 + mi * 60 + se) as u64)
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -172,6 +222,76 @@ pub struct OwnConfig {
     /// Trim straight and level with JSBSim's full trim before the run.
     #[serde(default = "default_true")]
     pub trim: bool,
+    /// `air` (at alt_m and airspeed_mps, trimmed) or `catapult` (at rest on
+    /// the ground at lat/lon, facing heading_deg; launched once the
+    /// autopilot arms; the encounter starts where `climb_out` says).
+    #[serde(default)]
+    pub start: StartKind,
+    #[serde(default)]
+    pub catapult: CatapultConfig,
+    #[serde(default)]
+    pub climb_out: Option<ClimbOutConfig>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StartKind {
+    #[default]
+    Air,
+    Catapult,
+}
+
+/// `[own.catapult]`: a rail launcher, 10° nose-up, pushing at the CG.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CatapultConfig {
+    /// Speed at the end of the stroke, m/s.
+    pub speed_mps: f64,
+    pub stroke_m: f64,
+    /// The ground crew fires this long after the autopilot reports armed, s.
+    pub fire_after_armed_s: f64,
+    /// Give up if the autopilot has not armed by then (simulated s).
+    pub arm_timeout_s: f64,
+}
+
+impl Default for CatapultConfig {
+    fn default() -> Self {
+        Self { speed_mps: 22.0, stroke_m: 5.0, fire_after_armed_s: 3.0, arm_timeout_s: 120.0 }
+    }
+}
+
+/// `[own.climb_out]`: where the encounter starts after a ground start. The
+/// encounter's clock (its intruders' placement, `duration_s`) starts once the
+/// own aircraft has held this altitude and course for `settle_s`.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClimbOutConfig {
+    /// Height above the WGS-84 ellipsoid, m (like own.alt_m).
+    pub altitude_m: f64,
+    /// Ground course, degrees true.
+    pub course_deg: f64,
+    #[serde(default = "default_settle_s")]
+    pub settle_s: f64,
+    #[serde(default = "default_altitude_tolerance_m")]
+    pub altitude_tolerance_m: f64,
+    #[serde(default = "default_course_tolerance_deg")]
+    pub course_tolerance_deg: f64,
+    /// The run fails if the encounter has not started by then (simulated s).
+    #[serde(default = "default_climb_out_max_s")]
+    pub max_s: f64,
+}
+
+fn default_settle_s() -> f64 {
+    5.0
+}
+fn default_altitude_tolerance_m() -> f64 {
+    15.0
+}
+fn default_course_tolerance_deg() -> f64 {
+    5.0
+}
+fn default_climb_out_max_s() -> f64 {
+    600.0
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -403,6 +523,8 @@ pub struct FlightControllerConfig {
     /// MAVLink HIL settings (`--fc …,mavlink`).
     #[serde(default)]
     pub mavlink: MavlinkConfig,
+    #[serde(default)]
+    pub px4: Px4Config,
     /// DroneCAN settings (`--fc slcan:…,dronecan` / `can:…,dronecan`): sensor node ids, actuator mapping.
     #[serde(default)]
     pub dronecan: hil_bridge::dronecan::DroneCanConfig,
@@ -414,15 +536,37 @@ pub struct FlightControllerConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MavlinkConfig {
-    /// HIL_ACTUATOR_CONTROLS channels → surfaces (default: PX4 fixed-wing order).
-    pub mixer: hil_bridge::mav::Mixer,
+    /// HIL_ACTUATOR_CONTROLS channels → surfaces: a preset's name
+    /// (`px4-control-groups`, `px4-plane`) or a channel table. Default:
+    /// `px4-plane` with `px4-sitl:`, `px4-control-groups` otherwise.
+    pub mixer: Option<hil_bridge::mav::MixerSetting>,
     /// HIL_STATE_QUATERNION (ground truth) rate; 0 sends none.
     pub state_rate_hz: u32,
+    /// The geoid's height above the ellipsoid at the site, m (MAVLink
+    /// altitudes are MSL = ellipsoidal height − this).
+    pub geoid_height_m: f64,
 }
 
 impl Default for MavlinkConfig {
     fn default() -> Self {
-        Self { mixer: hil_bridge::mav::Mixer::default(), state_rate_hz: 50 }
+        Self { mixer: None, state_rate_hz: 50, geoid_height_m: 0.0 }
+    }
+}
+
+/// `[flight_controller.px4]`: how `--fc px4-sitl:DIR` starts PX4.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Px4Config {
+    /// `PX4_SIM_MODEL`: an airframe of the build by name.
+    pub model: String,
+    /// A QGroundControl/PX4 parameter file, relative to the scenario's
+    /// folder (and inside it); applied over the airframe's defaults.
+    pub params: Option<String>,
+}
+
+impl Default for Px4Config {
+    fn default() -> Self {
+        Self { model: "gazebo-classic_plane_catapult".into(), params: None }
     }
 }
 
@@ -451,6 +595,7 @@ impl Default for FlightControllerConfig {
             failsafe: hil_bridge::session::Failsafe::default(),
             faults: hil_bridge::faults::FaultConfig::default(),
             mavlink: MavlinkConfig::default(),
+            px4: Px4Config::default(),
             dronecan: hil_bridge::dronecan::DroneCanConfig::default(),
             autopilot: AutopilotConfig::default(),
         }
@@ -503,6 +648,9 @@ pub struct PassCriteria {
     pub no_nmac: bool,
     pub no_well_clear_loss: bool,
     pub min_separation_m: Option<f64>,
+    /// A run whose flight controller stops answering (a failsafe) passes
+    /// only with this set: for scenarios that test the failsafe itself.
+    pub allow_controller_loss: bool,
 }
 
 impl Scenario {
@@ -560,6 +708,46 @@ impl Scenario {
             return bad("own.alt_m", format!("{} m is outside -400…20000 m", self.own.alt_m));
         }
         finite("own.heading_deg", self.own.heading_deg)?;
+        if let Err(m) = self.simulation.start_unix_us() {
+            return bad("simulation.start_utc", m);
+        }
+        finite("flight_controller.mavlink.geoid_height_m", self.flight_controller.mavlink.geoid_height_m)?;
+        if let Some(p) = &self.flight_controller.px4.params
+            && !relative_inside(p)
+        {
+            return bad(
+                "flight_controller.px4.params",
+                format!("'{p}' must be a relative path inside the scenario's folder"),
+            );
+        }
+        if self.own.start == StartKind::Catapult {
+            let c = &self.own.catapult;
+            positive("own.catapult.speed_mps", c.speed_mps)?;
+            positive("own.catapult.stroke_m", c.stroke_m)?;
+            positive("own.catapult.arm_timeout_s", c.arm_timeout_s)?;
+            if !(c.fire_after_armed_s.is_finite() && c.fire_after_armed_s >= 0.0) {
+                return bad("own.catapult.fire_after_armed_s", "must be ≥ 0".into());
+            }
+            let Some(climb) = &self.own.climb_out else {
+                return bad("own.start", "a catapult start needs [own.climb_out]: where the encounter starts".into());
+            };
+            finite("own.climb_out.altitude_m", climb.altitude_m)?;
+            finite("own.climb_out.course_deg", climb.course_deg)?;
+            positive("own.climb_out.settle_s", climb.settle_s)?;
+            positive("own.climb_out.altitude_tolerance_m", climb.altitude_tolerance_m)?;
+            positive("own.climb_out.course_tolerance_deg", climb.course_tolerance_deg)?;
+            positive("own.climb_out.max_s", climb.max_s)?;
+            if climb.altitude_m < self.scene.ground_alt_m + 50.0 {
+                return bad("own.climb_out.altitude_m", "must be at least 50 m above scene.ground_alt_m".into());
+            }
+            if let Some(i) = self.intruders.iter().position(|i| i.encounter.is_none()) {
+                return bad(
+                    &format!("intruder[{i}]"),
+                    "after a catapult start intruders are placed by [intruder.encounter] only (relative to where the encounter starts)"
+                        .into(),
+                );
+            }
+        }
         positive("own.airspeed_mps", self.own.airspeed_mps)?;
         if self.own.airspeed_mps > 400.0 {
             return bad(
@@ -738,7 +926,7 @@ impl Scenario {
         if let Err(e) = fc.dronecan.validate() {
             return bad("flight_controller.dronecan", e);
         }
-        if let Err(e) = fc.mavlink.mixer.validate() {
+        if let Some(Err(e)) = fc.mavlink.mixer.map(|m| m.mixer().validate()) {
             return bad("flight_controller.mavlink.mixer", e);
         }
         if let Err(e) = hil_bridge::FcSpec::parse(&fc.spec) {
@@ -895,5 +1083,19 @@ relative_track_deg = 180
             }
         }
         assert!(n >= 4, "expected the shipped scenarios in {}", dir.display());
+    }
+
+    #[test]
+    fn utc_start_times_become_unix_seconds() {
+        // Reference values from `date -u -d ... +%s`.
+        assert_eq!(parse_utc_unix_s("1970-01-01T00:00:00Z"), Ok(0));
+        assert_eq!(parse_utc_unix_s("2000-03-01T00:00:00Z"), Ok(951_868_800));
+        assert_eq!(parse_utc_unix_s("2026-06-21T10:00:00Z"), Ok(1_782_036_000));
+        assert_eq!(parse_utc_unix_s("2024-02-29T23:59:59Z"), Ok(1_709_251_199));
+        for bad in ["2023-02-29T00:00:00Z", "2026-06-21 10:00:00Z", "2026-06-21T24:00:00Z", "2026-6-21T10:00:00Z"] {
+            assert!(parse_utc_unix_s(bad).is_err(), "{bad}");
+        }
+        assert!(relative_inside("px4/saa_uav.params"));
+        assert!(!relative_inside("../aircraft/x.params") && !relative_inside("/etc/passwd") && !relative_inside(""));
     }
 }
