@@ -280,6 +280,8 @@ impl Px4Mode {
 #[derive(Debug, Clone, Default)]
 pub struct Px4State {
     pub heartbeat_seen: bool,
+    /// PX4's MAVLink system id (`MAV_SYS_ID`: instance + 1 in SITL), from its HEARTBEAT.
+    pub system_id: u8,
     pub armed: bool,
     pub mode: Option<Px4Mode>,
     /// STATUSTEXT lines, in order.
@@ -311,6 +313,7 @@ impl Px4Api {
             match r.message {
                 MavMessage::HEARTBEAT(h) if h.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4 => {
                     self.state.heartbeat_seen = true;
+                    self.state.system_id = r.header.system_id as u8;
                     self.state.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                     self.state.mode = Some(Px4Mode::from_custom_mode(h.custom_mode));
                 }
@@ -351,11 +354,16 @@ impl Px4Api {
             param6: params[5],
             param7: params[6],
             command,
-            target_system: 1,
+            target_system: self.state.system_id,
             target_component: 1,
             confirmation: 0,
         });
         self.link.send(&msg).await;
+    }
+
+    /// Whether PX4 has been heard (commands need its system id).
+    pub fn ready(&self) -> bool {
+        self.state.heartbeat_seen
     }
 
     /// `MAV_CMD_NAV_TAKEOFF` (fixed-wing: takeoff mode; a launch-detecting
@@ -381,7 +389,7 @@ impl Px4Api {
             y: (lon_deg * 1e7).round() as i32,
             z: alt_msl_m as f32,
             command: MavCmd::MAV_CMD_DO_REPOSITION,
-            target_system: 1,
+            target_system: self.state.system_id,
             target_component: 1,
             // MSL altitude. PX4 refuses MAV_FRAME_GLOBAL here ("frame invalid
             // for command 192"), though MAVLink calls _INT deprecated.

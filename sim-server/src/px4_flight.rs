@@ -97,7 +97,7 @@ impl Px4FlightPlan {
         self.note(api);
         match self.phase {
             PlanPhase::Arming if api.state.armed => self.phase = PlanPhase::TakingOff,
-            PlanPhase::Arming if t_s >= self.next_send_s => {
+            PlanPhase::Arming if t_s >= self.next_send_s && api.ready() => {
                 // Takeoff mode first: armed in it, a launch-detecting plane
                 // waits for the catapult with its motor idle.
                 api.takeoff().await;

@@ -211,7 +211,11 @@ fn strict_mode_turns_failed_criteria_into_an_exit_status() {
 fn check_accepts_every_shipped_scenario() {
     let mut args = vec!["check".to_owned()];
     for entry in std::fs::read_dir(repo().join("scenarios")).unwrap() {
-        args.push(entry.unwrap().path().to_string_lossy().into_owned());
+        let path = entry.unwrap().path();
+        // scenarios/px4/ holds the PX4 parameter file a scenario names.
+        if path.extension().is_some_and(|e| e == "toml") {
+            args.push(path.to_string_lossy().into_owned());
+        }
     }
     let o = saa_sim().args(&args).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));

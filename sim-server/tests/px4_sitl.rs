@@ -94,7 +94,8 @@ fn without_avoidance_px4_flies_into_an_nmac() {
     let out = tmp.path().join("blind");
     let fc = format!("px4-sitl:{}", px4.display());
     let o = run(&["run", &scenario(), "--fc", &fc, "--no-vision", "--strict", "--out", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stdout));
+    let said = format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(3), "{said}");
     let s = summary(&out);
     assert!(s["nmac"] == true || s["well_clear_lost"] == true, "{}", String::from_utf8_lossy(&o.stdout));
     assert!(s["launch"]["encounter_start_t_s"].is_number(), "{}", s["launch"]);

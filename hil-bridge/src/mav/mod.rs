@@ -644,7 +644,9 @@ impl MavSession {
                 | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
             target_system: 1,
             target_component: 1,
-            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL,
+            // PX4 takes only the _INT frames here (MSL altitude).
+            #[allow(deprecated)]
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_INT,
             ..Default::default()
         });
         self.link.send(&msg).await;
