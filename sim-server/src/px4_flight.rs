@@ -159,8 +159,14 @@ impl Px4FlightPlan {
                 r.course_at_avoidance_deg = Some(flown_deg);
                 r.commanded_course_deg = Some(c.to_degrees());
             }
-            (Some(_), Some(start)) if self.phase == PlanPhase::Avoiding => {
-                let change = (flown_deg - start + 540.0).rem_euclid(360.0) - 180.0;
+            (Some(c), Some(start)) if self.phase == PlanPhase::Avoiding => {
+                let off = |deg: f64| (deg - start + 540.0).rem_euclid(360.0) - 180.0;
+                // The commanded course furthest from the start (a ranging
+                // manoeuvre may keep the course first), and the flown one.
+                if r.commanded_course_deg.is_none_or(|m| off(c.to_degrees()).abs() > off(m).abs()) {
+                    r.commanded_course_deg = Some(c.to_degrees());
+                }
+                let change = off(flown_deg);
                 if r.flown_course_change_deg.is_none_or(|m: f64| change.abs() > m.abs()) {
                     r.flown_course_change_deg = Some(change);
                 }

@@ -720,6 +720,8 @@ impl MavSession {
             return Err(MavError::NoActuators { spec: self.link.name().into(), waited: self.hil.startup_timeout });
         }
         let budget = match self.counts.0 {
+            // Free-running (--realtime): never wait, the wall clock paces it.
+            _ if !self.cfg.lockstep => Duration::ZERO,
             0 | 1 => self.cfg.timeout.min(Duration::from_millis(500)),
             _ => self.cfg.retry.min(Duration::from_millis(20)),
         };
