@@ -274,22 +274,10 @@
 
   <aerodynamics>
     <!-- The rate-damping terms scale with c/(2V) and b/(2V), which blow up
-         near rest (on the ground, or a catapult's first instants): below
-         5 m/s they are left out. Above it these are JSBSim's own values. -->
-    <function name="aero/function/ci2vel-flying">
-      <ifthen>
-        <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt>
-        <value> 0 </value>
-        <property>aero/ci2vel</property>
-      </ifthen>
-    </function>
-    <function name="aero/function/bi2vel-flying">
-      <ifthen>
-        <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt>
-        <value> 0 </value>
-        <property>aero/bi2vel</property>
-      </ifthen>
-    </function>
+         near rest (on the ground, a catapult's first instants): below 5 m/s
+         (16.4 ft/s) they are left out (the ifthen in each). Inline, not a
+         function of its own: a function here would be evaluated before this
+         step's aero/ci2vel and lag it by a step. -->
     <function name="aero/function/kCDi">
       <description>Induced drag factor 1/(pi e AR), e = 0.9 [2], AR = 10.67</description>
       <value> 0.03315 </value>
@@ -328,7 +316,7 @@
       <description>C_L with the pitch-rate and elevator terms [2]</description>
       <sum>
         <property>aero/coefficient/CL-basic</property>
-        <product> <value> 7.95 </value> <property>aero/function/ci2vel-flying</property> <property>velocities/q-aero-rad_sec</property> </product>
+        <product> <value> 7.95 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/ci2vel</property> </ifthen> <property>velocities/q-aero-rad_sec</property> </product>
         <product> <value> 0.13 </value> <property>fcs/elevator-pos-rad</property> </product>
       </sum>
     </function>
@@ -415,8 +403,8 @@
           <property>metrics/bw-ft</property>
           <sum>
             <product> <value> -0.13 </value> <property>aero/beta-rad</property> </product>
-            <product> <value> -0.51 </value> <property>aero/function/bi2vel-flying</property> <property>velocities/p-aero-rad_sec</property> </product>
-            <product> <value> 0.25 </value> <property>aero/function/bi2vel-flying</property> <property>velocities/r-aero-rad_sec</property> </product>
+            <product> <value> -0.51 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/bi2vel</property> </ifthen> <property>velocities/p-aero-rad_sec</property> </product>
+            <product> <value> 0.25 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/bi2vel</property> </ifthen> <property>velocities/r-aero-rad_sec</property> </product>
             <product> <value> 0.17 </value> <property>fcs/left-aileron-pos-rad</property> </product>
             <product> <value> 0.0024 </value> <property>fcs/rudder-pos-rad</property> </product>
           </sum>
@@ -433,7 +421,7 @@
           <sum>
             <value> 0.0135 </value>
             <product> <value> -2.74 </value> <property>aero/alpha-rad</property> </product>
-            <product> <value> -38.21 </value> <property>aero/function/ci2vel-flying</property> <property>velocities/q-aero-rad_sec</property> </product>
+            <product> <value> -38.21 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/ci2vel</property> </ifthen> <property>velocities/q-aero-rad_sec</property> </product>
             <product> <value> -0.99 </value> <property>fcs/elevator-pos-rad</property> </product>
           </sum>
         </product>
@@ -448,8 +436,8 @@
           <property>metrics/bw-ft</property>
           <sum>
             <product> <value> 0.073 </value> <property>aero/beta-rad</property> </product>
-            <product> <value> -0.069 </value> <property>aero/function/bi2vel-flying</property> <property>velocities/p-aero-rad_sec</property> </product>
-            <product> <value> -0.095 </value> <property>aero/function/bi2vel-flying</property> <property>velocities/r-aero-rad_sec</property> </product>
+            <product> <value> -0.069 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/bi2vel</property> </ifthen> <property>velocities/p-aero-rad_sec</property> </product>
+            <product> <value> -0.095 </value> <ifthen> <lt> <property>velocities/vt-fps</property> <value> 16.4 </value> </lt> <value> 0 </value> <property>aero/bi2vel</property> </ifthen> <property>velocities/r-aero-rad_sec</property> </product>
             <product> <value> -0.011 </value> <property>fcs/left-aileron-pos-rad</property> </product>
             <product> <value> -0.069 </value> <property>fcs/rudder-pos-rad</property> </product>
           </sum>
