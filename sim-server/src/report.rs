@@ -355,6 +355,39 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
         ),
         ("telemetry sha256", summary.telemetry_sha256.clone()),
     ];
+    let mut rows = rows.to_vec();
+    if let Some(l) = &summary.launch {
+        let launch = format!(
+            "armed {}, catapult fired {}, released {} at {}, encounter started {}",
+            opt(l.armed_t_s, "s", 2),
+            opt(l.fired_t_s, "s", 2),
+            opt(l.released_t_s, "s", 2),
+            opt(l.release_speed_mps, "m/s", 1),
+            opt(l.encounter_start_t_s, "s", 2)
+        );
+        rows.insert(rows.len() - 2, ("launch", launch));
+    }
+    if let Some(p) = &summary.px4 {
+        let px4 = format!(
+            "modes {}; {} repositions, {} for the avoidance; course at the avoidance {}, commanded {}, flown change {}",
+            esc(&p.modes_seen.join(" → ")),
+            p.repositions_sent,
+            p.avoidance_repositions,
+            opt(p.course_at_avoidance_deg, "°", 0),
+            opt(p.commanded_course_deg, "°", 0),
+            opt(p.flown_course_change_deg, "°", 0)
+        );
+        rows.insert(rows.len() - 2, ("PX4", px4));
+    }
+    if let Some(g) = &summary.ground_impact {
+        let impact = format!(
+            "at {}, {:.1} m/s, descending {:.1} m/s",
+            opt(Some(g.t_s), "s", 2),
+            g.ground_speed_mps,
+            g.descent_rate_mps
+        );
+        rows.insert(rows.len() - 2, ("ground impact", impact));
+    }
     h.push_str("<table>");
     for (k, v) in rows {
         let _ = write!(h, "<tr><th>{k}</th><td>{v}</td></tr>");

@@ -132,5 +132,8 @@ fn a_px4_killed_mid_flight_fails_the_run_and_keeps_the_telemetry() {
     assert!(s["aborted"].as_str().unwrap().contains("closed"), "{}", s["aborted"]);
     assert_eq!(s["pass"]["passed"], false);
     let t = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
-    assert!(t.topic::<serde_json::Value>("/own/truth").count() > 250 * 8, "the telemetry up to the loss is kept");
+    // Killed after the launch: the truth is there at 250 Hz up to it and beyond.
+    let fired_t_s = s["launch"]["fired_t_s"].as_f64().expect("the catapult fired before PX4 was killed");
+    let truths = t.topic::<serde_json::Value>("/own/truth").count() as f64;
+    assert!(truths > fired_t_s * 250.0, "{truths} truth records, the catapult fired at {fired_t_s} s");
 }

@@ -70,7 +70,10 @@ fn the_ci_suite_passes_every_shipped_scenario_with_avoidance_on_and_writes_junit
     assert!(o.status.success(), "{}", text(&o));
     let shipped = std::fs::read_dir(repo().join("scenarios"))
         .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "toml"))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        // suites/ci.toml leaves out the scenarios that need a PX4 SITL.
+        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with("px4-"))
         .count() as u64;
     let report = json(&out.join("suite.json"));
     let m = &report["metrics"];
