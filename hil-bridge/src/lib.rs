@@ -170,7 +170,7 @@ impl ControllerSpec {
             }
         }
         Err(err(
-            "expected loopback, serial:PATH[@BAUD], udp:HOST:PORT, slcan:PATH[@BAUD], can:IFACE, canfd:IFACE, tcp-listen:HOST:PORT or px4-sitl:DIR".into()
+            "expected loopback, serial:PATH[@BAUD], udp:HOST:PORT, slcan:PATH[@BAUD], can:IFACE, canfd:IFACE, tcp-listen:HOST:PORT or px4-sitl:DIR, then optionally ,native (the default), ,mavlink (serial, udp, tcp-listen) or ,dronecan (slcan, can)".into()
         ))
     }
 }

@@ -131,11 +131,50 @@ impl LossWatch {
     }
 }
 
+/// How the simulation and the board kept time together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkMode {
+    /// Every step waited for the board's answer (it took part in lockstep).
+    Lockstep,
+    /// Paced to the wall clock; the board answered when it could.
+    Realtime,
+    /// Neither: as fast as the simulation goes, not waiting for the board
+    /// (lockstep asked for, but the board never answered in lockstep).
+    Unpaced,
+}
+
+impl LinkMode {
+    /// The mode of a run: the link's own (`Lockstep` or `Unpaced`) given
+    /// whether the simulation was paced to the wall clock.
+    pub fn paced(self, realtime: bool) -> Self {
+        match self {
+            Self::Lockstep => Self::Lockstep,
+            _ if realtime => Self::Realtime,
+            _ => Self::Unpaced,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+            Self::Unpaced => "unpaced",
+        }
+    }
+}
+
+impl std::fmt::Display for LinkMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Link health for `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct LinkReport {
     pub spec: String,
-    pub mode: &'static str,
+    pub mode: LinkMode,
     pub counters: LinkCounters,
     pub steps: u64,
     pub retries: u64,
@@ -505,7 +544,7 @@ impl Session {
         let (steps, retries, timeouts, failsafe_steps, stale) = self.report_counts;
         LinkReport {
             spec: self.link.name().to_owned(),
-            mode: if self.cfg.lockstep { "lockstep" } else { "realtime" },
+            mode: if self.cfg.lockstep { LinkMode::Lockstep } else { LinkMode::Unpaced },
             counters: self.link.counters(),
             steps,
             retries,

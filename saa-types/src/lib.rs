@@ -9,6 +9,7 @@
 pub mod atmosphere;
 pub mod geodesy;
 pub mod messages;
+pub mod names;
 pub mod time;
 
 pub use geodesy::{Geodetic, LocalFrame};

@@ -62,11 +62,24 @@ struct Line<'a> {
     u_cam: [f64; 3],
 }
 
+/// The largest image side the vision chain takes (the renderer's own limit):
+/// a small compressed file can claim a huge image (20000×20000 px in 389 kB
+/// decoded to 774 MiB), so the header is read first.
+pub const MAX_IMAGE_SIDE_PX: u32 = 8192;
+
 /// Reads an image as 8-bit gray; an error names the file.
 pub fn load_gray(path: &Path) -> Result<GrayImage> {
-    let img = image::open(path)
-        .map_err(|e| SimError::Setup(format!("{}: cannot read the image: {e}", path.display())))?
-        .into_luma8();
+    let cannot = |e: &dyn std::fmt::Display| SimError::Setup(format!("{}: cannot read the image: {e}", path.display()));
+    let reader =
+        || image::ImageReader::open(path).map_err(|e| cannot(&e))?.with_guessed_format().map_err(|e| cannot(&e));
+    let (w, h) = reader()?.into_dimensions().map_err(|e| cannot(&e))?;
+    if w > MAX_IMAGE_SIDE_PX || h > MAX_IMAGE_SIDE_PX {
+        return Err(SimError::Setup(format!(
+            "{}: {w}×{h} px is larger than the vision chain takes ({MAX_IMAGE_SIDE_PX} px a side at most)",
+            path.display()
+        )));
+    }
+    let img = reader()?.decode().map_err(|e| cannot(&e))?.into_luma8();
     let (w, h) = img.dimensions();
     GrayImage::from_vec(w as usize, h as usize, img.into_raw())
         .ok_or_else(|| SimError::Setup(format!("{}: unexpected pixel buffer", path.display())))
@@ -100,4 +113,51 @@ pub fn detect_files(images: &[PathBuf], intrinsics: &Intrinsics, out: &mut impl 
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xffff_ffffu32;
+        for b in bytes {
+            c ^= u32::from(*b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+
+    /// A PNG file whose header claims `w`×`h` greyscale (its pixel data cut short).
+    fn png_claiming(w: u32, h: u32) -> Vec<u8> {
+        let mut f = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut ihdr = b"IHDR".to_vec();
+        ihdr.extend(w.to_be_bytes());
+        ihdr.extend(h.to_be_bytes());
+        ihdr.extend([8, 0, 0, 0, 0]); // 8-bit grey, deflate, no interlace
+        f.extend(13u32.to_be_bytes());
+        f.extend(&ihdr);
+        f.extend(crc32(&ihdr).to_be_bytes());
+        // The start of the pixel data (a zlib header), so that the header is whole.
+        let idat = b"IDAT\x78\x9c";
+        f.extend(2u32.to_be_bytes());
+        f.extend(idat);
+        f.extend(crc32(idat).to_be_bytes());
+        f
+    }
+
+    #[test]
+    fn a_huge_image_is_refused_from_its_header() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("huge.png");
+        std::fs::write(&p, png_claiming(20_000, 20_000)).unwrap();
+        let e = load_gray(&p).unwrap_err().to_string();
+        assert!(e.contains("20000×20000 px is larger") && e.contains("huge.png"), "{e}");
+        // A normal size gets past the guard to the (here missing) pixel data.
+        std::fs::write(&p, png_claiming(640, 480)).unwrap();
+        let e = load_gray(&p).unwrap_err().to_string();
+        assert!(e.contains("cannot read the image"), "{e}");
+    }
 }

@@ -20,6 +20,7 @@ pub mod measured;
 pub mod metrics;
 pub mod own_aircraft;
 pub mod px4_flight;
+pub mod recover;
 pub mod replay;
 pub mod report;
 pub mod rotation_experiment;

@@ -38,15 +38,23 @@ enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Flight controller: `loopback` (the emulator in process), `serial:PATH[@BAUD]`,
-        /// `udp:HOST:PORT`, `slcan:PATH[@BAUD]` (see docs/hil-protocol.md).
+        /// Flight controller: WHERE[,PROTOCOL]. WHERE: `loopback` (the emulator in
+        /// process), `serial:PATH[@BAUD]`, `udp:HOST:PORT`, `slcan:PATH[@BAUD]`,
+        /// `can:IFACE`, `canfd:IFACE` (SocketCAN), `tcp-listen:HOST:PORT`, or
+        /// `px4-sitl:DIR` (starts PX4 SITL from its build folder). PROTOCOL:
+        /// `native` (the default; docs/hil-protocol.md), `mavlink` (serial, udp,
+        /// tcp-listen) or `dronecan` (slcan, can).
         #[arg(long)]
         fc: Option<String>,
         /// Pace the simulation to the wall clock.
         #[arg(long)]
         realtime: bool,
-        /// Exit with status 3 when a pass criterion of the scenario fails.
+        /// Exit 0 even when a pass criterion of the scenario fails (without
+        /// it a failed verdict exits 3).
         #[arg(long)]
+        allow_fail: bool,
+        /// Accepted for old scripts: failing criteria exit 3 without it now.
+        #[arg(long, hide = true)]
         strict: bool,
         /// Print summary.json instead of the human summary.
         #[arg(long)]
@@ -215,6 +223,16 @@ enum Command {
     Replay {
         /// A telemetry.mcap written by `saa-sim run`.
         telemetry: PathBuf,
+    },
+    /// Rewrite the telemetry of a run killed hard (it ends inside a chunk and
+    /// lacks its index) into a complete, indexed MCAP: every whole chunk, at
+    /// most the last second of simulation time lost.
+    Recover {
+        /// The damaged telemetry.mcap.
+        telemetry: PathBuf,
+        /// The file to write [default: TELEMETRY with `.recovered.mcap`].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
@@ -520,7 +538,8 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             seed,
             fc,
             realtime,
-            strict,
+            allow_fail,
+            strict: _,
             json,
             frames_hz,
             frames_to,
@@ -598,7 +617,8 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             }
             Ok(if summary.interrupted {
                 ExitCode::from(130)
-            } else if strict && !summary.pass.passed {
+            } else if !summary.pass.passed && !allow_fail {
+                eprintln!("error: the verdict is FAIL: {} (--allow-fail exits 0)", summary.pass.failures.join("; "));
                 ExitCode::from(3)
             } else {
                 ExitCode::SUCCESS
@@ -659,6 +679,18 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             let report = sim_server::replay::replay(&log, &jsbsim::data::default_root()?)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(if report.bit_exact { ExitCode::SUCCESS } else { ExitCode::from(4) })
+        }
+        Command::Recover { telemetry, out } => {
+            let out = out.unwrap_or_else(|| sim_server::recover::default_output(&telemetry));
+            let r = sim_server::recover::recover(&telemetry, &out)?;
+            println!("recovered    {} messages, {:.1} s of simulation time", r.messages, r.span_s());
+            match &r.stopped {
+                Some(why) => println!("input        ends inside a record ({why}): what followed is lost"),
+                None if r.input_complete => println!("input        was complete"),
+                None => println!("input        ended between records"),
+            }
+            println!("wrote        {}", r.path.display());
+            Ok(ExitCode::SUCCESS)
         }
         Command::Serve { listen, data, root, token, token_file, workers, queue, suite_jobs, no_vision, fc } => {
             if let Some(spec) = &fc {

@@ -30,7 +30,7 @@ use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
 use hil_bridge::mav::{HilOptions, Mixer, MixerPreset};
 use hil_bridge::px4::Px4Launch;
-use hil_bridge::session::SessionConfig;
+use hil_bridge::session::{LinkMode, SessionConfig};
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
 use saa_types::{Geodetic, LocalFrame, SimTime};
@@ -379,7 +379,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     // Not part of the hash: the same run over another transport must hash the same.
     let mut link_meta = BTreeMap::new();
     link_meta.insert("flight_controller".into(), fc_spec.to_string());
-    link_meta.insert("mode".into(), (if lockstep { "lockstep" } else { "realtime" }).into());
+    // What was asked for; summary.json's link.mode says what the board did.
+    let asked = if lockstep { LinkMode::Lockstep } else { LinkMode::Unpaced.paced(opts.realtime) };
+    link_meta.insert("mode".into(), asked.name().into());
     log.metadata_unhashed("saa-hil.link", link_meta)?;
     let frame_request = opts.frames.clone().or_else(|| FrameRequest::from_scenario(scenario, &opts.out_dir));
     let vision_on = scenario.vision.enabled && !opts.no_vision;
@@ -720,7 +722,8 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     }
     let t_end_s = clock.time(tick.min(end_tick)).seconds();
     let reason = if aborted.is_some() { 2 } else { u8::from(interrupted) };
-    let link = controller.close(t_end_s, reason).await; // the emulator (if in process) ends
+    let mut link = controller.close(t_end_s, reason).await; // the emulator (if in process) ends
+    link.mode = link.mode.paced(opts.realtime);
     let emulator: Option<EmulatorReport> = match emulator_task {
         Some(task) => task.await.ok(),
         None => None,

@@ -47,6 +47,11 @@ pub struct SuiteTable {
     /// Scenario files or folders (their *.toml), relative to the suite file.
     #[serde(default)]
     pub scenarios: Vec<PathBuf>,
+    /// File names (`*` matches any run of characters) that a folder in
+    /// `scenarios` leaves out, e.g. `["px4-*.toml"]` for scenarios that need
+    /// a PX4 SITL.
+    #[serde(default)]
+    pub exclude: Vec<String>,
     /// Every scenario once per seed (default: each scenario's own seed).
     #[serde(default)]
     pub seeds: Vec<u64>,
@@ -177,6 +182,26 @@ fn scenarios_in(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
+/// `*` matches any run of characters; everything else matches itself.
+fn glob_match(pattern: &str, name: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if parts.len() == 1 {
+        return pattern == name;
+    }
+    if !name.starts_with(first) || name.len() < first.len() + last.len() || !name.ends_with(last) {
+        return false;
+    }
+    let mut rest = &name[first.len()..name.len() - last.len()];
+    for mid in &parts[1..parts.len() - 1] {
+        match rest.find(mid) {
+            Some(i) => rest = &rest[i + mid.len()..],
+            None => return false,
+        }
+    }
+    true
+}
+
 fn is_suite_text(text: &str) -> bool {
     text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("suite") || t.contains_key("encounters"))
 }
@@ -251,6 +276,9 @@ impl Suite {
             if let Some((field, m)) = e.distributions.check() {
                 return Err(located(&field, m));
             }
+            if let Some(m) = saa_types::names::file_name_error(&e.name) {
+                return Err(located("encounters.name", m));
+            }
             if e.count == 0 || e.count > 1_000_000 {
                 return Err(located("encounters.count", format!("must be 1…1000000, got {}", e.count)));
             }
@@ -262,6 +290,9 @@ impl Suite {
         }
         if file.suite.scenarios.is_empty() && file.encounters.is_none() {
             return Err(located("suite.scenarios", "a suite needs scenarios or an [encounters] set".into()));
+        }
+        if let Some(m) = file.suite.name.as_deref().and_then(saa_types::names::file_name_error) {
+            return Err(located("suite.name", m));
         }
         let name = file
             .suite
@@ -289,7 +320,11 @@ impl Suite {
         let mut bases: Vec<(PathBuf, String, Option<usize>)> = Vec::new();
         for p in &table.scenarios {
             let p = if p.is_absolute() || base.as_os_str().is_empty() { p.clone() } else { base.join(p) };
-            let files = if p.is_dir() { scenarios_in(&p)? } else { vec![p.clone()] };
+            let mut files = if p.is_dir() { scenarios_in(&p)? } else { vec![p.clone()] };
+            files.retain(|f| {
+                let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                !table.exclude.iter().any(|pattern| glob_match(pattern, &name))
+            });
             if files.is_empty() {
                 return Err(SuiteError::Invalid(format!("suite.scenarios: {} holds no scenario files", p.display())));
             }
@@ -847,6 +882,15 @@ pub fn human(report: &SuiteReport, records: &[RunRecord]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exclusion_globs_match_file_names() {
+        assert!(glob_match("px4-*.toml", "px4-head-on.toml"));
+        assert!(!glob_match("px4-*.toml", "head-on.toml"));
+        assert!(glob_match("*-on*", "head-on.toml") && glob_match("a.toml", "a.toml"));
+        assert!(!glob_match("a*b*c", "acb") && glob_match("a*b*c", "axbyc"));
+        assert!(!glob_match("ab*ba", "aba"), "the two ends may not overlap");
+    }
 
     #[test]
     fn shards_partition_the_runs() {

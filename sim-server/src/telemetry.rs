@@ -2,6 +2,11 @@
 //! Foxglove, the `mcap` CLI and the Python `mcap` package) with JSON messages,
 //! zstd-compressed chunks, and simulation time as the log time.
 //!
+//! A chunk closes after [`CHUNK_SPAN_NS`] of simulation time and goes to the
+//! file at once: a run killed hard (SIGKILL, the OOM killer, a power cut on
+//! the bench) loses at most the chunk in progress, and `saa-sim recover`
+//! rewrites what is left into a complete, indexed file.
+//!
 //! A SHA-256 over every message (topic, log time, payload) and the run
 //! metadata is the run's reproducibility fingerprint: same scenario and seed,
 //! same hash. Nothing wall-clock enters the file. Topics and fields are
@@ -23,8 +28,13 @@ pub struct TelemetryInfo {
     pub sha256: String,
 }
 
+/// Simulation time one chunk spans at most (1 s).
+pub const CHUNK_SPAN_NS: u64 = 1_000_000_000;
+
 pub struct Telemetry {
     writer: mcap::Writer<BufWriter<File>>,
+    /// Log time of the first message in the open chunk.
+    chunk_start_ns: Option<u64>,
     channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
     hasher: Sha256,
@@ -59,6 +69,7 @@ impl Telemetry {
         let writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
         Ok(Self {
             writer,
+            chunk_start_ns: None,
             channels: HashMap::new(),
             sequence: HashMap::new(),
             hasher: Sha256::new(),
@@ -136,6 +147,7 @@ impl Telemetry {
         let seq = self.sequence.entry(channel_id).or_insert(0);
         *seq += 1;
         let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
+        self.bound_chunk(log_time)?;
         self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
         self.messages += 1;
         if let Some(live) = &mut self.live {
@@ -153,10 +165,25 @@ impl Telemetry {
         *seq += 1;
         let log_time = t.nanos();
         let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
+        self.bound_chunk(log_time)?;
         self.writer.write_to_known_channel(&header, &bytes).map_err(mcap_err)?;
         self.messages += 1;
         if let Some(live) = &mut self.live {
             live.offer(topic, log_time, &bytes);
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk and hands it to the OS once it spans
+    /// [`CHUNK_SPAN_NS`] (before the message at `log_time_ns` goes in).
+    fn bound_chunk(&mut self, log_time_ns: u64) -> Result<()> {
+        match self.chunk_start_ns {
+            Some(start) if log_time_ns.saturating_sub(start) >= CHUNK_SPAN_NS => {
+                self.writer.flush().map_err(mcap_err)?;
+                self.chunk_start_ns = Some(log_time_ns);
+            }
+            Some(_) => {}
+            None => self.chunk_start_ns = Some(log_time_ns),
         }
         Ok(())
     }

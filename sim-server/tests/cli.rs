@@ -37,7 +37,8 @@ fn summary(dir: &Path) -> serde_json::Value {
 fn head_on_runs_end_to_end_and_writes_the_contract_fields() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
-    let o = run(&["run", "scenarios/head-on.toml", "--out", out.to_str().unwrap()]);
+    // Without vision (the tests' default) this ends in an NMAC: verdict FAIL.
+    let o = run(&["run", "scenarios/head-on.toml", "--allow-fail", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("head-on") && stdout.contains("NMAC") && stdout.contains("real time"), "{stdout}");
@@ -201,10 +202,16 @@ fn bad_aircraft_and_bad_controller_are_clean_errors() {
 }
 
 #[test]
-fn strict_mode_turns_failed_criteria_into_an_exit_status() {
+fn a_failed_verdict_exits_3_unless_allowed() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = run(&["run", "scenarios/head-on.toml", "--strict", "--out", tmp.path().to_str().unwrap()]);
+    // Without vision the head-on ends in an NMAC: `no_nmac` fails.
+    let o = run(&["run", "scenarios/head-on.toml", "--no-vision", "--out", tmp.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("verdict is FAIL") && stderr(&o).contains("--allow-fail"), "{}", stderr(&o));
+    assert!(tmp.path().join("summary.json").is_file(), "the summary is written all the same");
+    let o =
+        run(&["run", "scenarios/head-on.toml", "--no-vision", "--allow-fail", "--out", tmp.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
 #[test]
@@ -258,4 +265,92 @@ fn an_interrupted_run_still_writes_its_telemetry_and_summary() {
     assert!(t > 0.5 && t < 10.0, "stopped at {t} s");
     let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
     assert!(log.topic::<serde_json::Value>("/own/truth").count() > 60, "telemetry closed properly");
+}
+
+/// What the reference Python reader gets out of a telemetry file (`stream`:
+/// record by record up to the damage; `indexed`: through the summary).
+fn python_mcap_span(file: &Path, mode: &str) -> Option<serde_json::Value> {
+    let py = common::python()?;
+    let o = Command::new(py)
+        .arg(repo().join("tests/python/mcap_span.py"))
+        .arg(file)
+        .arg(mode)
+        .output()
+        .expect("python runs");
+    assert!(o.status.success(), "{}", stderr(&o));
+    Some(serde_json::from_slice(&o.stdout).unwrap())
+}
+
+fn span_s(v: &serde_json::Value) -> f64 {
+    (v["last_ns"].as_u64().unwrap_or(0) - v["first_ns"].as_u64().unwrap_or(0)) as f64 * 1e-9
+}
+
+#[test]
+fn a_paced_run_killed_hard_keeps_its_telemetry_and_recover_makes_it_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let mut child = saa_sim()
+        .args(["run", "scenarios/head-on.toml", "--realtime", "--no-vision", "--out", out.to_str().unwrap()])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let file = out.join("telemetry.mcap");
+    for _ in 0..1200 {
+        if file.exists() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(file.exists(), "the run made no telemetry file");
+    std::thread::sleep(std::time::Duration::from_secs(10));
+    child.kill().unwrap(); // SIGKILL: no handler runs, nothing is closed
+    child.wait().unwrap();
+
+    // Our reader refuses the file as it is (no summary), as indexed readers do.
+    assert!(sim_server::telemetry::read_log(&file).is_err());
+    if let Some(v) = python_mcap_span(&file, "stream") {
+        assert!(v["error"].is_string(), "a killed run's file ends inside a record: {v}");
+        assert!(span_s(&v) >= 8.0, "the Python reader salvages under 8 s: {v}");
+    }
+    let o = run(&["recover", file.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("ends inside a record"), "{stdout}");
+    let fixed = out.join("telemetry.recovered.mcap");
+    let log = sim_server::telemetry::read_log(&fixed).unwrap();
+    assert_eq!(log.metadata["scenario_name"], "head-on");
+    let truths = log.topic::<serde_json::Value>("/own/truth").count();
+    assert!(truths >= 8 * 120, "{truths} truth records at 120 Hz kept");
+    if let Some(v) = python_mcap_span(&fixed, "indexed") {
+        assert!(v["error"].is_null(), "{v}");
+        assert!(span_s(&v) >= 8.0, "{v}");
+        assert_eq!(v["messages"].as_u64().unwrap() as usize, log.messages.len());
+    }
+}
+
+#[test]
+fn the_fc_help_and_a_wrong_spec_list_every_form() {
+    let o = run(&["run", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    for form in [
+        "serial:PATH",
+        "udp:HOST:PORT",
+        "slcan:PATH",
+        "can:IFACE",
+        "canfd:IFACE",
+        "tcp-listen:",
+        "px4-sitl:DIR",
+        "mavlink",
+        "dronecan",
+        "--allow-fail",
+    ] {
+        assert!(help.contains(form), "run --help lacks {form}:\n{help}");
+    }
+    let o = run(&["run", "scenarios/head-on.toml", "--fc", "usb:/dev/x"]);
+    assert_eq!(o.status.code(), Some(1));
+    for form in ["px4-sitl:DIR", ",mavlink", ",dronecan", "canfd:IFACE"] {
+        assert!(stderr(&o).contains(form), "{}", stderr(&o));
+    }
 }

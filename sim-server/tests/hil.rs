@@ -93,7 +93,9 @@ fn twenty_percent_loss_and_50_ms_jitter_still_complete_with_the_counts() {
         "[flight_controller]\nrate_hz = 40\nretry_ms = 120\ntimeout_ms = 2000\n[flight_controller.faults]\ndrop = 0.2\njitter_ms = 50.0\ncorrupt = 0.02\n",
     );
     let out = tmp.path().join("o");
-    let o = sim(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    // A 2 s time-out may fire on this link (a failsafe spell fails the
+    // verdict): the run completing with honest counts is what is tested.
+    let o = sim(&["run", s.to_str().unwrap(), "--allow-fail", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sm = summary(&out);
     let c = &sm["link"]["counters"];

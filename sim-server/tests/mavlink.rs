@@ -138,3 +138,26 @@ fn no_autopilot_heartbeat_is_a_clear_error() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("no HEARTBEAT"), "{err}");
 }
+
+#[test]
+fn a_board_that_only_sends_heartbeats_is_not_called_lockstep_or_realtime() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario(tmp.path());
+    let mut child = fc(&py, &["udp", "--heartbeat-only"]);
+    let (addr, out) = first_line(&mut child);
+    let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", s.to_str().unwrap(), "--fc", &format!("udp:{addr},mavlink"), "--out"])
+        .arg(tmp.path().join("o"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    let r = report(child, out);
+    assert_eq!(r["answered"], 0, "{r}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("o/summary.json")).unwrap()).unwrap();
+    // Unpaced and never answered in lockstep: neither lockstep nor realtime.
+    assert_eq!(summary["link"]["mode"], "unpaced", "{}", summary["link"]);
+    assert_eq!(summary["pass"]["passed"], false, "a silent board fails the verdict: {err}");
+    assert!(matches!(o.status.code(), Some(3 | 5)), "{:?}: {err}", o.status.code());
+}

@@ -6,7 +6,8 @@ flying wings level, holding the first pressure altitude and airspeed it sees,
 from the HIL sensors alone, in PX4's fixed-wing output order (0 roll, 1 pitch
 (+ nose up), 2 yaw, 3 throttle). It checks every field it decodes.
 
-usage: mavlink_fc.py udp | pty | tcp HOST:PORT
+usage: mavlink_fc.py udp | pty | tcp HOST:PORT [--heartbeat-only]
+(--heartbeat-only: a board that sends HEARTBEATs and never answers)
 First line out: "udp ADDR" or "pty PATH" (where saa-sim should connect) or
 "tcp ADDR" (connected to saa-sim's PX4-SITL-style TCP server); last line: a
 JSON report.
@@ -150,6 +151,8 @@ def main(kind):
             else:
                 throttle = 0.6
             controls = [roll_ctl, pitch_ctl, 0.0, throttle] + [0.0] * 12
+            if "--heartbeat-only" in sys.argv:
+                continue
             conn.mav.hil_actuator_controls_send(msg.time_usec, controls, mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 1)
             report["answered"] += 1
     report["receive_errors"] = conn.mav.total_receive_errors

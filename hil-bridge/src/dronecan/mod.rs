@@ -530,7 +530,11 @@ impl DroneCanSession {
         let (rtt_median_us, rtt_p99_us, rtt_max_us) = crate::session::rtt_percentiles(&self.rtts_us);
         LinkReport {
             spec: format!("{},dronecan", self.port.name()),
-            mode: if self.session.lockstep { "lockstep" } else { "realtime" },
+            mode: if self.session.lockstep {
+                crate::session::LinkMode::Lockstep
+            } else {
+                crate::session::LinkMode::Unpaced
+            },
             counters: crate::link::LinkCounters {
                 tx_packets: self.port.tx_frames.load(Relaxed),
                 tx_units: self.port.tx_frames.load(Relaxed),

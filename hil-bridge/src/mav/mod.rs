@@ -760,7 +760,13 @@ impl MavSession {
         let (rtt_median_us, rtt_p99_us, rtt_max_us) = crate::session::rtt_percentiles(&self.rtts_us);
         LinkReport {
             spec: self.link.name().to_owned(),
-            mode: if self.cfg.lockstep && self.lockstep_seen { "lockstep" } else { "realtime" },
+            // Lockstep only when the board took part: a board that never sent
+            // a lockstep HIL_ACTUATOR_CONTROLS was not waited for.
+            mode: if self.cfg.lockstep && self.lockstep_seen {
+                crate::session::LinkMode::Lockstep
+            } else {
+                crate::session::LinkMode::Unpaced
+            },
             counters: crate::link::LinkCounters {
                 tx_packets: c.tx_frames,
                 tx_units: c.tx_frames,

@@ -688,8 +688,8 @@ impl Scenario {
         let finite = |field: &str, v: f64| {
             if v.is_finite() { Ok(()) } else { bad(field, format!("must be a finite number, got {v}")) }
         };
-        if self.name.trim().is_empty() {
-            return bad("name", "must not be empty".into());
+        if let Some(m) = saa_types::names::file_name_error(&self.name) {
+            return bad("name", m);
         }
         positive("duration_s", self.duration_s)?;
         if self.duration_s > 24.0 * 3600.0 {
@@ -763,8 +763,15 @@ impl Scenario {
             let field = if field.is_empty() { table.to_owned() } else { format!("{table}.{field}") };
             Err((field, message.to_owned()))
         };
-        if let Err(m) = self.camera.cameras() {
-            return prefixed("camera", m);
+        match self.camera.cameras() {
+            Err(m) => return prefixed("camera", m),
+            Ok(cameras) => {
+                for (i, c) in cameras.iter().enumerate() {
+                    if let Some(m) = saa_types::names::file_name_error(&c.name) {
+                        return bad(&format!("camera.custom[{i}].name"), m);
+                    }
+                }
+            }
         }
         if let Err(m) = self.scene.validate() {
             return prefixed("scene", m);
@@ -1017,6 +1024,14 @@ relative_track_deg = 180
             ScenarioError::Invalid { line, field, message, .. } => (line, field, message),
             other => panic!("{other}"),
         }
+    }
+
+    #[test]
+    fn a_name_that_leaves_the_out_folder_is_refused() {
+        let text = GOOD.replacen("name = \"t\"", "name = \"../../escape\"", 1);
+        let (_, field, message) = err(&text);
+        assert_eq!(field.as_deref(), Some("name"), "{message}");
+        assert!(message.contains("not allowed"), "{message}");
     }
 
     #[test]

@@ -504,17 +504,16 @@ async fn result_file(st: &AppState, id: &str, run_file: &str, suite_file: &str) 
         JobKind::Run => run_file,
         JobKind::Suite => suite_file,
     };
-    let path = dir.join(name);
     if !info.state.is_final() {
         return Err(ApiError::new(
             StatusCode::CONFLICT,
             format!("job {id} is {}: {name} is written when it ends", info.state.name()),
         ));
     }
-    if !path.is_file() {
+    let Some(path) = resolve_inside(&dir, std::path::Path::new(name)) else {
         let why = info.message.as_deref().unwrap_or("not written");
         return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job {id} has no {name} ({why})")));
-    }
+    };
     send_file(path).await
 }
 
@@ -589,11 +588,17 @@ async fn file(State(st): State<AppState>, Path((id, rel)): Path<(String, String)
     if !rel.components().all(|c| matches!(c, Component::Normal(_))) {
         return Err(ApiError::bad_request("a file path inside the job, without `..`"));
     }
-    let path = dir.join(&rel);
-    if !path.is_file() {
-        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job {id} has no file {}", rel.display())));
-    }
+    let path = resolve_inside(&dir, &rel)
+        .ok_or_else(|| ApiError::new(StatusCode::NOT_FOUND, format!("job {id} has no file {}", rel.display())))?;
     send_file(path).await
+}
+
+/// `dir/rel` as a regular file whose real path (links followed) is inside
+/// `dir`: a link in a job folder to anything outside it is not served.
+fn resolve_inside(dir: &std::path::Path, rel: &std::path::Path) -> Option<PathBuf> {
+    let root = dir.canonicalize().ok()?;
+    let real = dir.join(rel).canonicalize().ok()?;
+    (real.starts_with(&root) && real.is_file()).then_some(real)
 }
 
 #[cfg(test)]
@@ -622,6 +627,26 @@ mod tests {
             let security = &paths[path][method]["security"];
             let open = security.as_array().is_some_and(|a| a.is_empty());
             assert_eq!(open, path == "/health", "{method} {path}: security {security}");
+        }
+    }
+
+    #[test]
+    fn files_are_served_only_from_inside_the_job_folder() {
+        let tmp = tempdir().join("resolve");
+        let _ = std::fs::remove_dir_all(&tmp);
+        let job = tmp.join("jobs/a");
+        std::fs::create_dir_all(job.join("frames")).unwrap();
+        std::fs::write(job.join("summary.json"), "{}").unwrap();
+        std::fs::write(tmp.join("secret"), "x").unwrap();
+        std::os::unix::fs::symlink("/etc/passwd", job.join("passwd")).unwrap();
+        std::os::unix::fs::symlink("../../secret", job.join("frames/up")).unwrap();
+        std::os::unix::fs::symlink("../summary.json", job.join("frames/s.json")).unwrap();
+        std::os::unix::fs::symlink("/etc", job.join("etc")).unwrap();
+        let p = std::path::Path::new;
+        assert!(resolve_inside(&job, p("summary.json")).is_some());
+        assert!(resolve_inside(&job, p("frames/s.json")).is_some(), "a link inside the job is fine");
+        for outside in ["passwd", "frames/up", "etc/passwd", "frames", "missing"] {
+            assert_eq!(resolve_inside(&job, p(outside)), None, "{outside}");
         }
     }
 

@@ -189,6 +189,26 @@ pub struct Manager {
     capacity: usize,
     workers: usize,
     handles: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    /// DATA/serve.lock, locked while this manager lives: a second server on
+    /// the same folder would take the first's running jobs for abandoned.
+    _data_lock: std::fs::File,
+}
+
+/// An exclusive lock on DATA/serve.lock (released by the OS when the process
+/// ends, however it ends).
+fn lock_data_dir(data_dir: &Path) -> Result<std::fs::File> {
+    let path = data_dir.join("serve.lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|source| ServeError::Io { path: path.clone(), source })?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(ServeError::DataInUse(data_dir.to_owned())),
+        Err(std::fs::TryLockError::Error(source)) => Err(ServeError::Io { path, source }),
+    }
 }
 
 #[allow(clippy::disallowed_methods)] // the server's bookkeeping, never a run's results
@@ -215,6 +235,7 @@ impl Manager {
     pub fn start(data_dir: &Path, workers: usize, capacity: usize) -> Result<Arc<Self>> {
         let jobs_dir = data_dir.join("jobs");
         std::fs::create_dir_all(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
+        let data_lock = lock_data_dir(data_dir)?;
         let mut inner = Inner { next_id: 1, ..Inner::default() };
         let entries =
             std::fs::read_dir(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
@@ -246,6 +267,7 @@ impl Manager {
             capacity,
             workers: workers.max(1),
             handles: Mutex::new(Vec::new()),
+            _data_lock: data_lock,
         });
         let mut handles = Vec::new();
         for k in 0..manager.workers {
@@ -610,5 +632,26 @@ fn execute(
                 Err(e) => Outcome::error(e.to_string()),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_server_on_the_same_data_folder_is_refused() {
+        let dir = std::env::temp_dir().join(format!("saa-serve-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let first = lock_data_dir(&{
+            std::fs::create_dir_all(&dir).unwrap();
+            dir.clone()
+        })
+        .unwrap();
+        let second = lock_data_dir(&dir);
+        assert!(matches!(second, Err(ServeError::DataInUse(ref p)) if p == &dir), "{second:?}");
+        drop(first);
+        assert!(lock_data_dir(&dir).is_ok(), "the lock goes with its holder");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -23,6 +23,10 @@ pub enum ServeError {
     Bind { addr: SocketAddr, source: std::io::Error },
     #[error("the access token must be at least 16 characters (got {0})")]
     WeakToken(usize),
+    #[error(
+        "{0}: another `saa-sim serve` uses this data folder (it holds serve.lock); give each server its own --data"
+    )]
+    DataInUse(PathBuf),
 }
 
 pub type Result<T> = std::result::Result<T, ServeError>;
