@@ -129,7 +129,8 @@ enum Command {
         #[command(subcommand)]
         command: VisionCommand,
     },
-    /// Render every camera of the scenario's rig at one instant of the closed loop:
+    /// Render every camera of the scenario's rig at one instant of the closed loop
+    /// (flown as `run` flies it, vision and avoidance included, up to T):
     /// FILE.png and FILE.json (ground truth), or FILE-<camera>.png/json for a rig.
     Render {
         scenario: PathBuf,
@@ -142,6 +143,11 @@ enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// Fly the loop to T without the vision chain (much faster; but then
+        /// nothing is detected or avoided, so once `run` would have avoided,
+        /// the camera is not where `run` has it). Also SAA_SIM_NO_VISION=true.
+        #[arg(long, env = "SAA_SIM_NO_VISION")]
+        no_vision: bool,
     },
     /// Reproduce an experiment of the thesis.
     Experiment {
@@ -354,7 +360,7 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Render { scenario, time, out, seed } => {
+        Command::Render { scenario, time, out, seed, no_vision } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
             let mut parsed = Scenario::parse(&text, &scenario)?;
@@ -368,7 +374,8 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 out_dir: scratch.clone(),
                 seed,
                 frames: Some(FrameRequest { schedule: FrameSchedule::At { t_s: time }, sink: FrameSink::Single(out) }),
-                no_vision: true,
+                // The same loop as `run` (vision, decision, avoidance) unless told otherwise.
+                no_vision,
                 ..RunOptions::default()
             };
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

@@ -116,3 +116,50 @@ fn bad_camera_and_scene_settings_name_the_file_line_and_field() {
         assert!(err.contains("bad.toml:") && err.contains(field), "{field}: {err}");
     }
 }
+
+/// `render --time T` flies the loop as `run` does (vision and avoidance): its
+/// camera is where the run's aircraft is at T, after the avoidance began.
+#[test]
+fn render_flies_the_same_loop_as_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t_s = 30.0; // the head-on avoids from ~24 s
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
+    let scenario = tmp.path().join("h.toml");
+    std::fs::write(&scenario, text.replace("duration_s = 60.0", "duration_s = 31.0")).unwrap();
+    let vision = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+            .args(args)
+            .env_remove("SAA_SIM_NO_VISION")
+            .current_dir(repo())
+            .output()
+            .unwrap();
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let run_out = tmp.path().join("run");
+    vision(&["run", scenario.to_str().unwrap(), "--out", run_out.to_str().unwrap()]);
+    let s = json(&run_out.join("summary.json"));
+    assert!(s["avoidance_start_t_s"].as_f64().is_some_and(|t| t < t_s), "{}", s["avoidance_start_t_s"]);
+    let log = sim_server::telemetry::read_log(&run_out.join("telemetry.mcap")).unwrap();
+    let at_t = log
+        .topic::<serde_json::Value>("/own/truth")
+        .map(Result::unwrap)
+        .find(|(ns, _)| *ns == (t_s * 1e9) as u64)
+        .expect("a truth sample at T")
+        .1;
+    let run_pos: Vec<f64> = at_t["pos_ned_m"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let front_at = |dir: &str, extra: &[&str]| {
+        let out = tmp.path().join(dir).join("f.png");
+        std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+        let mut args = vec!["render", scenario.to_str().unwrap(), "--time", "30", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        vision(&args);
+        let truth = json(&out.with_file_name("f-front.json"));
+        let p: Vec<f64> =
+            truth["pose"]["position_ned_m"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        (0..3).map(|k| (p[k] - run_pos[k]).powi(2)).sum::<f64>().sqrt()
+    };
+    let same_loop_m = front_at("render", &[]);
+    assert!(same_loop_m < 1.0, "render's camera {same_loop_m:.2} m from run's aircraft at T");
+    let no_vision_m = front_at("render-nv", &["--no-vision"]);
+    assert!(no_vision_m > 20.0, "without vision nothing is avoided: {no_vision_m:.1} m off");
+}
