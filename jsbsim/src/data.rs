@@ -33,6 +33,21 @@ pub fn default_root() -> Result<PathBuf> {
     Ok(dest)
 }
 
+/// The aircraft models under `root` (folders `aircraft/<m>/` holding `<m>.xml`), sorted.
+pub fn aircraft_models(root: &Path) -> Vec<String> {
+    let mut models: Vec<String> = fs::read_dir(root.join("aircraft"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            e.path().join(format!("{name}.xml")).is_file().then_some(name)
+        })
+        .collect();
+    models.sort();
+    models
+}
+
 fn cache_base() -> PathBuf {
     if let Some(dir) = std::env::var_os("XDG_CACHE_HOME").filter(|d| !d.is_empty()) {
         return PathBuf::from(dir);

@@ -102,7 +102,8 @@ impl Fdm {
             return Err(fail("a model name is a directory name under aircraft/".into()));
         }
         if !self.root.join("aircraft").join(model).join(format!("{model}.xml")).is_file() {
-            return Err(fail(format!("there is no aircraft/{model}/{model}.xml")));
+            let models = crate::data::aircraft_models(&self.root).join(", ");
+            return Err(fail(format!("there is no aircraft/{model}/{model}.xml (the models there: {models})")));
         }
         let c_model = cstring(model)?;
         let mut err = std::ptr::null_mut();

@@ -220,8 +220,10 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Parse and validate scenario files without running them.
+    /// Parse and validate scenario and suite files (or folders of them) without
+    /// running them; the aircraft model must be there.
     Check {
+        /// Scenario files, suite files, or folders of them (their *.toml).
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
@@ -352,9 +354,65 @@ fn main() -> ExitCode {
     match real_main(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::from(1)
         }
+    }
+}
+
+/// An error and its causes on one line, each cause once: our errors print
+/// their source in their own message already (`path: os error`), so the
+/// plain `{:#}` chain would say it twice.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text = format!("{text}: {c}");
+        }
+    }
+    text
+}
+
+/// A file as it is, or a folder's `*.toml` files (sorted; not its subfolders).
+fn check_files(path: &std::path::Path) -> Result<Vec<PathBuf>> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_owned()]);
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .with_context(|| format!("cannot read {}", path.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        anyhow::bail!("{}: a folder without *.toml files", path.display());
+    }
+    Ok(files)
+}
+
+/// One scenario (its aircraft among `models`) or one suite (and every run it makes).
+fn check_file(path: &std::path::Path, models: &[String]) -> Result<String> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if sim_server::suite::is_suite_text(&text) {
+        let suite = sim_server::suite::Suite::load(path, &sim_server::suite::SuiteOptions::default())?;
+        return Ok(format!("suite {}, {} runs", suite.name, suite.runs.len()));
+    }
+    let s = Scenario::parse(&text, path)?;
+    if !models.contains(&s.own.model) {
+        let m = format!("no aircraft model `{}` (the models: {})", s.own.model, models.join(", "));
+        return Err(Scenario::error_at(&text, path, "own.model", m).into());
+    }
+    Ok(s.name)
+}
+
+/// Where a suite's results went: the summary, the report a user opens, JUnit.
+fn print_suite_files(out_dir: &std::path::Path, junit: Option<&std::path::Path>) {
+    println!("wrote        {}", out_dir.join("suite.json").display());
+    println!("report       {}", out_dir.join("index.html").display());
+    if let Some(j) = junit {
+        println!("junit        {}", j.display());
     }
 }
 
@@ -443,7 +501,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&outcome.report)?);
             } else {
                 print!("{}", suite::human(&outcome.report, &outcome.records));
-                println!("wrote        {}", opts.out_dir.join("suite.json").display());
+                print_suite_files(&opts.out_dir, opts.junit.as_deref());
             }
             let m = &outcome.report.metrics;
             Ok(if outcome.report.interrupted {
@@ -460,7 +518,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&outcome.report)?);
             } else {
                 print!("{}", sim_server::suite::human(&outcome.report, &outcome.records));
-                println!("wrote        {}", out.join("suite.json").display());
+                print_suite_files(&out, junit.as_deref());
             }
             if !outcome.report.complete {
                 eprintln!(
@@ -617,6 +675,10 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             } else {
                 println!("{}", summary.human());
                 println!("summary      {}", opts.out_dir.join("summary.json").display());
+                let report = opts.out_dir.join("report.html");
+                if report.is_file() {
+                    println!("report       {}", report.display());
+                }
             }
             if let Some(why) = &summary.aborted {
                 eprintln!("error: the run was aborted: {why} (telemetry kept up to then)");
@@ -669,13 +731,17 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { scenarios } => {
+            let root = jsbsim::data::default_root()?;
+            let models = jsbsim::data::aircraft_models(&root);
             let mut bad = 0;
             for path in &scenarios {
-                match Scenario::load(path) {
-                    Ok(s) => println!("ok  {} ({})", path.display(), s.name),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        bad += 1;
+                for file in check_files(path)? {
+                    match check_file(&file, &models) {
+                        Ok(what) => println!("ok  {} ({what})", file.display()),
+                        Err(e) => {
+                            eprintln!("error: {}", error_text(&e));
+                            bad += 1;
+                        }
                     }
                 }
             }

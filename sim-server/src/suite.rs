@@ -202,7 +202,7 @@ fn glob_match(pattern: &str, name: &str) -> bool {
     true
 }
 
-fn is_suite_text(text: &str) -> bool {
+pub fn is_suite_text(text: &str) -> bool {
     text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("suite") || t.contains_key("encounters"))
 }
 

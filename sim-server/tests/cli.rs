@@ -42,6 +42,7 @@ fn head_on_runs_end_to_end_and_writes_the_contract_fields() {
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("head-on") && stdout.contains("NMAC") && stdout.contains("real time"), "{stdout}");
+    assert!(stdout.contains(&format!("report       {}", out.join("report.html").display())), "{stdout}");
     assert!(
         !stdout.contains("JSBSim Flight Dynamics Model") && !stderr(&o).contains("JSBSim Flight Dynamics Model"),
         "JSBSim banner leaked"
@@ -158,6 +159,14 @@ fn malformed_scenarios_fail_with_file_line_and_field() {
             "estimator.attitude.camera_sigma_deg",
         ),
         ("avoid-key.toml", format!("{base}[avoidance]\nalert_s = 20\n"), ":6:", "avoidance.alert_s"),
+        ("dup-key.toml", format!("{base}airspeed_mps = 31\n"), ":5:", "own.airspeed_mps` is given twice"),
+        (
+            "dup-top.toml",
+            base.replace("duration_s = 5", "duration_s = 5\nduration_s = 6"),
+            ":3:",
+            "`duration_s` is given twice",
+        ),
+        ("dup-table.toml", format!("{base}[own]\n"), ":5:", "`own` is given twice"),
         ("trim.toml", base.replace("30", "8"), ":4:", "own.airspeed_mps`: cannot trim"),
         // Half a geodetic position, named by its field.
         (
@@ -353,4 +362,41 @@ fn the_fc_help_and_a_wrong_spec_list_every_form() {
     for form in ["px4-sitl:DIR", ",mavlink", ",dronecan", "canfd:IFACE"] {
         assert!(stderr(&o).contains(form), "{}", stderr(&o));
     }
+}
+
+#[test]
+fn check_takes_folders_and_suites_and_knows_the_aircraft() {
+    let o = run(&["check", "scenarios", "suites/ci.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("scenarios/head-on.toml (head-on)") && out.contains("suite ci,"), "{out}");
+    let tmp = tempfile::tempdir().unwrap();
+    let path = write(tmp.path(), "plane.toml", "name = \"x\"\nduration_s = 5\n[own]\nmodel = \"no_such_plane\"\n");
+    let o = run(&["check", path.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("plane.toml:4:") && err.contains("no_such_plane") && err.contains("saa_uav, "), "{err}");
+    // The run says the same, with the models too.
+    let o = run(&["run", path.to_str().unwrap(), "--out", tmp.path().join("o").to_str().unwrap()]);
+    assert!(stderr(&o).contains("the models there:") && stderr(&o).contains("c172p"), "{}", stderr(&o));
+}
+
+#[test]
+fn an_error_says_its_cause_once() {
+    let o = run(&["recover", "/nonexistent/telemetry.mcap"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(stderr(&o).matches("No such file").count(), 1, "{}", stderr(&o));
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "serve",
+        "--listen",
+        &taken.local_addr().unwrap().to_string(),
+        "--data",
+        tmp.path().to_str().unwrap(),
+        "--token",
+        "0123456789abcdef0",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(stderr(&o).matches("in use").count(), 1, "{}", stderr(&o));
 }

@@ -68,6 +68,9 @@ fn the_ci_suite_passes_every_shipped_scenario_with_avoidance_on_and_writes_junit
         junit.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
+    for printed in [out.join("index.html"), junit.clone()] {
+        assert!(text(&o).contains(&printed.display().to_string()), "the summary names {}", printed.display());
+    }
     let shipped = std::fs::read_dir(repo().join("scenarios"))
         .unwrap()
         .map(|e| e.unwrap().path())

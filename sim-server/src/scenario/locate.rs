@@ -21,6 +21,20 @@ pub(super) fn from_toml_error(text: &str, path: &Path, err: &toml::de::Error) ->
         // The span covers the table that lacks the field: name the table too.
         let table = path_at(text, span.start).filter(|_| span.start > 0);
         Some(table.map_or(missing.clone(), |t| format!("{t}.{missing}")))
+    } else if message.starts_with("duplicate key") {
+        // toml names no key: the span starts at the second one.
+        let key = key_at(text, span.start);
+        let full = match table_above(text, span.start) {
+            Some(t) if t != key => format!("{t}.{key}"),
+            _ => key,
+        };
+        return ScenarioError::Invalid {
+            path: path.to_owned(),
+            line,
+            column,
+            field: Some(full.clone()),
+            message: format!("`{full}` is given twice (TOML allows a key once per table)"),
+        };
     } else if let Some(name) = unknown_field_name(&message) {
         // Name the unknown field by its full path when we can find it.
         Some(path_at(text, span.start).unwrap_or(name))
@@ -34,6 +48,22 @@ pub(crate) fn from_field(text: &str, path: &Path, field: &str, message: String) 
     let span = span_of(text, field).unwrap_or(0..0);
     let (line, column) = line_col(text, span.start);
     ScenarioError::Invalid { path: path.to_owned(), line, column, field: Some(field.to_owned()), message }
+}
+
+/// The key (or `[table]` name) written at byte `start`.
+fn key_at(text: &str, start: usize) -> String {
+    let line = text.get(start..).and_then(|r| r.lines().next()).unwrap_or("");
+    let line = line.trim().trim_start_matches('[').trim_end_matches(']');
+    line.split('=').next().unwrap_or("").trim().trim_matches('"').to_owned()
+}
+
+/// The `[table]` header last opened before byte `start`, if any.
+fn table_above(text: &str, start: usize) -> Option<String> {
+    let before = text.get(..start)?;
+    // Up to the start of the line holding `start`: its own line is not above it.
+    let before = &before[..before.rfind('\n').map_or(0, |i| i + 1)];
+    let header = before.lines().rev().map(str::trim).find(|l| l.starts_with('['))?;
+    Some(header.trim_start_matches('[').split(']').next()?.trim().to_owned())
 }
 
 fn unknown_field_name(message: &str) -> Option<String> {
