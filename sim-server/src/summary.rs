@@ -149,11 +149,19 @@ impl Summary {
             opt_m(self.min_separation_horizontal_m),
             opt_s(self.min_separation_horizontal_t_s)
         );
-        s += &format!(
-            "min vert.    {}  {}\n",
-            opt_m(self.min_separation_vertical_m),
-            opt_s(self.min_separation_vertical_t_s)
-        );
+        // The least vertical separation is often the start (a co-altitude
+        // encounter); what matters is the height apart at the closest pass.
+        let at_cpa = self
+            .intruders
+            .iter()
+            .filter(|i| i.vertical_at_min_horizontal_m.is_finite())
+            .min_by(|a, b| a.min_horizontal.value_m.total_cmp(&b.min_horizontal.value_m));
+        if let Some(i) = at_cpa {
+            s += &format!(
+                "vert. there  {:.1} m  (at the least horizontal separation)\n",
+                i.vertical_at_min_horizontal_m
+            );
+        }
         s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
         if let Some(l) = &self.launch {
             s += &format!(

@@ -37,7 +37,12 @@ pub(super) fn from_toml_error(text: &str, path: &Path, err: &toml::de::Error) ->
         };
     } else if let Some(name) = unknown_field_name(&message) {
         // Name the unknown field by its full path when we can find it.
-        Some(path_at(text, span.start).unwrap_or(name))
+        let field = Some(path_at(text, span.start).unwrap_or(name.clone()));
+        let message = match closest(&name, &expected_fields(&message)) {
+            Some(guess) => format!("{message} (did you mean `{guess}`?)"),
+            None => message,
+        };
+        return ScenarioError::Invalid { path: path.to_owned(), line, column, field, message };
     } else {
         path_at(text, span.start)
     };
@@ -69,6 +74,35 @@ fn table_above(text: &str, start: usize) -> Option<String> {
 fn unknown_field_name(message: &str) -> Option<String> {
     let rest = message.strip_prefix("unknown field `")?;
     Some(rest[..rest.find('`')?].to_owned())
+}
+
+/// The field names serde lists after "expected one of" (or "expected").
+fn expected_fields(message: &str) -> Vec<String> {
+    let Some((_, list)) = message.split_once("expected") else { return Vec::new() };
+    list.split('`').skip(1).step_by(2).map(str::to_owned).collect()
+}
+
+/// The candidate a typo most likely meant: within a third of its length in
+/// edits (at least one), else none.
+fn closest(name: &str, candidates: &[String]) -> Option<String> {
+    let limit = (name.chars().count() / 3).max(1);
+    candidates.iter().map(|c| (edit_distance(name, c), c)).filter(|(d, _)| *d <= limit).min().map(|(_, c)| c.clone())
+}
+
+/// Levenshtein distance over characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let next = (row[j + 1] + 1).min(row[j] + 1).min(diag + usize::from(ca != *cb));
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
 }
 
 fn missing_field_name(message: &str) -> Option<String> {
@@ -196,6 +230,17 @@ fn walk(table: &dyn toml_edit::TableLike, offset: usize, path: &mut String) -> b
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_typo_gets_the_nearest_field_and_a_stranger_gets_none() {
+        let m = "unknown field `airspeed_mpss`, expected one of `model`, `alt_m`, `airspeed_mps`, `trim`";
+        let expected = expected_fields(m);
+        assert_eq!(expected, ["model", "alt_m", "airspeed_mps", "trim"]);
+        assert_eq!(closest("airspeed_mpss", &expected).as_deref(), Some("airspeed_mps"));
+        assert_eq!(closest("altm", &expected).as_deref(), Some("alt_m"));
+        assert_eq!(closest("wingspan", &expected), None);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+    }
 
     #[test]
     fn spans_of_nested_fields() {
