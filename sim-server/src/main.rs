@@ -189,6 +189,15 @@ enum Command {
         /// Print suite.json instead of the human summary.
         #[arg(long)]
         json: bool,
+        /// Print the run ids (after --filter and --shard) and run nothing.
+        #[arg(long)]
+        list: bool,
+        /// Only the runs whose id matches this glob (`*` any characters), e.g. `*head-on*`.
+        #[arg(long)]
+        filter: Option<String>,
+        /// Start no run after the first failure (the running ones finish); exit 3.
+        #[arg(long)]
+        fail_fast: bool,
     },
     /// Merge shard folders of one suite into one report (same totals as an unsharded run).
     Merge {
@@ -345,7 +354,13 @@ fn init_logging(filter: Option<&str>) {
         .map(tracing_subscriber::EnvFilter::new)
         .or_else(|| tracing_subscriber::EnvFilter::try_from_default_env().ok())
         .unwrap_or_else(|| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(true).init();
+    // Colours only on a terminal: CI logs and files get plain text.
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_target(true)
+        .init();
 }
 
 fn main() -> ExitCode {
@@ -460,7 +475,21 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             sim_server::detect::detect_files(&images, &intrinsics, &mut out)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Suite { path, jobs, shard, junit, out, fidelity, avoidance, count, keep_telemetry, json } => {
+        Command::Suite {
+            path,
+            jobs,
+            shard,
+            junit,
+            out,
+            fidelity,
+            avoidance,
+            count,
+            keep_telemetry,
+            json,
+            list,
+            filter,
+            fail_fast,
+        } => {
             use sim_server::suite::{self, Suite, SuiteOptions};
             let shard = shard.as_deref().map(suite::parse_shard).transpose().map_err(anyhow::Error::msg)?;
             let avoidance = match avoidance.as_deref() {
@@ -489,9 +518,25 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 keep_telemetry,
                 progress: std::io::stderr().is_terminal() && !json,
                 stop: Some(stop),
+                fail_fast,
                 ..SuiteOptions::default()
             };
-            let loaded = Suite::load(&path, &opts)?;
+            let mut loaded = Suite::load(&path, &opts)?;
+            if let Some(glob) = &filter {
+                loaded.runs.retain(|r| suite::glob_match(glob, &r.id));
+                if loaded.runs.is_empty() {
+                    anyhow::bail!(
+                        "--filter {glob}: no run id matches (saa-sim suite {} --list shows them)",
+                        path.display()
+                    );
+                }
+            }
+            if list {
+                for r in loaded.shard(opts.shard) {
+                    println!("{}", r.id);
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
             opts.out_dir = out.unwrap_or_else(|| {
                 let shard = shard.map_or(String::new(), |(i, n)| format!("-shard-{i}-of-{n}"));
                 PathBuf::from("out").join(format!("suite-{}{shard}", loaded.name))
@@ -504,6 +549,9 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 print_suite_files(&opts.out_dir, opts.junit.as_deref());
             }
             let m = &outcome.report.metrics;
+            if fail_fast && m.failed > 0 && !outcome.report.complete {
+                eprintln!("stopped      after the first failure (--fail-fast): {} runs done", outcome.records.len());
+            }
             Ok(if outcome.report.interrupted {
                 ExitCode::from(130)
             } else if m.failed > 0 {

@@ -109,6 +109,8 @@ pub struct SuiteOptions {
     pub live: Option<crate::live::LiveSender>,
     /// Counts finished runs as they come (`saa-sim serve`'s progress).
     pub done: Option<Arc<AtomicUsize>>,
+    /// Start no run after the first that fails (those running finish).
+    pub fail_fast: bool,
 }
 
 /// One run of the list.
@@ -183,7 +185,7 @@ fn scenarios_in(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// `*` matches any run of characters; everything else matches itself.
-fn glob_match(pattern: &str, name: &str) -> bool {
+pub fn glob_match(pattern: &str, name: &str) -> bool {
     let parts: Vec<&str> = pattern.split('*').collect();
     let (first, last) = (parts[0], parts[parts.len() - 1]);
     if parts.len() == 1 {
@@ -520,6 +522,8 @@ fn error_record(spec: &RunSpec, message: String) -> RunRecord {
 
 /// Runs one spec to its record; the run's files go to `runs/<id>/`.
 fn run_one(spec: &RunSpec, opts: &SuiteOptions) -> RunRecord {
+    // Whatever the run logs says which run it is (the loop runs on this thread).
+    let _span = tracing::warn_span!("run", id = %spec.id).entered();
     let dir = opts.out_dir.join("runs").join(&spec.id);
     let attempt = || -> std::result::Result<RunRecord, String> {
         let mut scenario = Scenario::parse(&spec.scenario_text, &spec.scenario_path).map_err(|e| e.to_string())?;
@@ -577,20 +581,27 @@ pub fn run(suite: &Suite, opts: &SuiteOptions) -> Result<SuiteOutcome> {
     let started = std::time::Instant::now();
     let next = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
+    let halt = AtomicBool::new(false);
     let jobs = opts.jobs.max(1).min(list.len().max(1));
     let (tx, rx) = std::sync::mpsc::channel::<RunRecord>();
     let mut records: Vec<RunRecord> = std::thread::scope(|s| {
         for _ in 0..jobs {
             let tx = tx.clone();
-            let (list, next) = (&list, &next);
+            let (list, next, halt) = (&list, &next, &halt);
             s.spawn(move || {
                 loop {
-                    if opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                    if opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) || halt.load(Ordering::Relaxed) {
                         break;
                     }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = list.get(k) else { break };
-                    if tx.send(run_one(spec, opts)).is_err() {
+                    let record = run_one(spec, opts);
+                    // Here, not where records are collected: a worker must not
+                    // take its next run before the failure is seen.
+                    if opts.fail_fast && !record.passed {
+                        halt.store(true, Ordering::Relaxed);
+                    }
+                    if tx.send(record).is_err() {
                         break;
                     }
                 }

@@ -226,3 +226,35 @@ fn measurement_fidelity_is_deterministic_and_flies_the_avoidance() {
     assert!(a["vision"]["frames"].as_u64().unwrap() > 1000, "five cameras at 10 Hz");
     assert!(a["vision"]["rotation"].is_null(), "no images, no rotation increments");
 }
+
+#[test]
+fn list_filter_and_fail_fast() {
+    let o = saa_sim(&["suite", "suites/ci.toml", "--list"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let ids = String::from_utf8_lossy(&o.stdout).lines().map(str::to_owned).collect::<Vec<_>>();
+    assert!(ids.len() >= 7 && ids.iter().any(|i| i.ends_with("-head-on-avoid-on")), "{ids:?}");
+    let o = saa_sim(&["suite", "suites/ci.toml", "--list", "--filter", "*head-on*"]);
+    let some = String::from_utf8_lossy(&o.stdout).lines().map(str::to_owned).collect::<Vec<_>>();
+    assert!(!some.is_empty() && some.len() < ids.len() && some.iter().all(|i| i.contains("head-on")), "{some:?}");
+    let o = saa_sim(&["suite", "suites/ci.toml", "--filter", "nothing-like-this"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("no run id matches"), "{}", text(&o));
+
+    // Five runs that all fail; one at a time, the first failure stops the rest.
+    let tmp = tempfile::tempdir().unwrap();
+    let suite = write(
+        tmp.path(),
+        "failing.toml",
+        &format!(
+            "[suite]\nname = \"failing\"\nscenarios = [{:?}]\nfidelity = \"measurement\"\nseeds = [1, 2, 3, 4, 5]\n\
+             [[suite.sweep]]\nfield = \"pass.min_separation_m\"\nvalues = [5000.0]\n",
+            repo().join("scenarios/head-on.toml").display().to_string()
+        ),
+    );
+    let out = tmp.path().join("out");
+    let o = saa_sim(&["suite", suite.to_str().unwrap(), "--jobs", "1", "--fail-fast", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("--fail-fast"), "{}", text(&o));
+    assert_eq!(records(&out).len(), 1, "one run, then stop");
+    assert_eq!(json(&out.join("suite.json"))["complete"], false);
+}
