@@ -56,6 +56,8 @@ struct Estimates {
 #[derive(Deserialize)]
 struct VisionFrame {
     tracks: Vec<VisionTrack>,
+    #[serde(default)]
+    detections: Vec<serde::de::IgnoredAny>,
 }
 
 #[derive(Deserialize)]
@@ -112,19 +114,69 @@ fn figure(title: &str, draw: impl FnOnce(&Area<'_>) -> Result<(), Box<dyn std::e
     }
 }
 
-/// A line chart: named series (and dashed horizontal reference lines) → SVG.
+/// A horizontal threshold line: its label, value and colour; the NMAC line
+/// dark and dashed, the well-clear line teal and dotted (neither an intruder's
+/// colour), so they tell apart in grey print too.
+struct Threshold {
+    label: String,
+    value: f64,
+    colour: RGBColor,
+    dash_px: (u32, u32),
+}
+
+impl Threshold {
+    fn nmac(value_m: f64, ft: u32) -> Self {
+        Self {
+            label: format!("NMAC {value_m:.0} m ({ft} ft)"),
+            value: value_m,
+            colour: RGBColor(180, 0, 0),
+            dash_px: (8, 4),
+        }
+    }
+    fn well_clear(value_m: f64, ft: u32) -> Self {
+        Self {
+            label: format!("well clear {value_m:.0} m ({ft} ft)"),
+            value: value_m,
+            colour: RGBColor(0, 140, 150),
+            dash_px: (2, 3),
+        }
+    }
+}
+
+/// A point marked on a chart (start, end, closest approach, avoidance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mark {
+    Start,
+    End,
+    Closest,
+    Avoid,
+}
+
+/// A line chart: named series, threshold lines and marked points → SVG.
 fn line_chart(
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[(String, RGBColor, Series)],
-    refs: &[(String, f64)],
+    refs: &[Threshold],
+    equal_aspect: bool,
+) -> String {
+    marked_chart(title, x_label, y_label, series, refs, &[], equal_aspect)
+}
+
+fn marked_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, RGBColor, Series)],
+    refs: &[Threshold],
+    marks: &[(Mark, RGBColor, (f64, f64))],
     equal_aspect: bool,
 ) -> String {
     let Some((xr, yr)) = bounds(series.iter().flat_map(|s| s.2.iter().copied())) else {
         return format!("<p>{title}: no data</p>");
     };
-    let yr = refs.iter().fold(yr, |(lo, hi), r| (lo.min(r.1), hi.max(r.1)));
+    let yr = refs.iter().fold(yr, |(lo, hi), r| (lo.min(r.value), hi.max(r.value)));
     let (mut xr, mut yr) = (padded(xr, 1.0), padded(yr, 1.0));
     if equal_aspect {
         // Same metres per pixel on both axes (a top view must not distort the geometry).
@@ -143,12 +195,18 @@ fn line_chart(
             .y_label_area_size(55)
             .build_cartesian_2d(xr.clone(), yr.clone())?;
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw()?;
-        for (name, y) in refs {
-            let c = BLACK.mix(0.5);
+        for r in refs {
+            let c = r.colour;
+            let (on, off) = r.dash_px;
             chart
-                .draw_series(DashedLineSeries::new([(xr.start, *y), (xr.end, *y)], 6, 4, c.stroke_width(1)))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c));
+                .draw_series(DashedLineSeries::new(
+                    [(xr.start, r.value), (xr.end, r.value)],
+                    on,
+                    off,
+                    c.stroke_width(2),
+                ))?
+                .label(r.label.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));
         }
         // In reverse: the first series (the own aircraft) ends on top.
         for (name, colour, pts) in series.iter().rev() {
@@ -160,10 +218,38 @@ fn line_chart(
                     .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));
             }
         }
+        draw_marks(&mut chart, marks)?;
         chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.3)).draw()?;
         Ok(())
     })
 }
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The marked points (their key is under the chart: [`MARK_KEY`]).
+fn draw_marks(
+    chart: &mut Chart<'_, '_>,
+    marks: &[(Mark, RGBColor, (f64, f64))],
+) -> Result<(), Box<dyn std::error::Error>> {
+    for &(mark, colour, at) in marks {
+        let style = colour.stroke_width(2);
+        match mark {
+            Mark::Start => chart.draw_series(std::iter::once(Circle::new(at, 5, style)))?,
+            Mark::End => chart.draw_series(std::iter::once(Circle::new(at, 4, colour.filled())))?,
+            Mark::Closest => chart.draw_series(std::iter::once(Cross::new(at, 6, style)))?,
+            Mark::Avoid => chart.draw_series(std::iter::once(TriangleMarker::new(at, 7, colour.filled())))?,
+        };
+    }
+    Ok(())
+}
+
+/// What the marks of the top view mean, in the tracks' colours.
+const MARK_KEY: &str =
+    "○ start &nbsp; ● end &nbsp; × positions at the closest approach &nbsp; ▲ where the avoidance began";
 
 /// A histogram (counts per fixed bin) → SVG.
 fn histogram_chart(title: &str, x_label: &str, h: &Histogram) -> String {
@@ -179,7 +265,15 @@ fn histogram_chart(title: &str, x_label: &str, h: &Histogram) -> String {
             .x_label_area_size(35)
             .y_label_area_size(45)
             .build_cartesian_2d(x, 0.0..top)?;
-        chart.configure_mesh().x_desc(x_label).y_desc("runs").draw()?;
+        // Whole runs only: as many labels as counts (up to 10), no fractions.
+        let labels = (top as usize).clamp(2, 10);
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("runs")
+            .y_labels(labels)
+            .y_label_formatter(&|v| if v.fract().abs() < 1e-9 { format!("{v:.0}") } else { String::new() })
+            .draw()?;
         chart.draw_series(h.bins.iter().map(|&(start, n)| {
             Rectangle::new([(start, 0.0), (start + h.bin_width * 0.95, n as f64)], BLUE.mix(0.6).filled())
         }))?;
@@ -207,6 +301,8 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     let mut seps: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
     let mut est: Vec<(f64, Vec<Estimate>)> = Vec::new();
     let mut confirmed: Series = Vec::new();
+    // Detections summed over the cameras of one capture (they share its time).
+    let mut detections: Series = Vec::new();
     // The per-FDM-step topics are plotted at ~10 Hz: only every 12th message
     // of each is decoded (most of a log is these, at 120 Hz).
     let every = 12;
@@ -241,9 +337,17 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
             }
             topic if topic.starts_with("/vision/") => {
                 if let Ok(f) = serde_json::from_slice::<VisionFrame>(&m.data) {
-                    let n = f.tracks.iter().filter(|t| t.confirmed).count();
-                    if n > 0 {
-                        confirmed.push((t, n as f64));
+                    let n = f.tracks.iter().filter(|t| t.confirmed).count() as f64;
+                    let d = f.detections.len() as f64;
+                    match (confirmed.last_mut(), detections.last_mut()) {
+                        (Some(c), Some(dd)) if c.0 == t => {
+                            c.1 += n;
+                            dd.1 += d;
+                        }
+                        _ => {
+                            confirmed.push((t, n));
+                            detections.push((t, d));
+                        }
                     }
                 }
             }
@@ -300,8 +404,9 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
         range_series.push((format!("filter {id} ±σ"), RGBColor(150, 150, 150), hi));
         range_series.push((String::new(), RGBColor(150, 150, 150), lo));
     }
-    let crit_h = [("NMAC 500 ft".to_owned(), 152.4), ("well clear 2000 ft".to_owned(), 609.6)];
-    let crit_v = [("NMAC 100 ft".to_owned(), 30.48), ("well clear 250 ft".to_owned(), 76.2)];
+    let crit_h = [Threshold::nmac(152.4, 500), Threshold::well_clear(609.6, 2000)];
+    let crit_v = [Threshold::nmac(30.48, 100), Threshold::well_clear(76.2, 250)];
+    let marks = top_view_marks(summary, &own, &intr);
 
     let mut h = String::new();
     let _ = write!(
@@ -323,15 +428,7 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
                 summary.simulated_s, summary.wall_s, summary.real_time_factor
             ),
         ),
-        (
-            "min 3-D / horizontal / vertical separation",
-            format!(
-                "{} / {} / {}",
-                opt(summary.min_separation_3d_m, "m", 0),
-                opt(summary.min_separation_horizontal_m, "m", 0),
-                opt(summary.min_separation_vertical_m, "m", 0)
-            ),
-        ),
+        ("closest approach", closest_approach(summary)),
         ("NMAC / well clear lost", format!("{} / {}", summary.nmac, summary.well_clear_lost)),
         (
             "first confirmed track",
@@ -402,16 +499,33 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
         }
     }
     h.push_str("<div class=grid>");
-    h.push_str(&line_chart("Top view", "east, m", "north, m", &top, &[], true));
+    let _ = write!(
+        h,
+        "<figure>{}<figcaption>{MARK_KEY}</figcaption></figure>",
+        marked_chart("Top view", "east, m", "north, m", &top, &[], &marks, true)
+    );
     h.push_str(&line_chart("Side view", "t, s", "altitude above the origin, m", &side, &[], false));
     h.push_str(&line_chart("Horizontal separation", "t, s", "m", &horiz, &crit_h, false));
     h.push_str(&line_chart("Vertical separation", "t, s", "m", &vert, &crit_v, false));
     if est.iter().any(|e| !e.1.is_empty()) {
-        h.push_str(&line_chart("Range: estimate ±σ and truth", "t, s", "m", &range_series, &[], false));
+        let _ = write!(
+            h,
+            "<figure>{}<figcaption>{}</figcaption></figure>",
+            line_chart("Range: estimate ±σ and truth", "t, s", "m", &range_series, &[], false),
+            consistency_note(summary)
+        );
     }
-    if !confirmed.is_empty() {
-        let s = vec![("confirmed tracks per camera frame".to_owned(), BLUE, confirmed)];
-        h.push_str(&line_chart("Detection", "t, s", "tracks", &s, &[], false));
+    if !detections.is_empty() {
+        let s = vec![
+            ("detections (all cameras)".to_owned(), RGBColor(120, 120, 120), detections),
+            ("confirmed tracks".to_owned(), BLUE, confirmed),
+        ];
+        let _ = write!(
+            h,
+            "<figure>{}<figcaption>Per capture: what the detector segmented (candidates: in clutter \
+             most are never confirmed) and the tracks the tracker confirmed.</figcaption></figure>",
+            line_chart("Detection", "t, s", "per capture", &s, &[], false)
+        );
     }
     h.push_str("</div>");
     match frames_dir.filter(|d| d.is_dir()) {
@@ -445,6 +559,74 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     }
     h.push_str("</body></html>\n");
     h
+}
+
+/// Start and end of every track, each aircraft where the closest approach
+/// to each intruder happened, and the own aircraft where avoidance began.
+fn top_view_marks(
+    summary: &Summary,
+    own: &[OwnPoint],
+    intr: &[(f64, Vec<[f64; 3]>)],
+) -> Vec<(Mark, RGBColor, (f64, f64))> {
+    let en = |p: &[f64; 3]| (p[1], p[0]);
+    let own_at = |t: f64| own.get(own.partition_point(|p| p.t_s < t - 1e-9)).map(|p| en(&p.pos_ned_m));
+    let intr_at =
+        |t: f64, k: usize| intr.get(intr.partition_point(|(ti, _)| *ti < t - 1e-9)).and_then(|(_, v)| v.get(k)).map(en);
+    let mut marks = Vec::new();
+    if let (Some(a), Some(b)) = (own.first(), own.last()) {
+        marks.push((Mark::Start, BLUE, en(&a.pos_ned_m)));
+        marks.push((Mark::End, BLUE, en(&b.pos_ned_m)));
+    }
+    for (k, sep) in summary.intruders.iter().enumerate() {
+        let c = INTRUDER_COLOURS[k % INTRUDER_COLOURS.len()];
+        let track: Vec<(f64, f64)> = intr.iter().filter_map(|(_, v)| v.get(k).map(en)).collect();
+        if let (Some(a), Some(b)) = (track.first(), track.last()) {
+            marks.push((Mark::Start, c, *a));
+            marks.push((Mark::End, c, *b));
+        }
+        let t = sep.min_3d.t_s;
+        if t.is_finite() {
+            marks.extend(own_at(t).map(|p| (Mark::Closest, BLUE, p)));
+            marks.extend(intr_at(t, k).map(|p| (Mark::Closest, c, p)));
+        }
+    }
+    if let Some(t) = summary.saa.as_ref().and_then(|s| s.first_avoid_t_s) {
+        marks.extend(own_at(t).map(|p| (Mark::Avoid, BLUE, p)));
+    }
+    marks
+}
+
+/// The closest approach in one line: 3-D, horizontal, and the height apart there.
+fn closest_approach(summary: &Summary) -> String {
+    let at_cpa = summary
+        .intruders
+        .iter()
+        .filter(|i| i.vertical_at_min_horizontal_m.is_finite())
+        .min_by(|a, b| a.min_horizontal.value_m.total_cmp(&b.min_horizontal.value_m));
+    format!(
+        "3-D {} at {}; horizontal {}{}",
+        opt(summary.min_separation_3d_m, "m", 0),
+        opt(summary.min_separation_3d_t_s, "s", 1),
+        opt(summary.min_separation_horizontal_m, "m", 0),
+        at_cpa.map_or(String::new(), |i| format!(", {:.0} m apart vertically there", i.vertical_at_min_horizontal_m))
+    )
+}
+
+/// What ±σ means and whether the filters kept to it (NEES against its expectation).
+fn consistency_note(summary: &Summary) -> String {
+    let mut note = "±σ is each filter's own 1-σ range uncertainty: a truth often outside it means an \
+                    overconfident filter."
+        .to_owned();
+    for i in summary.saa.iter().flat_map(|s| s.intruders.iter()) {
+        if let Some(n) = i.nees_mean {
+            let _ = write!(
+                note,
+                " {}: mean NEES {n:.1} over its 7 states (a consistent filter averages ≈ 7).",
+                esc(&i.name)
+            );
+        }
+    }
+    note
 }
 
 fn fmt_prop(p: &Proportion) -> String {
@@ -532,25 +714,40 @@ pub fn suite_report(name: &str, description: &str, m: &CampaignMetrics, records:
     h.push_str("<div class=grid>");
     h.push_str(&histogram_chart("First-detection range", "m", &m.detection_range_histogram_m));
     h.push_str(&histogram_chart("Minimum 3-D separation", "m", &m.min_separation_histogram_m));
-    h.push_str("</div><h2>Runs</h2><table><tr><th>#</th><th>run</th><th>verdict</th><th>NMAC</th><th>well clear lost</th><th>min 3-D, m</th><th>detection range, m</th><th>failures</th></tr>");
+    h.push_str(
+        "</div><h2>Runs</h2><p>Click a column's heading to sort by it. NMACs and well-clear losses are flagged.</p>\
+         <table id=runs><tr><th>#</th><th>run</th><th>verdict</th><th>NMAC</th><th>well clear lost</th>\
+         <th>min 3-D, m</th><th>detection range, m</th><th>failures</th></tr>",
+    );
     for r in records {
         let verdict = if r.passed { "<span class=pass>pass</span>" } else { "<span class=fail>FAIL</span>" };
+        let flag = |lost: bool| if lost { "<span class=fail>yes</span>" } else { "no" };
         let _ = write!(
             h,
             "<tr><td>{}</td><td><a href=\"runs/{}/report.html\">{}</a></td><td>{verdict}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             r.index,
             esc(&r.id),
             esc(&r.id),
-            r.nmac,
-            r.well_clear_lost,
+            flag(r.nmac),
+            flag(r.well_clear_lost),
             r.min_separation_3d_m.map_or("—".into(), |v| format!("{v:.0}")),
             r.first_detection_range_m.map_or("—".into(), |v| format!("{v:.0}")),
             esc(&r.failures.join("; "))
         );
     }
-    h.push_str("</table></body></html>\n");
+    h.push_str("</table>");
+    h.push_str(SORT_SCRIPT);
+    h.push_str("</body></html>\n");
     h
 }
+
+/// Sorts the runs table by a clicked heading (numbers as numbers; again: reversed).
+const SORT_SCRIPT: &str = "<script>document.querySelectorAll('#runs th').forEach((th, col) => {\
+th.style.cursor = 'pointer'; th.onclick = () => { const t = document.getElementById('runs');\
+const rows = [...t.rows].slice(1); const key = r => { const v = r.cells[col].innerText;\
+const n = parseFloat(v); return isNaN(n) ? v : n; }; const dir = th.dataset.dir === 'up' ? -1 : 1;\
+th.dataset.dir = dir === 1 ? 'up' : 'down'; rows.sort((a, b) => { const x = key(a), y = key(b);\
+return (x < y ? -1 : x > y ? 1 : 0) * dir; }); rows.forEach(r => r.parentNode.appendChild(r)); }; });</script>";
 
 fn sample(s: &crate::campaign::Sample) -> String {
     match (s.median, s.p10, s.p90) {

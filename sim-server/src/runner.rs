@@ -527,7 +527,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 log.write("/separation", t, &Separations { intruders: &seps })?;
             }
             if fdm_step.is_multiple_of(foxglove_every) {
-                write_foxglove(&mut log, t, &truth, &intruder_truths)?;
+                write_foxglove(&mut log, t, &frame, &truth, &intruder_truths)?;
             }
             for stage in &mut stages {
                 stage.capture(t, tick >= end_tick, &truth, &intruder_truths, &own_estimate, ground_alt_m)?;
@@ -842,11 +842,12 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     Ok(summary)
 }
 
-/// The own and intruder poses, the own position fix and the transform tree
-/// in Foxglove's schemas (unhashed: views of the hashed truth).
+/// The own and intruder poses, every aircraft's position fix and the
+/// transform tree in Foxglove's schemas (unhashed: views of the hashed truth).
 fn write_foxglove(
     log: &mut Telemetry,
     t: saa_types::SimTime,
+    frame: &LocalFrame,
     own: &OwnTruth,
     intruders: &[crate::intruder::IntruderTruth],
 ) -> Result<()> {
@@ -881,6 +882,20 @@ fn write_foxglove(
         let poses = intruders.iter().map(|i| fg::pose_enu(i.pos_ned_m, i.euler_rad)).collect();
         let msg = fg::PosesInFrame { timestamp, frame_id: "world", poses };
         log.write_foxglove("/foxglove/intruders/poses", fg::POSES_IN_FRAME, t, &msg)?;
+    }
+    // Every aircraft on the Map panel, not only ours.
+    for i in intruders {
+        let g = frame.to_geodetic(Vector3::from(i.pos_ned_m));
+        let fix = fg::LocationFix {
+            timestamp,
+            frame_id: &i.name,
+            latitude: g.lat_rad.to_degrees(),
+            longitude: g.lon_rad.to_degrees(),
+            altitude: g.alt_m,
+            position_covariance: [0.0; 9],
+            position_covariance_type: 0,
+        };
+        log.write_foxglove(&format!("/foxglove/intruders/{}/location", i.name), fg::LOCATION_FIX, t, &fix)?;
     }
     Ok(())
 }

@@ -28,7 +28,8 @@ with open(sys.argv[1], "rb") as f:
     schemas = {ch.topic: (s.schemas[ch.schema_id].name, s.schemas[ch.schema_id].encoding, ch.message_encoding)
                for ch in s.channels.values() if ch.schema_id}
     want = {"/foxglove/own/pose": "foxglove.PoseInFrame", "/foxglove/tf": "foxglove.FrameTransform",
-            "/foxglove/own/location": "foxglove.LocationFix", "/foxglove/intruders/poses": "foxglove.PosesInFrame"}
+            "/foxglove/own/location": "foxglove.LocationFix", "/foxglove/intruders/poses": "foxglove.PosesInFrame",
+            "/foxglove/intruders/C172/location": "foxglove.LocationFix"}
     for topic, name in want.items():
         assert schemas[topic] == (name, "jsonschema", "json"), (topic, schemas.get(topic))
     truth = {}
@@ -42,6 +43,22 @@ with open(sys.argv[1], "rb") as f:
         else:
             t = truth[m.log_time]
             assert abs(d["latitude"] - t["lat_deg"]) < 1e-12 and abs(d["altitude"] - t["alt_m"]) < 1e-9
+    # The intruder on the map: its fix north of ours by its NED offset (1 deg of
+    # latitude ~ 111.2 km here), checked at every fix.
+    own_fix, intr_ned, fixes = {}, {}, 0
+    for sch, ch, m in r.iter_messages(topics=["/foxglove/own/location", "/intruders/truth", "/foxglove/intruders/C172/location"]):
+        d = json.loads(m.data)
+        if ch.topic == "/foxglove/own/location":
+            own_fix[m.log_time] = d
+        elif ch.topic == "/intruders/truth":
+            intr_ned[m.log_time] = d["intruders"][0]["pos_ned_m"]
+        else:
+            fixes += 1
+            north_m = (d["latitude"] - own_fix[m.log_time]["latitude"]) * 111_200
+            own_n = truth[m.log_time]["pos_ned_m"][0]
+            assert abs(north_m - (intr_ned[m.log_time][0] - own_n)) < 0.01 * abs(intr_ned[m.log_time][0] - own_n) + 5, (north_m, d)
+            assert d["frame_id"] == "C172"
+    assert fixes >= 50, fixes
     # 10 Hz over 5 s (both ends).
     assert 50 <= len(poses) <= 52, len(poses)
     for t, p in poses:

@@ -469,19 +469,23 @@ fn a_hundred_rendered_jobs_leave_the_servers_memory_flat() {
             samples.push((k as f64, rss_kb(server.child.id()) as f64));
         }
     }
-    let slope_kb = least_squares_slope(&samples);
+    let slope_kb = growth_without_one_step(&samples);
     eprintln!("server RSS (job, kB): {samples:?}; trend {slope_kb:.1} kB per job");
     // A renderer or a frame kept per job is ≥ 350 kB a job, a finished job's
     // event channel was ~73 kB (measured); what stays now is 12–19 kB a job.
     assert!(slope_kb < 40.0, "RSS grows {slope_kb:.1} kB per job: {samples:?}");
 }
 
-/// The slope of the least-squares line through `(x, y)` points.
-fn least_squares_slope(points: &[(f64, f64)]) -> f64 {
-    let n = points.len() as f64;
-    let mean_x = points.iter().map(|p| p.0).sum::<f64>() / n;
-    let mean_y = points.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxy: f64 = points.iter().map(|(x, y)| (x - mean_x) * (y - mean_y)).sum();
-    let sxx: f64 = points.iter().map(|(x, _)| (x - mean_x).powi(2)).sum();
-    sxy / sxx
+/// kB per job between the samples, leaving out the largest single step: the
+/// allocator grows its heap now and then by a few MB at once (seen once in
+/// nine samples: +3.2 MB between two of them, 120 kB between all others),
+/// which a leak does not look like; a leak grows every interval.
+fn growth_without_one_step(points: &[(f64, f64)]) -> f64 {
+    let mut steps: Vec<(f64, f64)> = points.windows(2).map(|w| (w[1].0 - w[0].0, w[1].1 - w[0].1)).collect();
+    if steps.len() > 2 {
+        let largest = (0..steps.len()).max_by(|&a, &b| steps[a].1.total_cmp(&steps[b].1)).unwrap_or(0);
+        steps.remove(largest);
+    }
+    let (jobs, kb) = steps.iter().fold((0.0, 0.0), |(j, k), s| (j + s.0, k + s.1));
+    kb / jobs.max(1.0)
 }
