@@ -2,7 +2,7 @@
 //! head-on intruder at 100 m/s closing, the vision confirms a track, the
 //! intruder EKF estimates it, the risk assessment decides, and the avoidance
 //! guidance flies the own aircraft clear — no NMAC, where the same encounter
-//! without the SAA pipeline ends in one (`cli.rs`: strict head-on exits 3).
+//! without the SAA pipeline ends in one (`cli.rs`: the head-on without vision exits 3).
 
 #[test]
 fn a_head_on_intruder_is_detected_estimated_and_avoided() {
@@ -16,7 +16,7 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
     std::fs::write(&scenario, text).unwrap();
     let out = tmp.path().join("out");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json", "--strict"])
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"])
         .env_remove("SAA_SIM_NO_VISION")
         .env("NODEVICE_SELECT", "1")
         .output()
@@ -24,7 +24,7 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("summary JSON");
     let saa = &s["saa"];
     println!("{}", serde_json::to_string_pretty(saa).unwrap());
-    assert!(o.status.success(), "strict run failed: {}\n{}", s["pass"], String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "run failed its criteria: {}\n{}", s["pass"], String::from_utf8_lossy(&o.stderr));
     assert_eq!(s["nmac"], false);
     let first = s["first_detection_t_s"].as_f64().expect("a confirmed track");
     let avoid = s["avoidance_start_t_s"].as_f64().expect("avoidance started");

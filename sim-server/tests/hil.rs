@@ -119,7 +119,7 @@ fn an_outage_longer_than_the_timeout_triggers_the_failsafe() {
     // scenario says that is what it tests.
     let s = scenario(tmp.path(), "lost", 5.0, &format!("[flight_controller]\n{link}failsafe = \"hold\"\n{outage}"));
     let out = tmp.path().join("lost");
-    let o = sim(&["run", s.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]);
+    let o = sim(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let failures = summary(&out)["pass"]["failures"].to_string();
     assert!(failures.contains("stopped answering 1 time(s)"), "{failures}");
@@ -127,7 +127,7 @@ fn an_outage_longer_than_the_timeout_triggers_the_failsafe() {
     let text = std::fs::read_to_string(&s).unwrap().replace("[pass]\n", "[pass]\nallow_controller_loss = true\n");
     std::fs::write(&s, text).unwrap();
     let out = tmp.path().join("hold");
-    let o = sim(&["run", s.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]);
+    let o = sim(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sm = summary(&out);
     assert_eq!(sm["link"]["timeouts"], 1, "{}", sm["link"]);

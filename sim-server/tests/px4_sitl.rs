@@ -60,7 +60,7 @@ fn px4_launches_climbs_out_sees_the_intruder_and_flies_the_avoidance() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("avoid");
     let fc = format!("px4-sitl:{}", px4.display());
-    let o = run(&["run", &scenario(), "--fc", &fc, "--strict", "--out", out.to_str().unwrap()]);
+    let o = run(&["run", &scenario(), "--fc", &fc, "--out", out.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     let s = summary(&out);
@@ -93,7 +93,7 @@ fn without_avoidance_px4_flies_into_an_nmac() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("blind");
     let fc = format!("px4-sitl:{}", px4.display());
-    let o = run(&["run", &scenario(), "--fc", &fc, "--no-vision", "--strict", "--out", out.to_str().unwrap()]);
+    let o = run(&["run", &scenario(), "--fc", &fc, "--no-vision", "--out", out.to_str().unwrap()]);
     let said = format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert_eq!(o.status.code(), Some(3), "{said}");
     let s = summary(&out);
