@@ -546,7 +546,7 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
                     let _ = write!(
                         h,
                         "<figure><img src=\"data:image/png;base64,{b64}\" width=\"376\"><figcaption>{}</figcaption></figure>",
-                        esc(&name)
+                        crop_caption(&f, &name)
                     );
                 }
             }
@@ -559,6 +559,22 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     }
     h.push_str("</body></html>\n");
     h
+}
+
+/// A crop's caption from its `.json` (camera, time, range, size), else its file name.
+fn crop_caption(png: &Path, name: &str) -> String {
+    let text = std::fs::read_to_string(png.with_file_name(format!("{name}.json")));
+    let Some(c) = text.ok().and_then(|t| serde_json::from_str::<crate::vision::CropCaption>(&t).ok()) else {
+        return esc(name);
+    };
+    let nearest = c.nearest.map_or(String::new(), |(n, r)| format!(", {} at {r:.0} m", esc(&n)));
+    let [w, hh] = c.track_size_px;
+    format!(
+        "{}: {}, t = {:.2} s{nearest}, track {w:.0}×{hh:.0} px",
+        esc(&name.splitn(3, '-').nth(2).unwrap_or(name).trim_end_matches(".png").replace('-', " ")),
+        esc(&c.camera),
+        c.t_s
+    )
 }
 
 /// Start and end of every track, each aircraft where the closest approach

@@ -667,6 +667,27 @@ struct Snapshots {
 type PendingCrops = (usize, [f64; 2], [f64; 2], Vec<f64>);
 
 /// Writes a 4× crop of `img` around `centre` with the track's box drawn.
+/// What a first-detection crop shows, beside it as `<crop>.json`.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct CropCaption {
+    pub file: String,
+    pub camera: String,
+    pub t_s: f64,
+    /// The nearest intruder and its true range, m.
+    pub nearest: Option<(String, f64)>,
+    pub track_size_px: [f64; 2],
+}
+
+fn save_caption(dir: &std::path::Path, c: &CropCaption) {
+    let path = dir.join(format!("{}.json", c.file));
+    let written = serde_json::to_string(c)
+        .map_err(|e| e.to_string())
+        .and_then(|t| std::fs::write(&path, t).map_err(|e| e.to_string()));
+    if let Err(e) = written {
+        tracing::warn!("{}: {e}", path.display());
+    }
+}
+
 fn save_crop(dir: &std::path::Path, name: &str, img: &GrayImage, centre: [f64; 2], size: [f64; 2]) {
     const HALF: i64 = 48;
     const ZOOM: u32 = 4;
@@ -786,24 +807,50 @@ impl VisionRun {
             let confirmed_before = self.first_confirmed_t_s().is_some();
             self.camera_done(k, t, truth, cam.result, cam.ned_from_cam, intruders, log, &mut step)?;
             if let Some(img) = &img {
-                self.snapshot(k, t_s, confirmed_before, img, step.cameras.last().map(|c| &c.result));
+                self.snapshot(k, t_s, confirmed_before, img, step.cameras.last().map(|c| &c.result), truth);
             }
         }
         Ok(step)
     }
 
-    fn snapshot(&mut self, k: usize, t_s: f64, confirmed_before: bool, img: &GrayImage, result: Option<&FrameResult>) {
+    fn snapshot(
+        &mut self,
+        k: usize,
+        t_s: f64,
+        confirmed_before: bool,
+        img: &GrayImage,
+        result: Option<&FrameResult>,
+        truth: &render::FrameTruth,
+    ) {
         let first_now = !confirmed_before && self.first_confirmed_t_s().is_some();
         let Some(snap) = &mut self.snapshots else { return };
+        // The report's caption of a crop: which camera, how far the nearest
+        // intruder was (truth: this is the scoring side), the track's size.
+        let caption = |name: &str, size: [f64; 2]| CropCaption {
+            file: name.to_owned(),
+            camera: truth.camera.clone(),
+            t_s,
+            nearest: truth
+                .intruders
+                .iter()
+                .min_by(|a, b| a.range_m.total_cmp(&b.range_m))
+                .map(|i| (i.name.clone(), i.range_m)),
+            track_size_px: size,
+        };
         if first_now
             && !snap.done
             && let Some(tr) = result.and_then(|r| r.tracks.iter().find(|t| t.confirmed))
         {
             let (c, size) = (tr.position_px, tr.size_px);
             if let Some(prev) = &snap.previous[k] {
-                save_crop(&snap.dir, &format!("1-t{:07.2}-before.png", t_s - 0.1), prev, c, size);
+                let name = format!("1-t{:07.2}-before.png", t_s - 0.1);
+                save_crop(&snap.dir, &name, prev, c, size);
+                // This frame's truth is not the previous one's: no range for it.
+                save_caption(&snap.dir, &CropCaption { t_s: t_s - 0.1, nearest: None, ..caption(&name, size) });
             }
-            save_crop(&snap.dir, &format!("2-t{t_s:07.2}-first-confirmed.png"), img, c, size);
+            let name = format!("2-t{t_s:07.2}-first-confirmed.png");
+            save_crop(&snap.dir, &name, img, c, size);
+            save_caption(&snap.dir, &caption(&name, size));
             snap.pending = Some((k, c, size, vec![t_s + 0.5, t_s + 1.0]));
             snap.done = true;
         }
@@ -822,7 +869,9 @@ impl VisionRun {
                 (*c, *size) = (tr.position_px, tr.size_px);
             }
             let n = 5 - times.len();
-            save_crop(&snap.dir, &format!("{n}-t{t_s:07.2}-after.png"), img, *c, *size);
+            let name = format!("{n}-t{t_s:07.2}-after.png");
+            save_crop(&snap.dir, &name, img, *c, *size);
+            save_caption(&snap.dir, &caption(&name, *size));
             times.remove(0);
         }
         if snap.pending.as_ref().is_some_and(|p| p.3.is_empty()) {

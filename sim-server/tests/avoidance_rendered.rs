@@ -51,6 +51,14 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
         assert!(r["gave_way"] == true && r["end_t_s"].as_f64() == Some(avoid), "{r}");
     }
 
+    // The report captions the first-detection crops with the camera, the
+    // nearest intruder's true range and the track's size.
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        report.contains("first confirmed: front, t = ") && report.contains("C172 at ") && report.contains(" px"),
+        "crop captions"
+    );
+
     // The guidance went to the flight controller, marked as the SAA's, and the
     // attitude EKF and the estimates are in the log.
     let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
