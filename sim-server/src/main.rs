@@ -394,13 +394,7 @@ fn check_files(path: &std::path::Path) -> Result<Vec<PathBuf>> {
     if !path.is_dir() {
         return Ok(vec![path.to_owned()]);
     }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-        .with_context(|| format!("cannot read {}", path.display()))?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
+    let files = sim_server::suite::toml_files_in(path)?;
     if files.is_empty() {
         anyhow::bail!("{}: a folder without *.toml files", path.display());
     }

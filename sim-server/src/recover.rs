@@ -49,12 +49,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered> {
     let records =
         mcap::read::ChunkFlattener::new_with_options(&bytes, options.into()).map_err(|e| mcap_err(input, e))?;
     let file = File::create(output).map_err(|source| SimError::Io { path: output.to_owned(), source })?;
-    let mut writer = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_level(1)
-        .compression_threads(0)
-        .profile("saa-hil")
-        .library(concat!("saa-hil ", env!("CARGO_PKG_VERSION"), " (recovered)"))
+    let mut writer = crate::telemetry::write_options(concat!("saa-hil ", env!("CARGO_PKG_VERSION"), " (recovered)"))
         .create(BufWriter::new(file))
         .map_err(|e| mcap_err(output, e))?;
     let mut kept = Recovered {

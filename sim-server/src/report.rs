@@ -375,9 +375,7 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     }
     // Estimated range (and its ±σ) against the true range, per filter.
     let true_range = |t: f64, k: usize| -> Option<f64> {
-        let i = intr.partition_point(|(ti, _)| *ti < t - 1e-9);
-        let o = own.partition_point(|p| p.t_s < t - 1e-9);
-        let (ip, op) = (intr.get(i)?.1.get(k)?, own.get(o)?);
+        let (ip, op) = (intruder_at(&intr, t, k)?, own_at(&own, t)?);
         let d = [ip[0] - op.pos_ned_m[0], ip[1] - op.pos_ned_m[1], ip[2] - op.pos_ned_m[2]];
         Some((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
     };
@@ -577,6 +575,16 @@ fn crop_caption(png: &Path, name: &str) -> String {
     )
 }
 
+/// The own truth sample at (or first after) `t`.
+fn own_at(own: &[OwnPoint], t: f64) -> Option<&OwnPoint> {
+    own.get(own.partition_point(|p| p.t_s < t - 1e-9))
+}
+
+/// Intruder `k`'s position at (or first after) `t`.
+fn intruder_at(intr: &[(f64, Vec<[f64; 3]>)], t: f64, k: usize) -> Option<&[f64; 3]> {
+    intr.get(intr.partition_point(|(ti, _)| *ti < t - 1e-9))?.1.get(k)
+}
+
 /// Start and end of every track, each aircraft where the closest approach
 /// to each intruder happened, and the own aircraft where avoidance began.
 fn top_view_marks(
@@ -585,9 +593,8 @@ fn top_view_marks(
     intr: &[(f64, Vec<[f64; 3]>)],
 ) -> Vec<(Mark, RGBColor, (f64, f64))> {
     let en = |p: &[f64; 3]| (p[1], p[0]);
-    let own_at = |t: f64| own.get(own.partition_point(|p| p.t_s < t - 1e-9)).map(|p| en(&p.pos_ned_m));
-    let intr_at =
-        |t: f64, k: usize| intr.get(intr.partition_point(|(ti, _)| *ti < t - 1e-9)).and_then(|(_, v)| v.get(k)).map(en);
+    let own_en = |t: f64| own_at(own, t).map(|p| en(&p.pos_ned_m));
+    let intr_en = |t: f64, k: usize| intruder_at(intr, t, k).map(en);
     let mut marks = Vec::new();
     if let (Some(a), Some(b)) = (own.first(), own.last()) {
         marks.push((Mark::Start, BLUE, en(&a.pos_ned_m)));
@@ -602,29 +609,26 @@ fn top_view_marks(
         }
         let t = sep.min_3d.t_s;
         if t.is_finite() {
-            marks.extend(own_at(t).map(|p| (Mark::Closest, BLUE, p)));
-            marks.extend(intr_at(t, k).map(|p| (Mark::Closest, c, p)));
+            marks.extend(own_en(t).map(|p| (Mark::Closest, BLUE, p)));
+            marks.extend(intr_en(t, k).map(|p| (Mark::Closest, c, p)));
         }
     }
     if let Some(t) = summary.saa.as_ref().and_then(|s| s.first_avoid_t_s) {
-        marks.extend(own_at(t).map(|p| (Mark::Avoid, BLUE, p)));
+        marks.extend(own_en(t).map(|p| (Mark::Avoid, BLUE, p)));
     }
     marks
 }
 
 /// The closest approach in one line: 3-D, horizontal, and the height apart there.
 fn closest_approach(summary: &Summary) -> String {
-    let at_cpa = summary
-        .intruders
-        .iter()
-        .filter(|i| i.vertical_at_min_horizontal_m.is_finite())
-        .min_by(|a, b| a.min_horizontal.value_m.total_cmp(&b.min_horizontal.value_m));
     format!(
         "3-D {} at {}; horizontal {}{}",
         opt(summary.min_separation_3d_m, "m", 0),
         opt(summary.min_separation_3d_t_s, "s", 1),
         opt(summary.min_separation_horizontal_m, "m", 0),
-        at_cpa.map_or(String::new(), |i| format!(", {:.0} m apart vertically there", i.vertical_at_min_horizontal_m))
+        summary
+            .vertical_at_least_horizontal_m()
+            .map_or(String::new(), |v| format!(", {v:.0} m apart vertically there"))
     )
 }
 

@@ -166,16 +166,21 @@ fn slug(s: &str) -> String {
     out
 }
 
-/// Scenario files of a folder, sorted (suite files, which have `[suite]` or `[encounters]`, are skipped).
-fn scenarios_in(dir: &Path) -> Result<Vec<PathBuf>> {
+/// The `*.toml` files of a folder (not its subfolders), sorted.
+pub fn toml_files_in(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(io(dir))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "toml"))
         .collect();
     files.sort();
+    Ok(files)
+}
+
+/// Scenario files of a folder, sorted (suite files, which have `[suite]` or `[encounters]`, are skipped).
+fn scenarios_in(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
-    for f in files {
+    for f in toml_files_in(dir)? {
         let text = std::fs::read_to_string(&f).map_err(io(&f))?;
         if !is_suite_text(&text) {
             out.push(f);

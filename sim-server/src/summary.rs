@@ -115,6 +115,15 @@ fn opt_s(v: Option<f64>) -> String {
 }
 
 impl Summary {
+    /// The height apart at the least horizontal separation to any intruder.
+    pub fn vertical_at_least_horizontal_m(&self) -> Option<f64> {
+        self.intruders
+            .iter()
+            .filter(|i| i.vertical_at_min_horizontal_m.is_finite())
+            .min_by(|a, b| a.min_horizontal.value_m.total_cmp(&b.min_horizontal.value_m))
+            .map(|i| i.vertical_at_min_horizontal_m)
+    }
+
     /// The terminal summary.
     pub fn human(&self) -> String {
         let mut s = String::new();
@@ -151,16 +160,8 @@ impl Summary {
         );
         // The least vertical separation is often the start (a co-altitude
         // encounter); what matters is the height apart at the closest pass.
-        let at_cpa = self
-            .intruders
-            .iter()
-            .filter(|i| i.vertical_at_min_horizontal_m.is_finite())
-            .min_by(|a, b| a.min_horizontal.value_m.total_cmp(&b.min_horizontal.value_m));
-        if let Some(i) = at_cpa {
-            s += &format!(
-                "vert. there  {:.1} m  (at the least horizontal separation)\n",
-                i.vertical_at_min_horizontal_m
-            );
+        if let Some(v) = self.vertical_at_least_horizontal_m() {
+            s += &format!("vert. there  {v:.1} m  (at the least horizontal separation)\n");
         }
         s += &format!("NMAC         {}    well clear lost: {}\n", yes_no(self.nmac), yes_no(self.well_clear_lost));
         if let Some(l) = &self.launch {

@@ -58,15 +58,9 @@ fn mcap_err(e: mcap::McapError) -> SimError {
 impl Telemetry {
     pub fn create(path: &Path) -> Result<Self> {
         let file = File::create(path).map_err(|source| SimError::Io { path: path.to_owned(), source })?;
-        // zstd level 1 on the calling thread: compression was half the loop's
-        // time at the default level, and suites run one job per core anyway.
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .profile("saa-hil")
-            .library(concat!("saa-hil ", env!("CARGO_PKG_VERSION")));
-        let writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
+        let writer = write_options(concat!("saa-hil ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
         Ok(Self {
             writer,
             chunk_start_ns: None,
@@ -197,6 +191,18 @@ impl Telemetry {
         self.writer.finish().map_err(mcap_err)?;
         Ok(TelemetryInfo { path: self.path, messages: self.messages, sha256: hex(&self.hasher.finalize()) })
     }
+}
+
+/// How our MCAP files are written (`library`: the writer's name in the header).
+/// zstd level 1 on the calling thread: compression was half the loop's time
+/// at the default level, and suites run one job per core anyway.
+pub fn write_options(library: &str) -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        .compression_threads(0)
+        .profile("saa-hil")
+        .library(library)
 }
 
 fn hex(bytes: &[u8]) -> String {
