@@ -159,6 +159,16 @@ pub enum Level {
     Avoid = 2,
 }
 
+impl From<Level> for saa_types::SaaStatus {
+    fn from(level: Level) -> Self {
+        match level {
+            Level::Clear => Self::Clear,
+            Level::Traffic => Self::Traffic,
+            Level::Avoid => Self::Avoiding,
+        }
+    }
+}
+
 /// An intruder estimate, relative to the own aircraft, NED.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Threat {

@@ -225,6 +225,18 @@ impl Controller {
         matches!(self, Controller::Mavlink(_) | Controller::Px4(_))
     }
 
+    /// One sensor sample, whichever it is.
+    pub async fn sensor(&mut self, sample: &saa_types::SensorSample) {
+        use saa_types::SensorSample as S;
+        match sample {
+            S::Imu(s) => self.imu(s).await,
+            S::Mag(s) => self.mag(s).await,
+            S::Baro(s) => self.baro(s).await,
+            S::Pitot(s) => self.pitot(s).await,
+            S::Gps(f) => self.gps(f).await,
+        }
+    }
+
     pub async fn imu(&mut self, s: &ImuSample) {
         match self {
             Controller::Native(c) => c.imu(s).await,
@@ -277,7 +289,7 @@ impl Controller {
         }
     }
 
-    pub async fn guidance(&mut self, t_s: f64, g: &Guidance, saa_status: u8) {
+    pub async fn guidance(&mut self, t_s: f64, g: &Guidance, saa_status: saa_types::SaaStatus) {
         match self {
             Controller::Native(c) => c.guidance(t_s, g, saa_status).await,
             Controller::Mavlink(c) => c.guidance(g).await,

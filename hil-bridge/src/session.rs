@@ -323,12 +323,12 @@ impl Session {
         self.send(convert::ns(f.t_delivered_s), Body::Gps(convert::gps_packet(f))).await;
     }
 
-    pub async fn guidance(&mut self, t_s: f64, g: &Guidance, saa_status: u8) {
+    pub async fn guidance(&mut self, t_s: f64, g: &Guidance, saa_status: saa_types::SaaStatus) {
         let mut valid = 0;
         let mut p = protocol::Guidance {
             mode: 0,
             valid: 0,
-            saa_status,
+            saa_status: saa_status.code(),
             reserved: 0,
             course_rad: 0.0,
             altitude_m: 0.0,

@@ -4,9 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// Mean earth radius for the horizon (a sphere: the horizon dips below the
-/// horizontal by `acos(R / (R + h))`, 1.0° at 1000 m).
-pub const EARTH_RADIUS_M: f64 = 6_371_000.0;
+pub use saa_types::geodesy::EARTH_RADIUS_M;
 
 /// Cloud contrast levels of thesis 3.5: the detector is designed for clear
 /// sky and low or medium cloud contrast; high contrast (sunrise, sunset,

@@ -126,10 +126,7 @@ pub fn ground_hit_m(d_ned: &Vector3<f64>, h_m: f64) -> Option<f64> {
     (sin_e < 0.0 && disc > 0.0).then(|| c / (-b + disc.sqrt()))
 }
 
-/// Depression of the horizon below the horizontal at height `h_m`, rad.
-pub fn horizon_dip_rad(h_m: f64) -> f64 {
-    (EARTH_RADIUS_M / (EARTH_RADIUS_M + h_m.max(0.01))).clamp(-1.0, 1.0).acos()
-}
+pub use saa_types::geodesy::horizon_dip_rad;
 
 pub fn horizon(camera: &Camera, pose: &CameraPose, h_m: f64) -> HorizonTruth {
     let dip = horizon_dip_rad(h_m);

@@ -7,6 +7,15 @@ const A_M: f64 = 6_378_137.0;
 const F: f64 = 1.0 / 298.257_223_563;
 const E2: f64 = F * (2.0 - F);
 
+/// Mean earth radius for the horizon (a sphere: the horizon dips below the
+/// horizontal by `acos(R / (R + h))`, 1.0° at 1000 m).
+pub const EARTH_RADIUS_M: f64 = 6_371_000.0;
+
+/// Depression of the horizon below the horizontal at height `h_m`, rad.
+pub fn horizon_dip_rad(h_m: f64) -> f64 {
+    (EARTH_RADIUS_M / (EARTH_RADIUS_M + h_m.max(0.01))).clamp(-1.0, 1.0).acos()
+}
+
 /// A geodetic position on the WGS-84 ellipsoid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Geodetic {

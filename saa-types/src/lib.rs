@@ -7,13 +7,17 @@
 //! y right, z down at the CG. `ned_from_body` rotates body vectors into NED.
 
 pub mod atmosphere;
+pub mod config;
 pub mod geodesy;
 pub mod messages;
 pub mod names;
 pub mod time;
 
 pub use geodesy::{Geodetic, LocalFrame};
-pub use messages::{ActuatorCommand, BaroSample, GpsFix, GpsFixType, Guidance, ImuSample, MagSample, PitotSample};
+pub use messages::{
+    ActuatorCommand, BaroSample, GpsFix, GpsFixType, Guidance, ImuSample, MagSample, PitotSample, SaaStatus,
+    SensorSample,
+};
 pub use time::SimTime;
 
 /// Standard gravity, m/s².

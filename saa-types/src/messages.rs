@@ -90,6 +90,50 @@ impl ActuatorCommand {
     }
 }
 
+/// What the SAA computer says of the traffic, with its guidance (the
+/// guidance packet's `saa_status` byte on the wire).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum SaaStatus {
+    #[default]
+    Clear = 0,
+    /// Traffic detected, no manoeuvre.
+    Traffic = 1,
+    /// A collision alert: fly the guidance.
+    Avoiding = 2,
+}
+
+impl SaaStatus {
+    /// The wire byte.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// From the wire byte; `None` for a value no status has.
+    pub fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Self::Clear),
+            1 => Some(Self::Traffic),
+            2 => Some(Self::Avoiding),
+            _ => None,
+        }
+    }
+}
+
+// In JSON (telemetry, summaries) the status stays the wire byte.
+impl Serialize for SaaStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(self.code())
+    }
+}
+
+impl<'de> Deserialize<'de> for SaaStatus {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let code = u8::deserialize(d)?;
+        Self::from_code(code).ok_or_else(|| serde::de::Error::custom(format!("saa_status {code} is not 0, 1 or 2")))
+    }
+}
+
 /// What the SAA pipeline asks the flight controller to fly; `None` holds the
 /// current value.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -100,4 +144,18 @@ pub struct Guidance {
     pub altitude_m: Option<f64>,
     /// Calibrated airspeed, m/s.
     pub airspeed_mps: Option<f64>,
+}
+
+/// One own-sensor sample, as it leaves the sensor: what the flight
+/// controller and the SAA computer are fed, one path for all five. It
+/// serialises as the sample itself (the topic says which).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum SensorSample {
+    Imu(ImuSample),
+    Mag(MagSample),
+    Baro(BaroSample),
+    Pitot(PitotSample),
+    /// A fix, once its latency has passed (`t_delivered_s`).
+    Gps(GpsFix),
 }

@@ -155,7 +155,7 @@ struct ImuMsg {
 }
 
 fn wrap_deg(a: f64) -> f64 {
-    crate::saa::wrap_pi(a).to_degrees()
+    estimator::intruder::wrap_pi(a).to_degrees()
 }
 
 fn run_mode(mode: Mode, opts: &AttitudeOptions) -> anyhow::Result<ModeResult> {

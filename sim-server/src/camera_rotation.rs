@@ -1,57 +1,13 @@
-//! The camera as an attitude sensor during a run (thesis 5, 7.3): on one
-//! camera's frames, Harris corners on the ground below the horizon, KLT
-//! matches into the next frame, the configured estimator's rotation, turned
-//! into the aircraft's attitude change Δ. Logged as `/vision/rotation` for
-//! the attitude EKF; scored against the renderer's truth for the summary.
+//! The camera as an attitude sensor, the simulation's side: each increment
+//! the SAA computer's rotation camera returned (`saa_computer::rotation`)
+//! logged as `/vision/rotation` and scored against the renderer's truth for
+//! the summary.
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
-use serde::{Deserialize, Serialize};
-use vision::features::{FeatureConfig, Pyramid, harris_corners, track};
-use vision::pose::{Algorithm, Correspondence, RobustConfig, attitude_change_body, estimate_rotation, euler_321_rad};
-use vision::{GrayImage, PinholeCamera};
-
-/// Five-point by default: its increments are unbiased, so the attitude EKF can
-/// take them as measurements. The homography's (the thesis's choice where
-/// computing is scarce) carry a translation-induced pitch bias — about 0.09°
-/// per 0.1 s pair in forward flight over rendered ground — that the EKF would
-/// read as a 0.9°/s gyro bias; it costs ~0.5 ms more per pair, against ~15 ms
-/// for the features.
-fn default_algorithm() -> Algorithm {
-    Algorithm::FivePoint
-}
-
-/// `[vision.rotation]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RotationConfig {
-    pub enabled: bool,
-    /// `homography` (default: the cheapest, thesis 5.4), `eight_point`, `five_point`, `mlesac`.
-    #[serde(default = "default_algorithm")]
-    pub algorithm: Algorithm,
-    /// The camera whose frames are used [default: the one looking most nearly forward].
-    pub camera: Option<String>,
-    /// Corners only this far below the (estimated) horizon, deg.
-    pub horizon_margin_deg: f64,
-    pub features: FeatureConfig,
-    pub robust: RobustConfig,
-    /// Also run the other three estimators on the same matches and score
-    /// them all (the rendered-frame comparison; costs their time).
-    pub compare_all: bool,
-}
-
-impl Default for RotationConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            algorithm: default_algorithm(),
-            camera: None,
-            horizon_margin_deg: 1.0,
-            features: FeatureConfig::default(),
-            robust: RobustConfig::default(),
-            compare_all: false,
-        }
-    }
-}
+use nalgebra::{Matrix3, Rotation3};
+use saa_computer::CameraModel;
+use saa_computer::rotation::{RotationConfig, RotationOutput, rotation_camera};
+use serde::Serialize;
+use vision::pose::{Algorithm, attitude_change_body, euler_321_rad};
 
 /// One estimator's score on the run's frame pairs.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -100,157 +56,10 @@ struct RotationLog<'a> {
     error: Option<String>,
 }
 
-struct Previous {
-    t_s: f64,
-    pyramid: Pyramid,
-    corners: Vec<[f64; 2]>,
-}
-
 /// One estimator's errors (deg), failures and µs per estimate (compare_all).
 type Compared = (Vec<[f64; 3]>, u64, Vec<f64>);
 
-/// The rotation camera of a rig: the named one, else the one looking most
-/// nearly along the body's x axis (a sideways camera sees the flight as a
-/// translation across its view, which the homography takes for rotation).
-fn rotation_camera(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<usize> {
-    if !cfg.enabled {
-        return None;
-    }
-    match &cfg.camera {
-        Some(n) => cameras.iter().position(|c| &c.name == n),
-        None => (0..cameras.len()).max_by(|&a, &b| {
-            let fwd = |i: usize| cameras[i].cam_from_body()[(2, 0)];
-            fwd(a).total_cmp(&fwd(b)).then(b.cmp(&a))
-        }),
-    }
-}
-
-/// The configured estimator's increment on one frame pair.
-#[derive(Debug, Clone)]
-pub struct RotationEstimate {
-    /// Δ, body frame (`BE' = Δ·BE`).
-    pub delta_body: Matrix3<f64>,
-    pub inliers: usize,
-    pub rms_residual_px: f64,
-    pub weak_geometry: bool,
-}
-
-/// One frame pair: matches, the configured estimator's result and, with
-/// `compare_all`, every estimator's increment (roll, pitch, yaw, rad) and µs.
-#[derive(Debug, Clone)]
-pub struct PairEstimate {
-    pub dt_s: f64,
-    pub matches: usize,
-    pub estimate: Result<RotationEstimate, String>,
-    pub compared: Vec<(Algorithm, Option<[f64; 3]>, f64)>,
-}
-
-/// What one frame of the rotation camera gave.
-#[derive(Debug, Clone)]
-pub struct RotationOutput {
-    /// `None` on the first frame (no pair yet).
-    pub pair: Option<PairEstimate>,
-    /// Wall time (corners, KLT, estimate), ms: for the report only.
-    pub ms: f64,
-}
-
-/// Rotation increments on one camera's frames: the SAA computer's side. It
-/// sees the frames and the own estimate only.
-pub struct RotationComputer {
-    cfg: RotationConfig,
-    camera_index: usize,
-    pin: PinholeCamera,
-    cam_from_body: Rotation3<f64>,
-    prev: Option<Previous>,
-}
-
-impl std::fmt::Debug for RotationComputer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RotationComputer").field("camera_index", &self.camera_index).finish()
-    }
-}
-
 use vision::pose::wrap_angle_rad as wrap;
-
-impl RotationComputer {
-    /// `None` when disabled or the named camera is not in the rig.
-    pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
-        let idx = rotation_camera(cfg, cameras)?;
-        let c = cameras.get(idx)?;
-        Some(Self {
-            cfg: cfg.clone(),
-            camera_index: idx,
-            pin: crate::vision::pinhole(c),
-            cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
-            prev: None,
-        })
-    }
-
-    pub fn camera_index(&self) -> usize {
-        self.camera_index
-    }
-
-    /// One frame of the camera: the increment since the previous frame, and
-    /// this frame's corners for the next. `own` (NED ← camera, height above
-    /// ground) is the SAA computer's own estimate, never the truth.
-    pub fn process(&mut self, t_s: f64, img: &GrayImage, own: Option<(Matrix3<f64>, f64)>) -> RotationOutput {
-        #[allow(clippy::disallowed_methods)] // wall time for the report only
-        let started = std::time::Instant::now();
-        let pyramid = Pyramid::new(img, self.cfg.features.klt_levels);
-        let pair = self.prev.take().map(|prev| {
-            let m = track(&prev.pyramid, &pyramid, &prev.corners, &self.cfg.features);
-            let corr: Vec<Correspondence> =
-                m.iter().map(|(a, b)| Correspondence { first_px: *a, second_px: *b }).collect();
-            self.pair(t_s - prev.t_s, &corr)
-        });
-        // Corners for the next pair, on the ground only.
-        let corners = match own {
-            Some((ned_from_cam, height_m)) => {
-                let dip = render::truth::horizon_dip_rad(height_m);
-                let limit = (dip + self.cfg.horizon_margin_deg.to_radians()).sin();
-                let pin = self.pin;
-                harris_corners(img, &self.cfg.features, |x, y| {
-                    let ray = pin.ray_cam([x as f64, y as f64]);
-                    let d: Vector3<f64> = ned_from_cam * ray;
-                    d.z > limit
-                })
-            }
-            None => Vec::new(),
-        };
-        self.prev = Some(Previous { t_s, pyramid, corners });
-        RotationOutput { pair, ms: started.elapsed().as_secs_f64() * 1e3 }
-    }
-
-    fn pair(&self, dt_s: f64, corr: &[Correspondence]) -> PairEstimate {
-        let mut compared = Vec::new();
-        let mut main_est = None;
-        if self.cfg.compare_all {
-            for alg in Algorithm::ALL {
-                #[allow(clippy::disallowed_methods)] // wall time for the report only
-                let t0 = std::time::Instant::now();
-                let e = estimate_rotation(alg, &self.pin, corr, &self.cfg.robust);
-                let us = t0.elapsed().as_secs_f64() * 1e6;
-                let d =
-                    e.as_ref().ok().map(|e| euler_321_rad(&attitude_change_body(&e.rotation_cam, &self.cam_from_body)));
-                compared.push((alg, d, us));
-                if alg == self.cfg.algorithm {
-                    main_est = Some(e);
-                }
-            }
-        }
-        // The configured estimator's result, computed once.
-        let est = main_est.unwrap_or_else(|| estimate_rotation(self.cfg.algorithm, &self.pin, corr, &self.cfg.robust));
-        let estimate = est
-            .map(|e| RotationEstimate {
-                delta_body: attitude_change_body(&e.rotation_cam, &self.cam_from_body).into_inner(),
-                inliers: e.quality.inliers,
-                rms_residual_px: e.quality.rms_residual_px,
-                weak_geometry: e.quality.weak_geometry,
-            })
-            .map_err(|e| e.to_string());
-        PairEstimate { dt_s, matches: corr.len(), estimate, compared }
-    }
-}
 
 /// The simulation's side of the rotation camera: scores each increment
 /// against the renderer's truth, logs it, and reports.
@@ -276,14 +85,14 @@ impl std::fmt::Debug for CameraRotation {
 
 impl CameraRotation {
     /// `None` when disabled or the named camera is not in the rig.
-    pub fn new(cfg: &RotationConfig, cameras: &[render::Camera]) -> Option<Self> {
+    pub fn new(cfg: &RotationConfig, cameras: &[CameraModel]) -> Option<Self> {
         let camera_index = rotation_camera(cfg, cameras)?;
         let c = cameras.get(camera_index)?;
         Some(Self {
             cfg: cfg.clone(),
             camera_index,
             camera: c.name.clone(),
-            cam_from_body: Rotation3::from_matrix_unchecked(c.cam_from_body()),
+            cam_from_body: Rotation3::from_matrix_unchecked(c.body_from_cam.transpose()),
             prev_cam_from_ned_true: None,
             report: RotationReport {
                 camera: c.name.clone(),
@@ -301,18 +110,18 @@ impl CameraRotation {
         self.camera_index
     }
 
-    /// Scores and logs one frame's output; returns the increment for the
-    /// attitude EKF. `cam_from_ned_true` is this frame's true camera attitude.
+    /// Scores and logs one frame's output (what the SAA computer's rotation
+    /// camera returned). `cam_from_ned_true` is this frame's true camera attitude.
     pub fn score(
         &mut self,
         t: saa_types::SimTime,
-        out: RotationOutput,
+        out: &RotationOutput,
         cam_from_ned_true: Matrix3<f64>,
         log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<Option<Matrix3<f64>>> {
+    ) -> crate::error::Result<()> {
         let prev_true = self.prev_cam_from_ned_true.replace(cam_from_ned_true);
         self.times_ms.push(out.ms);
-        let (Some(pair), Some(prev_true)) = (out.pair, prev_true) else { return Ok(None) };
+        let (Some(pair), Some(prev_true)) = (&out.pair, prev_true) else { return Ok(()) };
         let t_s = t.seconds();
         self.report.pairs += 1;
         self.matches.push(pair.matches as f64);
@@ -339,8 +148,7 @@ impl CameraRotation {
             weak_geometry: None,
             error: None,
         };
-        let mut delta_body = None;
-        match pair.estimate {
+        match &pair.estimate {
             Ok(e) => {
                 let d = euler_321_rad(&Rotation3::from_matrix_unchecked(e.delta_body));
                 self.errors.push(err(&d));
@@ -349,16 +157,15 @@ impl CameraRotation {
                 entry.inliers = Some(e.inliers);
                 entry.rms_residual_px = Some(e.rms_residual_px);
                 entry.weak_geometry = Some(e.weak_geometry);
-                delta_body = Some(e.delta_body);
             }
             Err(err) => {
                 self.report.failures += 1;
-                entry.error = Some(err);
+                entry.error = Some(err.clone());
             }
         }
         // Computed from the pixels, like the detections: outside the hash.
         log.write_unhashed("/vision/rotation", t, &entry)?;
-        Ok(delta_body)
+        Ok(())
     }
 
     pub fn finish(mut self) -> RotationReport {

@@ -22,10 +22,9 @@ use crate::frames::{CaptureSchedule, CompressedImage, FrameRecorder, FramesRepor
 use crate::intruder::IntruderTruth;
 use crate::measured::MeasuredCameras;
 use crate::own_aircraft::OwnTruth;
-use crate::saa::OwnMotion;
-use crate::vision::{OwnEstimator, OwnSnapshot, VisionComputer, VisionOutput};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use render::{BodyPose, FrameTruth, IntruderPose};
+use saa_computer::{OwnSnapshot, SaaComputer, VisionComputer, VisionOutput};
 use saa_types::SimTime;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -73,15 +72,6 @@ pub struct CaptureTruth {
     pub intruders: Vec<IntruderTruth>,
 }
 
-/// What the SAA computer had of itself at the capture.
-#[derive(Debug, Clone, Copy)]
-pub struct CaptureOwn {
-    pub motion: Option<OwnMotion>,
-    /// The attitude EKF's NED ← body at the capture (rotation increments
-    /// that take effect later are shifted with it).
-    pub nav_ned_from_body: Option<Matrix3<f64>>,
-}
-
 /// A capture whose outputs take effect now.
 #[derive(Debug)]
 pub struct Completed {
@@ -95,7 +85,6 @@ pub struct Completed {
     /// The vision's output, when the capture was for the vision.
     pub vision: Option<VisionOutput>,
     pub truth: CaptureTruth,
-    pub own: CaptureOwn,
 }
 
 /// A capture for the render thread.
@@ -136,7 +125,6 @@ struct InFlight {
     t: SimTime,
     due_t_s: f64,
     truth: CaptureTruth,
-    own: CaptureOwn,
     done: Option<Done>,
     late: bool,
 }
@@ -285,14 +273,15 @@ impl CameraStage {
 
     /// Takes a capture at this FDM tick when one is due (`last`: the run's
     /// final tick), or drops it when the pipeline is behind (`--realtime`).
+    /// A capture for the vision is announced to the SAA computer, whose own
+    /// estimate at the capture goes with the frames.
     pub fn capture(
         &mut self,
         t: SimTime,
         last: bool,
         own_truth: &OwnTruth,
         intruders: &[IntruderTruth],
-        own: &OwnEstimator,
-        ground_alt_m: f64,
+        computer: &mut dyn SaaComputer,
     ) -> Result<()> {
         let t_s = t.seconds();
         let due = self.schedule.due(t_s, last);
@@ -307,14 +296,11 @@ impl CameraStage {
         self.report.captures += 1;
         let seq = self.next_seq;
         self.next_seq += 1;
-        let snapshot = own.snapshot(ground_alt_m);
         let truth = CaptureTruth {
             own_pos_ned_m: Vector3::from(own_truth.pos_ned_m),
             own_vel_ned_mps: Vector3::from(own_truth.vel_ned_mps),
             intruders: intruders.to_vec(),
         };
-        let own_now =
-            CaptureOwn { motion: own.motion(), nav_ned_from_body: own.nav.as_ref().map(|n| n.ned_from_body()) };
         let done = match &mut self.workers {
             Workers::Rendered { jobs, .. } => {
                 let job = RenderJob {
@@ -323,7 +309,7 @@ impl CameraStage {
                     pose: BodyPose::from_euler(Vector3::from(own_truth.pos_ned_m), own_truth.euler_rad),
                     intruders: intruders.iter().map(IntruderTruth::render_pose).collect(),
                     write: due.0,
-                    vision: due.1.then_some(snapshot),
+                    vision: due.1.then(|| computer.capture(t)),
                 };
                 let sent = jobs.as_ref().is_some_and(|j| j.send(job).is_ok());
                 if !sent {
@@ -335,14 +321,14 @@ impl CameraStage {
                 let m = cameras.frame(t_s, own_truth, intruders);
                 let (truths, detections): (Vec<FrameTruth>, Vec<_>) =
                     m.frames.into_iter().map(|f| (f.truth, f.detections)).unzip();
-                let mut out = vision.process_detections(t_s, detections, &snapshot);
+                let mut out = vision.process_detections(t_s, detections, &computer.capture(t));
                 out.synthetic_rotation = m.rotation;
                 let processed = Processed { truths, written: false, images: Vec::new(), vision: Some(out) };
                 Some(Done { seq, result: Ok(processed) })
             }
         };
         let due_t_s = t_s + self.opts.latency_s;
-        self.in_flight.push_back(InFlight { seq, t, due_t_s, truth, own: own_now, done, late: false });
+        self.in_flight.push_back(InFlight { seq, t, due_t_s, truth, done, late: false });
         Ok(())
     }
 
@@ -516,15 +502,7 @@ fn completed(f: InFlight) -> Result<Completed> {
         return Err(SimError::Setup(format!("camera stage: capture {} is not back", f.seq)));
     };
     let p = done.result?;
-    Ok(Completed {
-        t: f.t,
-        truths: p.truths,
-        written: p.written,
-        images: p.images,
-        vision: p.vision,
-        truth: f.truth,
-        own: f.own,
-    })
+    Ok(Completed { t: f.t, truths: p.truths, written: p.written, images: p.images, vision: p.vision, truth: f.truth })
 }
 
 /// Threads for the vision's cameras by default: the machine's.

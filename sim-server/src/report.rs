@@ -435,9 +435,9 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
         (
             "avoidance",
             match saa {
-                Some(s) if s.avoidance_enabled => format!(
+                Some(s) if s.decision.avoidance_enabled => format!(
                     "on; decision {} ({} after the first track)",
-                    opt(s.first_avoid_t_s, "s", 1),
+                    opt(s.decision.first_avoid_t_s, "s", 1),
                     opt(s.detection_to_decision_s, "s", 1)
                 ),
                 Some(_) => "off (estimated and assessed only)".into(),
@@ -489,10 +489,10 @@ pub fn run_report(summary: &Summary, log: &LogContents, frames_dir: Option<&Path
     }
     h.push_str("</table>");
     if let Some(s) = saa {
-        for r in &s.ranging {
+        for r in &s.decision.ranging {
             let _ = write!(h, "<p>ranging {}</p>", esc(&r.describe()));
         }
-        for m in &s.manoeuvres {
+        for m in &s.decision.manoeuvres {
             let _ = write!(h, "<p>manoeuvre {}</p>", esc(&m.describe()));
         }
     }
@@ -613,7 +613,7 @@ fn top_view_marks(
             marks.extend(intr_en(t, k).map(|p| (Mark::Closest, c, p)));
         }
     }
-    if let Some(t) = summary.saa.as_ref().and_then(|s| s.first_avoid_t_s) {
+    if let Some(t) = summary.saa.as_ref().and_then(|s| s.decision.first_avoid_t_s) {
         marks.extend(own_en(t).map(|p| (Mark::Avoid, BLUE, p)));
     }
     marks

@@ -20,11 +20,12 @@ use crate::measured::MeasuredCameras;
 use crate::metrics::{Separation, SeparationSample};
 use crate::own_aircraft::{OwnAircraft, OwnTruth};
 use crate::px4_flight::Px4FlightPlan;
+use crate::saa::SaaScoring;
 use crate::scenario::{Scenario, StartKind, encounter_start};
-use crate::sensors::{Barometer, Gps, Imu, Magnetometer, Pitot};
+use crate::sensors::SensorSuite;
 use crate::summary::{Counts, FdmInfo, GroundImpact, PassResult, Summary};
 use crate::telemetry::Telemetry;
-use crate::vision::{Fidelity, OwnEstimator, VisionComputer, VisionRun};
+use crate::vision::{Fidelity, VisionRun, camera_models};
 use hil_bridge::controller::{Controller, ControllerOptions, StateTruth};
 use hil_bridge::emulator::{EmulatorConfig, EmulatorReport};
 use hil_bridge::faults::Faults;
@@ -33,7 +34,8 @@ use hil_bridge::px4::Px4Launch;
 use hil_bridge::session::{LinkMode, SessionConfig};
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
-use saa_types::{Geodetic, LocalFrame, SimTime};
+use saa_computer::{SaaComputer, ThesisComputer, ThesisConfig, VisionComputer};
+use saa_types::{Geodetic, LocalFrame, SaaStatus, SensorSample, SimTime};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -66,40 +68,31 @@ pub struct RunOptions {
     pub vision_threads: Option<usize>,
 }
 
-/// The SAA computer's state in the loop that capture outputs act on.
-struct SaaSide<'a> {
-    vision: &'a mut Option<VisionRun>,
-    saa: &'a mut Option<(crate::saa::SaaComputer, crate::saa::SaaScoring)>,
-    own: &'a mut OwnEstimator,
+/// The SAA computer and the simulation's scoring of what it returns.
+struct SaaSide {
+    computer: Box<dyn SaaComputer>,
+    /// Scoring, with the vision on.
+    scoring: Option<(VisionRun, SaaScoring)>,
 }
 
-impl SaaSide<'_> {
+impl SaaSide {
     /// A capture's outputs taking effect at `now`: its frames into the log,
-    /// its vision scored, the rotation increment into the attitude EKF, then
-    /// the estimators and the avoidance decision (as of the capture) stepped.
-    /// `exact`: no latency, the increment needs no carrying over.
-    fn take_effect(&mut self, c: Completed, now: SimTime, exact: bool, log: &mut Telemetry) -> Result<()> {
+    /// its vision logged and scored, then the SAA computer's own effect (the
+    /// rotation increment, the estimators and the avoidance decision as of
+    /// the capture), logged and scored.
+    fn take_effect(&mut self, c: Completed, now: SimTime, log: &mut Telemetry) -> Result<()> {
         log_frames(log, &c)?;
-        let (Some(out), Some(v)) = (c.vision, self.vision.as_mut()) else { return Ok(()) };
-        let step = v.take(c.t, &c.truths, out, &c.truth.intruders, log)?;
-        if let Some(delta) = &step.rotation {
-            match exact {
-                true => self.own.camera_rotation(delta.as_ref()),
-                false => self.own.camera_rotation_late(delta.as_ref(), c.own.nav_ned_from_body),
-            }
+        let (Some(out), Some((vision, estimates))) = (c.vision.as_ref(), self.scoring.as_mut()) else { return Ok(()) };
+        vision.take(c.t, &c.truths, out, &c.truth.intruders, log)?;
+        let effect = self.computer.take_effect(c.t, out);
+        if let Some(own) = &effect.own {
+            log.write_unhashed("/saa/own", now, own)?;
         }
-        if let Some(nav) = &self.own.nav {
-            log.write_unhashed("/saa/own", now, &nav.estimate())?;
-        }
-        // The own motion as of the capture; with no latency, after this
-        // frame's increment (the computer's order within one frame).
-        let motion = if exact { self.own.motion() } else { c.own.motion };
-        if let (Some((saa, scoring)), Some(own)) = (self.saa.as_mut(), motion) {
-            let out = saa.step(c.t, &step.cameras, &own);
+        if let Some(step) = &effect.step {
             // Derived from the vision results, which depend on the render adapter: unhashed like them.
-            log.write_unhashed("/saa/estimates", c.t, &out)?;
+            log.write_unhashed("/saa/estimates", c.t, step)?;
             let truth = &c.truth;
-            scoring.step(c.t.seconds(), &out, saa, truth.own_pos_ned_m, truth.own_vel_ned_mps, &truth.intruders);
+            estimates.step(c.t.seconds(), step, truth.own_pos_ned_m, truth.own_vel_ned_mps, &truth.intruders);
         }
         Ok(())
     }
@@ -132,7 +125,7 @@ struct GuidanceLog {
     /// `scripted` (the scenario's `[[guidance]]`) or `saa` (the avoidance decision).
     source: &'static str,
     /// 0 clear, 1 traffic, 2 avoiding.
-    saa_status: u8,
+    saa_status: SaaStatus,
 }
 
 #[derive(Serialize)]
@@ -256,8 +249,6 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     ])
     .map_err(SimError::Setup)?;
     let fdm_group = clock.group("fdm");
-    let groups =
-        [clock.group("imu"), clock.group("mag"), clock.group("baro"), clock.group("pitot"), clock.group("gps")];
     let ctrl_group = clock.group("controller");
     let dt_s = fdm_group.period_s();
 
@@ -408,6 +399,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         true => scenario.camera.cameras().map_err(|m| SimError::Setup(format!("camera.{m}")))?,
         false => Vec::new(),
     };
+    let models = camera_models(&cameras);
     // The stages in the order their outputs are logged: rendered frames (for
     // recording and, at rendered fidelity, the vision), then synthesised ones.
     let mut stages: Vec<CameraStage> = Vec::new();
@@ -415,7 +407,9 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         let schedule = CaptureSchedule::new(frame_request.as_ref(), vision_period_s);
         let (s, path) = (scenario.clone(), scenario_path.to_owned());
         let build = move || FrameRecorder::new(&s, &path, seed, ground_down_m, frame_request);
-        let vision = vision_period_s.map(|_| VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads));
+        let rotation = Some(&vision_cfg.rotation);
+        let vision = vision_period_s
+            .map(|_| VisionComputer::new(&models, &vision_cfg.pipeline, rotation, stage_opts.vision_threads));
         let stage = CameraStage::rendered(build, schedule, vision, stage_opts).map_err(locate)?;
         let mut m = BTreeMap::new();
         m.insert("adapter".into(), stage.adapter().unwrap_or_default().to_owned());
@@ -435,28 +429,30 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
             scenario.intruders.len(),
             scenario.vision.rotation.enabled,
         );
-        let vision = VisionComputer::new(&cameras, vision_cfg, stage_opts.vision_threads);
+        // Synthesised detections come without images: no rotation camera.
+        let vision = VisionComputer::new(&models, &vision_cfg.pipeline, None, stage_opts.vision_threads);
         stages.push(CameraStage::measured(synth, vision, scenario.vision.rate_hz, stage_opts));
     }
-    let mut vision_run = vision_on.then(|| {
-        let v = VisionRun::new(&cameras, vision_cfg, &intruder_names);
-        match measurement {
+    let scoring = vision_on.then(|| {
+        let v = VisionRun::new(&models, vision_cfg, &intruder_names);
+        let v = match measurement {
             true => v,
             false => v.with_snapshots(opts.out_dir.join("first-detection")),
-        }
+        };
+        (v, SaaScoring::new(&intruder_names))
     });
-    let mut saa = vision_run.as_ref().map(|_| {
-        let computer = crate::saa::SaaComputer::new(&scenario.estimator, &scenario.avoidance);
-        (computer, crate::saa::SaaScoring::new(&intruder_names))
+    let computer = ThesisComputer::new(ThesisConfig {
+        cameras: models,
+        mag_field_ned_ut: fc.autopilot.mag_field_ned_ut,
+        // The attitude EKF runs with the vision (it feeds it and takes its rotation increments).
+        nav: (vision_on && scenario.estimator.attitude_ekf).then(|| scenario.estimator.attitude.clone()),
+        decision: vision_on.then(|| (scenario.estimator.clone(), scenario.avoidance.clone())),
+        ground_alt_m,
+        instantaneous: stage_opts.latency_s == 0.0,
     });
-    // The attitude EKF runs with the vision (it feeds it and takes its rotation increments).
-    let nav_cfg = (vision_on && scenario.estimator.attitude_ekf).then(|| scenario.estimator.attitude.clone());
-    let mut own_estimate = OwnEstimator::new(fc.autopilot.mag_field_ned_ut, nav_cfg);
-    let mut imu = Imu::new(sensors.imu.clone(), seed);
-    let mut mag = Magnetometer::new(sensors.mag.clone(), seed);
-    let mut baro = Barometer::new(sensors.baro.clone(), seed);
-    let mut pitot = Pitot::new(sensors.pitot.clone(), seed);
-    let mut gps = Gps::new(sensors.gps.clone(), seed, frame);
+    let mut saa = SaaSide { computer: Box::new(computer), scoring };
+    let mut sensor_suite = SensorSuite::new(sensors, seed, frame, &clock);
+    let mut samples: Vec<SensorSample> = Vec::with_capacity(6);
 
     // Foxglove's views of the truth at 10 Hz.
     let foxglove_every = u64::from((fdm_group.hz / 10).max(1));
@@ -474,7 +470,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     let progress = progress_bar(opts.progress, end_tick, clock.base_hz());
     let mut aborted: Option<String> = None;
     let mut guidance_sent: Option<saa_types::Guidance> = None;
-    let mut status_sent: u8 = 0;
+    let mut status_sent = SaaStatus::Clear;
     let mut cmd = initial_cmd;
     let mut counts = Counts::default();
     let mut fdm_step: u64 = 0;
@@ -530,52 +526,22 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 write_foxglove(&mut log, t, &frame, &truth, &intruder_truths)?;
             }
             for stage in &mut stages {
-                stage.capture(t, tick >= end_tick, &truth, &intruder_truths, &own_estimate, ground_alt_m)?;
+                stage.capture(t, tick >= end_tick, &truth, &intruder_truths, saa.computer.as_mut())?;
             }
             for stage in &mut stages {
                 for c in stage.collect(t_s)? {
-                    let mut saa_side = SaaSide { vision: &mut vision_run, saa: &mut saa, own: &mut own_estimate };
-                    saa_side.take_effect(c, t, stage_opts.latency_s == 0.0, &mut log)?;
+                    saa.take_effect(c, t, &mut log)?;
                 }
             }
         }
 
-        if groups[0].due(tick) {
-            let s = imu.sample(t_s, &truth);
-            log.write("/sensors/imu", t, &s)?;
-            own_estimate.imu(&s);
-            controller.imu(&s).await;
-            counts.imu_samples += 1;
-        }
-        if groups[1].due(tick) {
-            let s = mag.sample(t_s, &truth);
-            log.write("/sensors/mag", t, &s)?;
-            own_estimate.mag(&s);
-            controller.mag(&s).await;
-            counts.mag_samples += 1;
-        }
-        if groups[2].due(tick) {
-            let s = baro.sample(t_s, &truth);
-            log.write("/sensors/baro", t, &s)?;
-            own_estimate.baro(&s);
-            controller.baro(&s).await;
-            counts.baro_samples += 1;
-        }
-        if groups[3].due(tick) {
-            let s = pitot.sample(t_s, &truth);
-            log.write("/sensors/pitot", t, &s)?;
-            own_estimate.pitot(&s);
-            controller.pitot(&s).await;
-            counts.pitot_samples += 1;
-        }
-        if groups[4].due(tick) {
-            gps.measure(t_s, &truth);
-        }
-        if let Some(fix) = gps.deliver(t_s) {
-            log.write("/sensors/gps", t, &fix)?;
-            own_estimate.gps(&fix);
-            controller.gps(&fix).await;
-            counts.gps_fixes += 1;
+        // Every sample goes the same way: the log, the SAA computer, the controller.
+        sensor_suite.sample(tick, t_s, &truth, &mut samples);
+        for sample in &samples {
+            log.write(crate::sensors::topic(sample), t, sample)?;
+            saa.computer.sensor(sample);
+            controller.sensor(sample).await;
+            counts.add(sample);
         }
 
         if tick.is_multiple_of(u64::from(clock.base_hz())) {
@@ -590,10 +556,10 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
                 altitude_m: g.altitude_m,
                 airspeed_mps: g.airspeed_mps,
             });
-            let level = saa.as_ref().map_or(0, |(s, _)| s.level() as u8);
-            let (wanted, status, source) = match saa.as_ref().and_then(|(s, _)| s.command()) {
+            let (wanted, status, source) = match saa.computer.guidance() {
                 Some((g, st)) => (Some(g), st, "saa"),
-                None => (scripted, if scripted.is_some() { 2 } else { level }, "scripted"),
+                None if scripted.is_some() => (scripted, SaaStatus::Avoiding, "scripted"),
+                None => (None, saa.computer.status(), "scripted"),
             };
             let refresh = tick.is_multiple_of(u64::from(clock.base_hz()));
             let changed = wanted != guidance_sent || status != status_sent;
@@ -731,14 +697,15 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
     #[allow(clippy::disallowed_methods)]
     let wall_s = wall_start.elapsed().as_secs_f64();
     let telemetry = log.finish()?;
-    let vision = vision_run.map(VisionRun::finish);
-    let saa = saa.map(|(computer, scoring)| {
-        let mut report = computer.finish();
-        let first_confirmed =
-            vision.as_ref().and_then(|v| v.intruders.iter().filter_map(|i| i.first_confirmed_t_s).reduce(f64::min));
-        scoring.finish(&mut report, first_confirmed);
-        report
-    });
+    let decision = saa.computer.finish();
+    let (vision, saa) = match saa.scoring {
+        Some((vision, estimates)) => {
+            let vision = vision.finish();
+            let first_confirmed = vision.intruders.iter().filter_map(|i| i.first_confirmed_t_s).reduce(f64::min);
+            (Some(vision), Some(estimates.finish(decision.unwrap_or_default(), first_confirmed)))
+        }
+        None => (None, None),
+    };
     // The first confirmed track on any intruder.
     let first_confirmed = vision.as_ref().and_then(|v| {
         v.intruders
@@ -812,7 +779,7 @@ pub async fn run(scenario_path: &Path, scenario_text: &str, scenario: &Scenario,
         first_detection_t_s: first_confirmed.map(|f| f.0),
         first_detection_range_m: first_confirmed.map(|f| f.1),
         vision,
-        avoidance_start_t_s: saa.as_ref().and_then(|s| s.first_avoid_t_s),
+        avoidance_start_t_s: saa.as_ref().and_then(|s| s.decision.first_avoid_t_s),
         estimator_range_error_m: saa.as_ref().and_then(|s| s.intruders.iter().find_map(|i| i.range_error_m.clone())),
         estimator_bearing_error_deg: saa
             .as_ref()

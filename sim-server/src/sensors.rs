@@ -13,7 +13,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use saa_types::atmosphere::impact_pressure_pa;
-use saa_types::{BaroSample, GpsFix, GpsFixType, ImuSample, LocalFrame, MagSample, PitotSample};
+use saa_types::{BaroSample, GpsFix, GpsFixType, ImuSample, LocalFrame, MagSample, PitotSample, SensorSample};
 use std::collections::VecDeque;
 
 /// A seeded white-noise source.
@@ -276,5 +276,72 @@ mod tests {
         assert_eq!(fix.t_valid_s, 0.0);
         let pos = frame.to_ned(saa_types::Geodetic::from_degrees(fix.lat_deg, fix.lon_deg, fix.alt_m));
         assert!((pos - Vector3::new(0.0, 0.0, -1000.0)).norm() < 20.0);
+    }
+}
+
+/// The own aircraft's five sensors on their rate groups: one call per base
+/// tick gives every sample due, in a fixed order (IMU, magnetometer,
+/// barometer, pitot, then a GPS fix whose latency has passed).
+#[derive(Debug)]
+pub struct SensorSuite {
+    imu: Imu,
+    mag: Magnetometer,
+    baro: Barometer,
+    pitot: Pitot,
+    gps: Gps,
+    /// IMU, mag, baro, pitot, GPS.
+    groups: [crate::clock::RateGroup; 5],
+}
+
+impl SensorSuite {
+    pub fn new(
+        cfg: &crate::scenario::SensorsConfig,
+        seed: u64,
+        frame: LocalFrame,
+        clock: &crate::clock::Clock,
+    ) -> Self {
+        Self {
+            imu: Imu::new(cfg.imu.clone(), seed),
+            mag: Magnetometer::new(cfg.mag.clone(), seed),
+            baro: Barometer::new(cfg.baro.clone(), seed),
+            pitot: Pitot::new(cfg.pitot.clone(), seed),
+            gps: Gps::new(cfg.gps.clone(), seed, frame),
+            groups: ["imu", "mag", "baro", "pitot", "gps"].map(|n| clock.group(n)),
+        }
+    }
+
+    /// The samples due at `tick` (time `t_s`) of the latest truth, into `out` (cleared first).
+    pub fn sample(&mut self, tick: u64, t_s: f64, truth: &OwnTruth, out: &mut Vec<SensorSample>) {
+        out.clear();
+        let [imu, mag, baro, pitot, gps] = self.groups.map(|g| g.due(tick));
+        if imu {
+            out.push(SensorSample::Imu(self.imu.sample(t_s, truth)));
+        }
+        if mag {
+            out.push(SensorSample::Mag(self.mag.sample(t_s, truth)));
+        }
+        if baro {
+            out.push(SensorSample::Baro(self.baro.sample(t_s, truth)));
+        }
+        if pitot {
+            out.push(SensorSample::Pitot(self.pitot.sample(t_s, truth)));
+        }
+        if gps {
+            self.gps.measure(t_s, truth);
+        }
+        if let Some(fix) = self.gps.deliver(t_s) {
+            out.push(SensorSample::Gps(fix));
+        }
+    }
+}
+
+/// The telemetry topic of a sample.
+pub fn topic(sample: &SensorSample) -> &'static str {
+    match sample {
+        SensorSample::Imu(_) => "/sensors/imu",
+        SensorSample::Mag(_) => "/sensors/mag",
+        SensorSample::Baro(_) => "/sensors/baro",
+        SensorSample::Pitot(_) => "/sensors/pitot",
+        SensorSample::Gps(_) => "/sensors/gps",
     }
 }

@@ -38,6 +38,20 @@ pub struct Counts {
     pub gps_fixes: u64,
 }
 
+impl Counts {
+    /// One more sample of its kind.
+    pub fn add(&mut self, sample: &saa_types::SensorSample) {
+        use saa_types::SensorSample as S;
+        *match sample {
+            S::Imu(_) => &mut self.imu_samples,
+            S::Mag(_) => &mut self.mag_samples,
+            S::Baro(_) => &mut self.baro_samples,
+            S::Pitot(_) => &mut self.pitot_samples,
+            S::Gps(_) => &mut self.gps_fixes,
+        } += 1;
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub scenario: String,
@@ -294,19 +308,19 @@ impl Summary {
                     iv.nees_mean.map_or("-".into(), |n| format!("{n:.1}")),
                 );
             }
-            let mode = if a.avoidance_enabled { "on" } else { "off (assess only)" };
+            let mode = if a.decision.avoidance_enabled { "on" } else { "off (assess only)" };
             s += &format!(
                 "avoidance    {mode}; traffic from {}, avoid from {}{}\n",
-                opt_s(a.first_traffic_t_s),
-                opt_s(a.first_avoid_t_s),
+                opt_s(a.decision.first_traffic_t_s),
+                opt_s(a.decision.first_avoid_t_s),
                 a.detection_to_decision_s
                     .map(|d| format!(" ({d:.1} s after first confirmed track)"))
                     .unwrap_or_default()
             );
-            for r in &a.ranging {
+            for r in &a.decision.ranging {
                 s += &format!("ranging      {}\n", r.describe());
             }
-            for m in &a.manoeuvres {
+            for m in &a.decision.manoeuvres {
                 s += &format!("manoeuvre    {}\n", m.describe());
             }
         }

@@ -1,7 +1,9 @@
-//! Small dependency-free SVG line charts for the experiment reports: linear
-//! or log-10 y axis, lines and/or markers, a legend. Viewable in any browser.
+//! Line charts for the experiment reports, drawn with `plotters` (the run
+//! report's library): linear or log-10 y axis, lines and/or markers, a
+//! legend, SVG viewable in any browser.
 
-use std::fmt::Write;
+use plotters::coord::Shift;
+use plotters::prelude::*;
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -14,6 +16,7 @@ pub enum Style {
 #[derive(Debug, Clone)]
 pub struct Series {
     pub name: String,
+    /// `#rgb` or `#rrggbb`.
     pub color: &'static str,
     pub style: Style,
     pub points: Vec<(f64, f64)>,
@@ -31,147 +34,136 @@ pub struct Plot {
     pub series: Vec<Series>,
 }
 
-/// "Nice" tick values covering [lo, hi].
-fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let span = (hi - lo).max(1e-300);
-    let raw = span / 6.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 7.0).unwrap_or(10.0 * mag);
-    let mut v = (lo / step).ceil() * step;
-    let mut out = Vec::new();
-    while v <= hi + step * 1e-9 {
-        out.push(if v.abs() < step * 1e-9 { 0.0 } else { v });
-        v += step;
-    }
-    out
+const W: u32 = 900;
+const H: u32 = 520;
+
+/// `#rgb` / `#rrggbb` as a colour (black for anything else).
+fn rgb(hex: &str) -> RGBColor {
+    let h = hex.trim_start_matches('#');
+    let digit = |i: usize, n: usize| u8::from_str_radix(h.get(i..i + n)?, 16).ok();
+    let c = match h.len() {
+        3 => (|| Some((digit(0, 1)? * 17, digit(1, 1)? * 17, digit(2, 1)? * 17)))(),
+        6 => (|| Some((digit(0, 2)?, digit(2, 2)?, digit(4, 2)?)))(),
+        _ => None,
+    };
+    c.map_or(BLACK, |(r, g, b)| RGBColor(r, g, b))
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+/// The range of `v`, widened a little (and to at least `min_span`).
+fn span(v: impl Iterator<Item = f64>, min_span: f64) -> Option<(f64, f64)> {
+    let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    if !(lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    let pad = ((hi - lo) * 0.05).max(min_span / 2.0);
+    Some((lo - pad, hi + pad))
 }
 
 impl Plot {
+    /// The points that can be drawn (finite; positive on a log axis).
+    fn drawable(&self, s: &Series) -> Vec<(f64, f64)> {
+        s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0)).collect()
+    }
+
     /// The chart as an SVG document.
     pub fn to_svg(&self) -> String {
-        let (w, h) = (900.0, 520.0);
-        let (l, r, t, b) = (90.0, 200.0, 60.0, 60.0);
-        let (pw, ph) = (w - l - r, h - t - b);
-        let ty = |y: f64| if self.log_y { y.max(1e-300).log10() } else { y };
-        let pts = self.series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
-        let pts: Vec<(f64, f64)> = pts.filter(|p| !self.log_y || p.1 > 0.0).map(|&(x, y)| (x, ty(y))).collect();
+        let all: Vec<(f64, f64)> = self.series.iter().flat_map(|s| self.drawable(s)).collect();
         let mut svg = String::new();
-        let _ = write!(
-            svg,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-        );
-        let _ = write!(svg, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-        let _ = write!(
-            svg,
-            r#"<text x="{}" y="22" font-size="15" text-anchor="middle">{}</text>"#,
-            l + pw / 2.0,
-            esc(&self.title)
-        );
-        let _ = write!(
-            svg,
-            r##"<text x="{}" y="40" fill="#555" text-anchor="middle">{}</text>"##,
-            l + pw / 2.0,
-            esc(&self.subtitle)
-        );
-        if pts.is_empty() {
-            let _ = write!(
-                svg,
-                r#"<text x="{}" y="{}" text-anchor="middle">no data</text></svg>"#,
-                l + pw / 2.0,
-                t + ph / 2.0
-            );
-            return svg;
-        }
-        let (mut x0, mut x1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-        let (mut y0, mut y1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
-        if self.log_y {
-            (y0, y1) = (y0.floor(), y1.ceil().max(y0.floor() + 1.0));
-        } else {
-            let pad = ((y1 - y0) * 0.05).max(1e-12);
-            (y0, y1) = (y0 - pad, y1 + pad);
-        }
-        if x1 <= x0 {
-            (x0, x1) = (x0 - 1.0, x1 + 1.0);
-        }
-        if self.equal_axes {
-            let (sx, sy) = ((x1 - x0) / pw, (y1 - y0) / ph);
-            let s = sx.max(sy);
-            let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-            (x0, x1, y0, y1) = (cx - s * pw / 2.0, cx + s * pw / 2.0, cy - s * ph / 2.0, cy + s * ph / 2.0);
-        }
-        let px = |x: f64| l + (x - x0) / (x1 - x0) * pw;
-        let py = |y: f64| t + ph - (y - y0) / (y1 - y0) * ph;
-        let _ = write!(svg, r##"<rect x="{l}" y="{t}" width="{pw}" height="{ph}" fill="none" stroke="#333"/>"##);
-        for xv in ticks(x0, x1) {
-            let x = px(xv);
-            let _ = write!(svg, r##"<line x1="{x:.1}" y1="{t}" x2="{x:.1}" y2="{}" stroke="#eee"/>"##, t + ph);
-            let _ =
-                write!(svg, r#"<text x="{x:.1}" y="{}" text-anchor="middle">{}</text>"#, t + ph + 16.0, fmt_tick(xv));
-        }
-        let yt: Vec<f64> = if self.log_y { (y0 as i32..=y1 as i32).map(f64::from).collect() } else { ticks(y0, y1) };
-        for yv in yt {
-            let y = py(yv);
-            let label = if self.log_y { format!("1e{}", yv as i32) } else { fmt_tick(yv) };
-            let _ = write!(svg, r##"<line x1="{l}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#eee"/>"##, l + pw);
-            let _ = write!(svg, r#"<text x="{}" y="{:.1}" text-anchor="end">{label}</text>"#, l - 6.0, y + 4.0);
-        }
-        let _ = write!(
-            svg,
-            r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
-            l + pw / 2.0,
-            h - 18.0,
-            esc(&self.x_label)
-        );
-        let _ = write!(
-            svg,
-            r#"<text x="20" y="{}" text-anchor="middle" transform="rotate(-90 20 {})">{}</text>"#,
-            t + ph / 2.0,
-            t + ph / 2.0,
-            esc(&self.y_label)
-        );
-        for (k, s) in self.series.iter().enumerate() {
-            let p: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0))
-                .map(|&(x, y)| (px(x), py(ty(y))))
-                .collect();
-            if matches!(s.style, Style::Line | Style::LineMarkers) && p.len() > 1 {
-                let d: Vec<String> = p.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
-                let _ = write!(
-                    svg,
-                    r#"<polyline fill="none" stroke="{}" stroke-width="1.3" points="{}"/>"#,
-                    s.color,
-                    d.join(" ")
-                );
-            }
-            if matches!(s.style, Style::Markers | Style::LineMarkers) {
-                for (x, y) in &p {
-                    let _ = write!(svg, r#"<circle cx="{x:.1}" cy="{y:.1}" r="2.2" fill="{}"/>"#, s.color);
+        let drawn = (|| -> Result<(), Box<dyn std::error::Error>> {
+            let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+            root.fill(&WHITE)?;
+            let root = root.titled(&self.title, ("sans-serif", 16))?;
+            let (sub, plot_area) = root.split_vertically(20);
+            let grey = TextStyle::from(("sans-serif", 12).into_font()).color(&RGBColor(85, 85, 85));
+            sub.draw_text(&self.subtitle, &grey, (90, 2))?;
+            match (span(all.iter().map(|p| p.0), 1e-9), self.y_range(&all)) {
+                (Some(x), Some(y)) => self.draw(&plot_area, x, y)?,
+                _ => {
+                    let style = TextStyle::from(("sans-serif", 14).into_font());
+                    plot_area.draw_text("no data", &style, (W as i32 / 2 - 30, H as i32 / 2 - 40))?;
                 }
             }
-            let ly = t + 14.0 + 18.0 * k as f64;
-            let _ = write!(
-                svg,
-                r#"<rect x="{}" y="{}" width="14" height="4" fill="{}"/>"#,
-                l + pw + 12.0,
-                ly - 4.0,
-                s.color
-            );
-            let _ = write!(svg, r#"<text x="{}" y="{ly}">{}</text>"#, l + pw + 32.0, esc(&s.name));
+            root.present()?;
+            Ok(())
+        })();
+        match drawn {
+            Ok(()) => svg + "\n",
+            Err(e) => format!("<svg xmlns=\"http://www.w3.org/2000/svg\"><text>{}: {e}</text></svg>\n", self.title),
         }
-        svg.push_str("</svg>\n");
-        svg
     }
-}
 
-fn fmt_tick(v: f64) -> String {
-    let a = v.abs();
-    if a != 0.0 && !(1e-3..1e5).contains(&a) { format!("{v:.0e}") } else { format!("{}", (v * 1e6).round() / 1e6) }
+    /// The y range: a log axis spans whole decades.
+    fn y_range(&self, all: &[(f64, f64)]) -> Option<(f64, f64)> {
+        if self.log_y {
+            let (lo, hi) = all.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+            return lo.is_finite().then(|| {
+                (10f64.powf(lo.log10().floor()), 10f64.powf(hi.log10().ceil().max(lo.log10().floor() + 1.0)))
+            });
+        }
+        span(all.iter().map(|p| p.1), 1e-9)
+    }
+
+    fn draw(
+        &self,
+        area: &DrawingArea<SVGBackend<'_>, Shift>,
+        x: (f64, f64),
+        y: (f64, f64),
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let (mut x, mut y) = (x, y);
+        if self.equal_axes && !self.log_y {
+            // Same units per pixel on both axes (a map must not distort).
+            let (pw, ph) = (f64::from(W - 290), f64::from(H - 120));
+            let scale = ((x.1 - x.0) / pw).max((y.1 - y.0) / ph);
+            let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
+            x = (cx - scale * pw / 2.0, cx + scale * pw / 2.0);
+            y = (cy - scale * ph / 2.0, cy + scale * ph / 2.0);
+        }
+        let mut builder = ChartBuilder::on(area);
+        builder.margin(10).margin_right(200).x_label_area_size(40).y_label_area_size(80);
+        if self.log_y {
+            let mut chart = builder.build_cartesian_2d(x.0..x.1, (y.0..y.1).log_scale())?;
+            chart.configure_mesh().x_desc(&self.x_label).y_desc(&self.y_label).draw()?;
+            self.draw_series(&mut chart)
+        } else {
+            let mut chart = builder.build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+            chart.configure_mesh().x_desc(&self.x_label).y_desc(&self.y_label).draw()?;
+            self.draw_series(&mut chart)
+        }
+    }
+
+    fn draw_series<'a, X, Y>(
+        &self,
+        chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        X: Ranged<ValueType = f64>,
+        Y: Ranged<ValueType = f64>,
+    {
+        for s in &self.series {
+            let c = rgb(s.color);
+            let pts = self.drawable(s);
+            let line = matches!(s.style, Style::Line | Style::LineMarkers);
+            let markers = matches!(s.style, Style::Markers | Style::LineMarkers);
+            if line {
+                chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+            }
+            if markers {
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
+            }
+            // One legend entry per series, whatever it is drawn with.
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+                .label(s.name.as_str())
+                .legend(move |(px, py)| PathElement::new([(px, py), (px + 18, py)], c.stroke_width(3)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .draw()?;
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -179,10 +171,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ticks_are_round_and_cover_the_range() {
-        assert_eq!(ticks(0.0, 10.0), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
-        let t = ticks(0.013, 0.2);
-        assert!(t.first().is_some_and(|v| *v >= 0.013) && t.len() >= 3);
+    fn colours_parse_and_nonsense_is_black() {
+        assert_eq!(rgb("#1f77b4"), RGBColor(0x1f, 0x77, 0xb4));
+        assert_eq!(rgb("#000"), RGBColor(0, 0, 0));
+        assert_eq!(rgb("#fa0"), RGBColor(0xff, 0xaa, 0x00));
+        assert_eq!(rgb("nonsense"), BLACK);
     }
 
     #[test]
@@ -191,11 +184,14 @@ mod tests {
         assert!(p.to_svg().contains("no data"));
         p.series.push(Series {
             name: "a<b".into(),
-            color: "red",
+            color: "#d62728",
             style: Style::LineMarkers,
+            // 0 cannot go on a log axis: left out, not an error.
             points: vec![(0.0, 1e-3), (1.0, 0.1), (2.0, 0.0)],
         });
         let svg = p.to_svg();
-        assert!(svg.contains("polyline") && svg.contains("a&lt;b") && svg.ends_with("</svg>\n"));
+        assert!(svg.contains("<polyline") && svg.contains("<circle"), "{svg}");
+        assert!(svg.contains("a&lt;b") && svg.trim_end().ends_with("</svg>"), "{svg}");
+        assert!(!svg.contains("no data"));
     }
 }

@@ -1,17 +1,14 @@
-//! The vision pipeline in a run: rendered frames of every camera go through
-//! `vision::CameraPipeline` with the own attitude the pipeline itself
-//! estimates from the IMU, magnetometer, pitot and barometer (an AHRS on the
-//! SAA computer; the GPS/IMU/camera EKF will replace it). Truth is used only
-//! afterwards, to score detections in the summary.
+//! The vision in a run, the simulation's side: `[vision]` (when the SAA
+//! computer's vision runs and how), and the scoring of what it returned
+//! (`saa_computer::VisionOutput`) against the truth of each capture:
+//! detections, tracks, first detection, calibration bins, crops.
 
 use crate::intruder::IntruderTruth;
-use autopilot::AttitudeFilter;
 use nalgebra::{Matrix3, Vector3};
 use render::Camera;
-use saa_types::atmosphere::{calibrated_airspeed_mps, pressure_altitude_m};
-use saa_types::{BaroSample, ImuSample, MagSample, PitotSample};
+use saa_computer::{CameraModel, VisionOutput};
 use serde::{Deserialize, Serialize};
-use vision::{CameraPipeline, FrameResult, GrayImage, PinholeCamera, PipelineConfig};
+use vision::{FrameResult, GrayImage, PinholeCamera, PipelineConfig};
 
 /// `[vision]` in a scenario: when the pipeline runs, and its parameters
 /// (`vision::PipelineConfig`'s fields, at the same level).
@@ -36,7 +33,7 @@ pub struct VisionConfig {
     /// The detection model of `measurement` fidelity.
     pub measurement: crate::measured::MeasurementModel,
     /// The camera as an attitude sensor: rotation increments between frames.
-    pub rotation: crate::camera_rotation::RotationConfig,
+    pub rotation: saa_computer::RotationConfig,
     #[serde(flatten)]
     pub pipeline: PipelineConfig,
     /// Keys neither of the above knows (flattened tables cannot deny them
@@ -128,187 +125,15 @@ impl VisionConfig {
         if !(self.pipeline.tracker.gate_px.is_finite() && self.pipeline.tracker.gate_px > 0.0) {
             return bad("tracker.gate_px", format!("must be positive, got {}", self.pipeline.tracker.gate_px));
         }
-        let f = &self.rotation.features;
-        if f.klt_half_window_px == 0 || f.klt_half_window_px > 50 {
-            return bad("rotation.features.klt_half_window_px", format!("must be 1…50, got {}", f.klt_half_window_px));
-        }
-        if !(f.min_distance_px.is_finite() && f.min_distance_px >= 0.0) {
-            return bad("rotation.features.min_distance_px", format!("must be ≥ 0, got {}", f.min_distance_px));
-        }
-        if !(self.rotation.robust.threshold_px.is_finite() && self.rotation.robust.threshold_px > 0.0) {
-            return bad(
-                "rotation.robust.threshold_px",
-                format!("must be positive, got {}", self.rotation.robust.threshold_px),
-            );
+        if let Some(e) = self.rotation.check() {
+            let e = e.within("rotation");
+            return bad(&e.field, e.message);
         }
         if self.pipeline.tracker.max_tracks == 0 {
             return bad("tracker.max_tracks", "must be at least 1".into());
         }
         None
     }
-}
-
-/// The SAA computer's own-state estimate from the raw sensors: the
-/// GPS/IMU/camera attitude EKF (thesis 7.3) once a GPS fix has aligned it; a
-/// Mahony AHRS (IMU, magnetometer, airspeed) before that.
-#[derive(Debug)]
-pub struct OwnEstimator {
-    attitude: AttitudeFilter,
-    nav_cfg: Option<estimator::nav::NavConfig>,
-    pub nav: Option<estimator::nav::NavEkf>,
-    last_imu_t_s: Option<f64>,
-    last_accel: Option<Vector3<f64>>,
-    last_mag: Option<Vector3<f64>>,
-    last_mag_for_nav: Option<Vector3<f64>>,
-    airspeed_mps: f64,
-    pub baro_alt_m: Option<f64>,
-    /// The latest GPS velocity, NED.
-    pub gps_vel_ned_mps: Option<Vector3<f64>>,
-    /// The EKF's attitude at the last capture whose increment arrived.
-    last_capture_ned_from_body: Option<Matrix3<f64>>,
-}
-
-impl OwnEstimator {
-    /// `nav`: the attitude EKF's configuration (`None`: the AHRS only).
-    pub fn new(mag_field_ned_ut: [f64; 3], nav: Option<estimator::nav::NavConfig>) -> Self {
-        Self {
-            attitude: AttitudeFilter::new(Vector3::from(mag_field_ned_ut)),
-            nav_cfg: nav.map(|c| estimator::nav::NavConfig { mag_field_ned_ut, ..c }),
-            nav: None,
-            last_imu_t_s: None,
-            last_accel: None,
-            last_mag: None,
-            last_mag_for_nav: None,
-            airspeed_mps: 0.0,
-            baro_alt_m: None,
-            gps_vel_ned_mps: None,
-            last_capture_ned_from_body: None,
-        }
-    }
-
-    pub fn imu(&mut self, s: &ImuSample) {
-        let (g, a) = (Vector3::from(s.gyro_body_radps), Vector3::from(s.accel_body_mps2));
-        if !self.attitude.is_initialised() {
-            if let Some(m) = self.last_mag {
-                self.attitude.initialise(a, m);
-            }
-        } else if let Some(t0) = self.last_imu_t_s {
-            self.attitude.update(s.t_s - t0, g, a, self.last_mag.take(), self.airspeed_mps);
-        }
-        if let Some(nav) = &mut self.nav {
-            nav.propagate(s.t_s, &g, &a);
-            if let Some(m) = self.last_mag_for_nav.take() {
-                nav.mag(&m);
-            }
-        }
-        self.last_imu_t_s = Some(s.t_s);
-        self.last_accel = Some(a);
-    }
-
-    pub fn mag(&mut self, s: &MagSample) {
-        self.last_mag = Some(Vector3::from(s.field_body_ut));
-        self.last_mag_for_nav = self.last_mag;
-    }
-
-    pub fn gps(&mut self, fix: &saa_types::GpsFix) {
-        if matches!(fix.fix, saa_types::GpsFixType::NoFix) {
-            return;
-        }
-        self.gps_vel_ned_mps = Some(Vector3::from(fix.vel_ned_mps));
-        let input = estimator::nav::GpsInput {
-            t_valid_s: fix.t_valid_s,
-            lat_rad: fix.lat_deg.to_radians(),
-            lon_rad: fix.lon_deg.to_radians(),
-            alt_m: fix.alt_m,
-            vel_ned_mps: Vector3::from(fix.vel_ned_mps),
-        };
-        match (&mut self.nav, &self.nav_cfg, self.last_accel, self.last_imu_t_s) {
-            (Some(nav), ..) => nav.gps(&input),
-            (None, Some(cfg), Some(a), Some(t)) => {
-                self.nav = Some(estimator::nav::NavEkf::align(cfg.clone(), t, &a, self.last_mag.as_ref(), &input));
-            }
-            _ => {}
-        }
-    }
-
-    /// A camera frame of the rotation camera: its increment (if any) for the EKF.
-    pub fn camera_rotation(&mut self, delta_body: Option<&Matrix3<f64>>) {
-        if let Some(nav) = &mut self.nav {
-            nav.camera_frame(delta_body);
-        }
-    }
-
-    pub fn pitot(&mut self, s: &PitotSample) {
-        self.airspeed_mps = calibrated_airspeed_mps(s.differential_pa);
-    }
-
-    pub fn baro(&mut self, s: &BaroSample) {
-        self.baro_alt_m = Some(pressure_altitude_m(s.static_pa));
-    }
-
-    /// NED ← body: the EKF's once aligned, else the AHRS's once initialised.
-    pub fn ned_from_body(&self) -> Option<Matrix3<f64>> {
-        if let Some(nav) = &self.nav {
-            return Some(nav.ned_from_body());
-        }
-        self.attitude.is_initialised().then(|| self.attitude.ned_from_body().to_rotation_matrix().into_inner())
-    }
-
-    /// σ of the attitude's tilt (roll/pitch), rad: the EKF's; 2° for the AHRS.
-    /// Heading errors turn every line of sight alike, which the relative
-    /// geometry mostly tolerates, so they are left out.
-    pub fn tilt_sigma_rad(&self) -> f64 {
-        self.nav.as_ref().map_or(2f64.to_radians(), |n| {
-            let s = n.estimate().attitude_sigma_deg;
-            (s[0].hypot(s[1]) / std::f64::consts::SQRT_2).to_radians()
-        })
-    }
-
-    /// What the vision uses of the estimate at a frame's capture.
-    pub fn snapshot(&self, ground_alt_m: f64) -> OwnSnapshot {
-        OwnSnapshot { ned_from_body: self.ned_from_body(), height_agl_m: self.baro_alt_m.map(|a| a - ground_alt_m) }
-    }
-
-    /// The own motion the estimation and avoidance work with, once known.
-    pub fn motion(&self) -> Option<crate::saa::OwnMotion> {
-        Some(crate::saa::OwnMotion {
-            velocity_ned_mps: self.velocity_ned_mps()?,
-            altitude_m: self.baro_alt_m?,
-            tilt_sigma_rad: self.tilt_sigma_rad(),
-        })
-    }
-
-    /// A rotation increment between two captures, arriving a latency after
-    /// the second: Δ relates the attitudes at the captures (`captured`: the
-    /// EKF's at this one), while the EKF's reference is its attitude when the
-    /// previous increment arrived. Δ is carried over onto that interval with
-    /// the EKF's own (gyro-propagated) rotation over the latency at both
-    /// ends: Δ' = (C_nowᵀ C_k) Δ (C_k-1ᵀ C_ref), with Δ ≈ C_kᵀ C_k-1.
-    pub fn camera_rotation_late(&mut self, delta_body: Option<&Matrix3<f64>>, captured: Option<Matrix3<f64>>) {
-        let prev_captured = std::mem::replace(&mut self.last_capture_ned_from_body, captured);
-        let Some(nav) = &mut self.nav else { return };
-        let shifted = match (delta_body, prev_captured, captured, nav.camera_reference()) {
-            (Some(d), Some(c_prev), Some(c_k), Some(c_ref)) => {
-                Some(nav.ned_from_body().transpose() * c_k * d * c_prev.transpose() * c_ref)
-            }
-            _ => None,
-        };
-        nav.camera_frame(shifted.as_ref());
-    }
-
-    /// The own velocity, NED: the EKF's, else the latest GPS fix's.
-    pub fn velocity_ned_mps(&self) -> Option<Vector3<f64>> {
-        self.nav.as_ref().map(|n| n.velocity_ned_mps()).or(self.gps_vel_ned_mps)
-    }
-}
-
-/// What one vision step produced for the estimators.
-#[derive(Debug)]
-pub struct VisionStep {
-    pub cameras: Vec<crate::saa::CameraResult>,
-    /// The rotation camera's frame: `Some(increment)` when it was processed
-    /// (`Some(None)`: no increment from this pair), `None` when not.
-    pub rotation: Option<Option<Matrix3<f64>>>,
 }
 
 /// Per-intruder scoring against the truth (after the fact).
@@ -475,8 +300,8 @@ struct Scoring {
 /// produced and scores it against the truth of the frames' capture instant.
 #[derive(Debug)]
 pub struct VisionRun {
-    /// Per camera: name, one pixel as an angle (rad).
-    cameras: Vec<(String, f64)>,
+    /// The cameras' names.
+    cameras: Vec<String>,
     report: VisionReport,
     scoring: Vec<Scoring>,
     /// Track (camera index, id) → ever confirmed, ever on an intruder.
@@ -487,169 +312,19 @@ pub struct VisionRun {
     snapshots: Option<Snapshots>,
 }
 
-/// What the vision uses of the SAA computer's own estimate, taken when a
-/// frame is captured.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct OwnSnapshot {
-    pub ned_from_body: Option<Matrix3<f64>>,
-    pub height_agl_m: Option<f64>,
-}
-
-impl OwnSnapshot {
-    fn camera(&self, body_from_cam: &Matrix3<f64>) -> Option<vision::OwnEstimate> {
-        match (self.ned_from_body, self.height_agl_m) {
-            (Some(r), Some(h)) => Some(vision::OwnEstimate { ned_from_cam: r * *body_from_cam, height_agl_m: h }),
-            _ => None,
-        }
-    }
-}
-
-/// One camera's output for one capture.
-#[derive(Debug)]
-pub struct CameraOutput {
-    pub result: FrameResult,
-    /// NED ← camera through the own estimate (`None` before it is ready).
-    pub ned_from_cam: Option<Matrix3<f64>>,
-    /// Wall time of the pipeline, ms (rendered frames only): for the report.
-    pub ms: Option<f64>,
-}
-
-/// What the vision computer produced for one capture: per camera (`None`
-/// where the frame was unusable), the rotation camera's increment, and the
-/// images (the simulation side saves crops of the first detection).
-#[derive(Debug, Default)]
-pub struct VisionOutput {
-    pub cameras: Vec<Option<CameraOutput>>,
-    pub rotation: Option<crate::camera_rotation::RotationOutput>,
-    /// Measurement fidelity's synthetic increment (as `VisionStep::rotation`).
-    pub synthetic_rotation: Option<Option<Matrix3<f64>>>,
-    pub images: Vec<Option<GrayImage>>,
-}
-
-/// The SAA computer's image processing: one detection and tracking pipeline
-/// per camera and the rotation camera's increments. It gets frames (or, at
-/// measurement fidelity, detections) and the own estimate; never the truth.
-/// Cameras are processed on `threads` threads; each camera's pipeline is
-/// independent, so the results do not depend on how many.
-#[derive(Debug)]
-pub struct VisionComputer {
-    pipelines: Vec<(CameraPipeline, Matrix3<f64>)>,
-    rotation: Option<crate::camera_rotation::RotationComputer>,
-    threads: usize,
-}
-
-/// One unit of a capture's work.
-enum Task<'a> {
-    Camera(&'a mut CameraPipeline, Option<&'a GrayImage>, Option<vision::OwnEstimate>),
-    Rotation(&'a mut crate::camera_rotation::RotationComputer, &'a GrayImage, Option<(Matrix3<f64>, f64)>),
-}
-
-enum TaskDone {
-    Camera(Option<(FrameResult, f64)>),
-    Rotation(crate::camera_rotation::RotationOutput),
-}
-
-/// A rig camera as the vision's pinhole model.
-pub fn pinhole(c: &Camera) -> PinholeCamera {
-    let k = &c.intrinsics;
-    PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }
-}
-
-/// Runs `tasks` on up to `threads` threads (contiguous chunks; the first on
-/// this thread) and returns their results in order.
-fn run_split<T: Send, R: Send>(tasks: Vec<T>, threads: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
-    let per = tasks.len().div_ceil(threads.max(1)).max(1);
-    let mut chunks: Vec<Vec<T>> = Vec::new();
-    let mut it = tasks.into_iter().peekable();
-    while it.peek().is_some() {
-        chunks.push(it.by_ref().take(per).collect());
-    }
-    let f = &f;
-    std::thread::scope(|s| {
-        let mut chunks = chunks.into_iter();
-        let first = chunks.next();
-        let handles: Vec<_> = chunks.map(|c| s.spawn(move || c.into_iter().map(f).collect::<Vec<R>>())).collect();
-        let mut out: Vec<R> = first.map(|c| c.into_iter().map(f).collect()).unwrap_or_default();
-        for h in handles {
-            out.extend(h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
-        }
-        out
-    })
-}
-
-impl VisionComputer {
-    /// `threads`: how many threads a capture's cameras may use (at least 1).
-    pub fn new(cameras: &[Camera], cfg: &VisionConfig, threads: usize) -> Self {
-        let pipelines = cameras
-            .iter()
-            .map(|c| (CameraPipeline::new(pinhole(c), cfg.pipeline.clone()), c.cam_from_body().transpose()))
-            .collect();
-        Self {
-            pipelines,
-            // Rotation increments need images: none in measurement fidelity.
-            rotation: match cfg.fidelity {
-                Fidelity::Rendered => crate::camera_rotation::RotationComputer::new(&cfg.rotation, cameras),
-                Fidelity::Measurement => None,
-            },
-            threads: threads.max(1),
-        }
-    }
-
-    /// Every camera's frame through its pipeline, and the rotation camera's
-    /// increment, with the own estimate taken at the frames' capture.
-    pub fn process_frames(&mut self, t_s: f64, images: Vec<Option<GrayImage>>, own: &OwnSnapshot) -> VisionOutput {
-        let own_cams: Vec<Option<vision::OwnEstimate>> = self.pipelines.iter().map(|(_, b)| own.camera(b)).collect();
-        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
-        let mut tasks: Vec<Task<'_>> = Vec::with_capacity(self.pipelines.len() + 1);
-        for (k, (pipe, _)) in self.pipelines.iter_mut().enumerate() {
-            tasks.push(Task::Camera(pipe, images.get(k).and_then(Option::as_ref), own_cams[k]));
-        }
-        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
-            && let Some(img) = images.get(k).and_then(Option::as_ref)
-        {
-            let own_cam = own_cams.get(k).copied().flatten();
-            tasks.push(Task::Rotation(rot, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
-        }
-        let done = run_split(tasks, self.threads, |task| match task {
-            Task::Camera(pipe, Some(img), own_est) => {
-                #[allow(clippy::disallowed_methods)] // wall time of the pipeline for the report only
-                let started = std::time::Instant::now();
-                let result = pipe.process(img, t_s, own_est.as_ref());
-                TaskDone::Camera(Some((result, started.elapsed().as_secs_f64() * 1e3)))
+/// The rig's cameras as the SAA computer knows them: calibration and mount.
+pub fn camera_models(cameras: &[Camera]) -> Vec<CameraModel> {
+    cameras
+        .iter()
+        .map(|c| {
+            let k = &c.intrinsics;
+            CameraModel {
+                name: c.name.clone(),
+                pinhole: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
+                body_from_cam: c.cam_from_body().transpose(),
             }
-            Task::Camera(_, None, _) => TaskDone::Camera(None),
-            Task::Rotation(rot, img, own_cam) => TaskDone::Rotation(rot.process(t_s, img, own_cam)),
-        });
-        let mut out = VisionOutput { images, ..VisionOutput::default() };
-        let mut k = 0;
-        for d in done {
-            match d {
-                TaskDone::Camera(r) => {
-                    let ned_from_cam = own_cams.get(k).copied().flatten().map(|o| o.ned_from_cam);
-                    out.cameras.push(r.map(|(result, ms)| CameraOutput { result, ned_from_cam, ms: Some(ms) }));
-                    k += 1;
-                }
-                TaskDone::Rotation(r) => out.rotation = Some(r),
-            }
-        }
-        out
-    }
-
-    /// Measurement fidelity: every camera's synthesised detections through its tracker.
-    pub fn process_detections(
-        &mut self,
-        t_s: f64,
-        detections: Vec<Vec<vision::Detection>>,
-        own: &OwnSnapshot,
-    ) -> VisionOutput {
-        let mut out = VisionOutput::default();
-        for ((pipe, body_from_cam), d) in self.pipelines.iter_mut().zip(detections) {
-            let own_est = own.camera(body_from_cam);
-            let result = pipe.process_detections(d, t_s, own_est.as_ref());
-            out.cameras.push(Some(CameraOutput { result, ned_from_cam: own_est.map(|o| o.ned_from_cam), ms: None }));
-        }
-        out
-    }
+        })
+        .collect()
 }
 
 /// Crops of the frames around the first confirmed track, for the run report.
@@ -746,9 +421,9 @@ struct VisionLog<'a> {
 }
 
 impl VisionRun {
-    pub fn new(cameras: &[Camera], cfg: &VisionConfig, intruder_names: &[String]) -> Self {
+    pub fn new(cameras: &[CameraModel], cfg: &VisionConfig, intruder_names: &[String]) -> Self {
         Self {
-            cameras: cameras.iter().map(|c| (c.name.clone(), 1.0 / c.intrinsics.fx)).collect(),
+            cameras: cameras.iter().map(|c| c.name.clone()).collect(),
             report: VisionReport {
                 fidelity: cfg.fidelity,
                 cameras: cameras.iter().map(|c| c.name.clone()).collect(),
@@ -778,39 +453,38 @@ impl VisionRun {
         self
     }
 
-    /// One capture's vision output: logged, counted, scored against the
-    /// truth of its capture instant (`truths`: per camera; `intruders`), and
-    /// handed on for the estimators.
+    /// What the SAA computer's vision returned for one capture: logged,
+    /// counted and scored against the truth of its capture instant
+    /// (`truths`: per camera; `intruders`).
     pub fn take(
         &mut self,
         t: saa_types::SimTime,
         truths: &[render::FrameTruth],
-        out: VisionOutput,
+        out: &VisionOutput,
         intruders: &[IntruderTruth],
         log: &mut crate::telemetry::Telemetry,
-    ) -> crate::error::Result<VisionStep> {
+    ) -> crate::error::Result<()> {
         let t_s = t.seconds();
-        let mut step = VisionStep { cameras: Vec::with_capacity(out.cameras.len()), rotation: out.synthetic_rotation };
-        if let (Some(rot), Some(r)) = (&mut self.rotation, out.rotation)
+        if let (Some(rot), Some(r)) = (&mut self.rotation, &out.rotation)
             && let Some(truth) = truths.get(rot.camera_index())
         {
             let truth_pose = Matrix3::from_fn(|i, j| truth.pose.cam_from_ned[i][j]);
-            step.rotation = Some(rot.score(t, r, truth_pose, log)?);
+            rot.score(t, r, truth_pose, log)?;
         }
-        let mut images = out.images.into_iter();
-        for (k, (cam, truth)) in out.cameras.into_iter().zip(truths).enumerate() {
-            let img = images.next().flatten();
+        for (k, (cam, truth)) in out.cameras.iter().zip(truths).enumerate() {
             let Some(cam) = cam else { continue };
             if let Some(ms) = cam.ms {
                 self.times_ms.push(ms);
             }
             let confirmed_before = self.first_confirmed_t_s().is_some();
-            self.camera_done(k, t, truth, cam.result, cam.ned_from_cam, intruders, log, &mut step)?;
-            if let Some(img) = &img {
-                self.snapshot(k, t_s, confirmed_before, img, step.cameras.last().map(|c| &c.result), truth);
+            if !self.camera_done(k, t, truth, &cam.result, intruders, log)? {
+                continue;
+            }
+            if let Some(img) = out.images.get(k).and_then(Option::as_ref) {
+                self.snapshot(k, t_s, confirmed_before, img, Some(&cam.result), truth);
             }
         }
-        Ok(step)
+        Ok(())
     }
 
     fn snapshot(
@@ -883,28 +557,24 @@ impl VisionRun {
         }
     }
 
-    /// Logs, counts and scores one camera's result and hands it on.
-    #[allow(clippy::too_many_arguments)] // one camera's result with what scoring it needs
+    /// Logs, counts and scores one camera's result; whether the camera is the rig's.
     fn camera_done(
         &mut self,
         k: usize,
         t: saa_types::SimTime,
         truth: &render::FrameTruth,
-        result: FrameResult,
-        ned_from_cam: Option<Matrix3<f64>>,
+        result: &FrameResult,
         intruders: &[IntruderTruth],
         log: &mut crate::telemetry::Telemetry,
-        out: &mut VisionStep,
-    ) -> crate::error::Result<()> {
-        let Some((name, pixel_rad)) = self.cameras.get(k) else { return Ok(()) };
+    ) -> crate::error::Result<bool> {
+        let Some(name) = self.cameras.get(k) else { return Ok(false) };
         // Image bytes depend on the adapter, and so does what is seen in
         // them: like the images, the results stay out of the fingerprint.
-        log.write_unhashed(&self.topics[k], t, &VisionLog { camera: name, result: &result })?;
+        log.write_unhashed(&self.topics[k], t, &VisionLog { camera: name, result })?;
         self.report.frames += 1;
         self.report.detections += result.detections.len() as u64;
-        score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, truth, &result, intruders);
-        out.cameras.push(crate::saa::CameraResult { camera: k, ned_from_cam, pixel_rad: *pixel_rad, result });
-        Ok(())
+        score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, truth, result, intruders);
+        Ok(true)
     }
 
     /// The first confirmed track on any intruder so far, s.

@@ -92,7 +92,7 @@ pub struct Scenario {
     pub vision: crate::vision::VisionConfig,
     /// The intruder filters (and, later, the own-state estimator).
     #[serde(default)]
-    pub estimator: crate::saa::EstimatorConfig,
+    pub estimator: saa_computer::EstimatorConfig,
     /// Collision risk, the avoidance decision and its manoeuvres.
     #[serde(default)]
     pub avoidance: estimator::avoid::AvoidanceConfig,
@@ -782,11 +782,11 @@ impl Scenario {
         if let Some((field, message)) = self.vision.check() {
             return bad(&field, message);
         }
-        if let Some((field, message)) = crate::saa::check_avoidance(&self.avoidance) {
-            return bad(&format!("avoidance.{field}"), message);
+        if let Some(e) = saa_computer::decision::check_avoidance(&self.avoidance) {
+            return bad(&format!("avoidance.{}", e.field), e.message);
         }
-        if let Some((field, message)) = crate::saa::check_estimator(&self.estimator) {
-            return bad(&format!("estimator.{field}"), message);
+        if let Some(e) = saa_computer::decision::check_estimator(&self.estimator) {
+            return bad(&format!("estimator.{}", e.field), e.message);
         }
         if !(self.render.frames_hz.is_finite() && (0.0..=1000.0).contains(&self.render.frames_hz)) {
             return bad("render.frames_hz", format!("must be 0…1000, got {}", self.render.frames_hz));

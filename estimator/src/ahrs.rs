@@ -1,3 +1,6 @@
+//! A Mahony AHRS: the attitude of a board or of the SAA computer from its own
+//! IMU, magnetometer and airspeed, with gyro-bias estimation.
+
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Mahony-style attitude filter on the unit quaternion `ned_from_body`.

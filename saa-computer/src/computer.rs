@@ -1,0 +1,174 @@
+//! The boundary of the onboard SAA computer, and the thesis chain behind it.
+//!
+//! The simulation feeds a [`SaaComputer`] what the aircraft's computer gets —
+//! own sensor samples as they leave the sensors, and camera captures — and
+//! takes back what it produces. Frame processing ([`crate::VisionComputer`])
+//! runs on worker threads between a capture and the moment its outputs take
+//! effect; everything else of the computer runs on the loop's thread, here.
+
+use crate::CameraModel;
+use crate::decision::{CameraResult, DecisionReport, DecisionStage, EstimatorConfig, SaaStep};
+use crate::own::{OwnEstimator, OwnMotion, OwnSnapshot};
+use crate::vision::VisionOutput;
+use estimator::avoid::AvoidanceConfig;
+use estimator::nav::NavEstimate;
+use nalgebra::Matrix3;
+use saa_types::{Guidance, SaaStatus, SensorSample, SimTime};
+use std::collections::VecDeque;
+
+/// What a capture's outputs did when they took effect.
+#[derive(Debug, Default)]
+pub struct Effect {
+    /// The computer's own-state estimate after the capture's rotation increment.
+    pub own: Option<NavEstimate>,
+    /// The estimation and decision step on the capture's results (`None`
+    /// before the own motion is known or without a decision stage).
+    pub step: Option<SaaStep>,
+}
+
+/// The onboard SAA computer, as the simulation loop sees it.
+pub trait SaaComputer: Send {
+    /// One own-sensor sample, when the sensor gives it.
+    fn sensor(&mut self, sample: &SensorSample);
+    /// A camera capture at `t`: what the frame processing needs of the
+    /// computer's own state (its attitude and height estimate then).
+    fn capture(&mut self, t: SimTime) -> OwnSnapshot;
+    /// The frame processing's output for the capture at `t_capture` takes
+    /// effect now (captures take effect in capture order).
+    fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect;
+    /// The guidance to fly and the status, while avoiding.
+    fn guidance(&self) -> Option<(Guidance, SaaStatus)>;
+    /// The traffic status now.
+    fn status(&self) -> SaaStatus;
+    /// What the decision stage did over the run.
+    fn finish(self: Box<Self>) -> Option<DecisionReport>;
+}
+
+/// How the thesis chain is set up.
+#[derive(Debug, Clone)]
+pub struct ThesisConfig {
+    pub cameras: Vec<CameraModel>,
+    /// The local earth field the computer is configured with, µT.
+    pub mag_field_ned_ut: [f64; 3],
+    /// The attitude EKF (`None`: the AHRS alone).
+    pub nav: Option<estimator::nav::NavConfig>,
+    /// The intruder estimation and avoidance (`None`: own state only).
+    pub decision: Option<(EstimatorConfig, AvoidanceConfig)>,
+    /// The ground's elevation below the aircraft, as its map gives it, m.
+    pub ground_alt_m: f64,
+    /// Outputs take effect at their capture (no modelled latency): a
+    /// capture's increment then needs no carrying over.
+    pub instantaneous: bool,
+}
+
+/// What the computer had of itself at a capture.
+#[derive(Debug, Clone, Copy)]
+struct AtCapture {
+    t: SimTime,
+    motion: Option<OwnMotion>,
+    /// The attitude EKF's NED ← body (rotation increments that take effect
+    /// later are shifted with it).
+    nav_ned_from_body: Option<Matrix3<f64>>,
+}
+
+/// The thesis chain: own-state estimation (AHRS, attitude EKF), and the
+/// intruder EKFs, risk and avoidance on the vision's results.
+#[derive(Debug)]
+pub struct ThesisComputer {
+    own: OwnEstimator,
+    decision: Option<DecisionStage>,
+    pixel_rad: Vec<f64>,
+    ground_alt_m: f64,
+    instantaneous: bool,
+    captures: VecDeque<AtCapture>,
+}
+
+impl ThesisComputer {
+    pub fn new(cfg: ThesisConfig) -> Self {
+        Self {
+            own: OwnEstimator::new(cfg.mag_field_ned_ut, cfg.nav),
+            decision: cfg.decision.map(|(est, avoid)| DecisionStage::new(&est, &avoid)),
+            pixel_rad: cfg.cameras.iter().map(CameraModel::pixel_rad).collect(),
+            ground_alt_m: cfg.ground_alt_m,
+            instantaneous: cfg.instantaneous,
+            captures: VecDeque::new(),
+        }
+    }
+
+    /// What was recorded at the capture at `t` (older ones never took effect).
+    fn at_capture(&mut self, t: SimTime) -> Option<AtCapture> {
+        while let Some(c) = self.captures.pop_front() {
+            if c.t == t {
+                return Some(c);
+            }
+        }
+        None
+    }
+}
+
+impl SaaComputer for ThesisComputer {
+    fn sensor(&mut self, sample: &SensorSample) {
+        match sample {
+            SensorSample::Imu(s) => self.own.imu(s),
+            SensorSample::Mag(s) => self.own.mag(s),
+            SensorSample::Baro(s) => self.own.baro(s),
+            SensorSample::Pitot(s) => self.own.pitot(s),
+            SensorSample::Gps(f) => self.own.gps(f),
+        }
+    }
+
+    fn capture(&mut self, t: SimTime) -> OwnSnapshot {
+        let nav_ned_from_body = self.own.nav.as_ref().map(|n| n.ned_from_body());
+        self.captures.push_back(AtCapture { t, motion: self.own.motion(), nav_ned_from_body });
+        self.own.snapshot(self.ground_alt_m)
+    }
+
+    fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect {
+        let at = self.at_capture(t_capture);
+        // The rotation camera's increment: `Some(None)` when its frame gave none.
+        let rotation = match &out.rotation {
+            Some(r) => Some(r.pair.as_ref().and_then(|p| p.estimate.as_ref().ok().map(|e| e.delta_body))),
+            None => out.synthetic_rotation,
+        };
+        if let Some(delta) = &rotation {
+            match self.instantaneous {
+                true => self.own.camera_rotation(delta.as_ref()),
+                false => self.own.camera_rotation_late(delta.as_ref(), at.and_then(|a| a.nav_ned_from_body)),
+            }
+        }
+        let own = self.own.nav.as_ref().map(|n| n.estimate());
+        // The own motion as of the capture; with no latency, after this
+        // frame's increment (the computer's order within one frame).
+        let motion = match self.instantaneous {
+            true => self.own.motion(),
+            false => at.and_then(|a| a.motion),
+        };
+        let results: Vec<CameraResult<'_>> = out
+            .cameras
+            .iter()
+            .enumerate()
+            .filter_map(|(k, cam)| {
+                let cam = cam.as_ref()?;
+                let pixel_rad = *self.pixel_rad.get(k)?;
+                Some(CameraResult { camera: k, result: &cam.result, ned_from_cam: cam.ned_from_cam, pixel_rad })
+            })
+            .collect();
+        let step = match (&mut self.decision, motion) {
+            (Some(d), Some(m)) => Some(d.step(t_capture, &results, &m)),
+            _ => None,
+        };
+        Effect { own, step }
+    }
+
+    fn guidance(&self) -> Option<(Guidance, SaaStatus)> {
+        self.decision.as_ref()?.command()
+    }
+
+    fn status(&self) -> SaaStatus {
+        self.decision.as_ref().map_or(SaaStatus::Clear, |d| d.level().into())
+    }
+
+    fn finish(self: Box<Self>) -> Option<DecisionReport> {
+        self.decision.map(DecisionStage::finish)
+    }
+}
