@@ -1,6 +1,7 @@
 //! The layering of the workspace, as `cargo metadata` sees it: the SAA
 //! computer and the algorithm crates do not reach the simulation core, the
-//! renderer, JSBSim or the flight-controller side.
+//! renderer, JSBSim or the flight-controller side, and the simulation core
+//! does not reach the application.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
@@ -60,7 +61,7 @@ fn the_saa_computer_depends_on_algorithms_and_messages_only() {
 #[test]
 fn the_algorithms_do_not_reach_the_simulator() {
     let graph = workspace_graph();
-    let simulator = ["sim-server", "render", "jsbsim", "jsbsim-sys", "hil-bridge", "saa-computer"];
+    let simulator = ["sim-server", "sim-core", "render", "jsbsim", "jsbsim-sys", "hil-bridge", "saa-computer"];
     for algorithm in ["vision", "estimator", "saa-types"] {
         let deps = closure(&graph, algorithm);
         let bad: Vec<_> = simulator.iter().filter(|s| deps.contains(**s)).collect();
@@ -68,4 +69,13 @@ fn the_algorithms_do_not_reach_the_simulator() {
     }
     // The test itself would pass on an empty graph: check it saw the crates.
     assert!(closure(&graph, "sim-server").contains("saa-computer"));
+}
+
+#[test]
+fn the_simulation_core_is_below_the_application() {
+    let graph = workspace_graph();
+    let core = closure(&graph, "sim-core");
+    assert!(!core.contains("sim-server"), "sim-core depends on the application: {core:?}");
+    assert!(core.contains("saa-computer") && core.contains("jsbsim") && core.contains("render"), "{core:?}");
+    assert!(closure(&graph, "sim-server").contains("sim-core"));
 }

@@ -355,7 +355,7 @@ impl Controller {
 
     /// Ends the session; a PX4 the run started is stopped here (its stop is
     /// the report's last event).
-    pub async fn close(self, t_s: f64, reason: u8) -> LinkReport {
+    pub async fn close(self, t_s: f64, reason: crate::protocol::EndReason) -> LinkReport {
         match self {
             Controller::Native(c) => c.close(t_s, reason).await,
             Controller::Mavlink(c) => c.report(),

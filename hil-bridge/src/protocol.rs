@@ -136,6 +136,22 @@ pub struct Engage {
     pub channels: [f32; 8],
 }
 
+/// Why a session ends (`Bye::reason` on the wire).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum EndReason {
+    Completed = 0,
+    Interrupted = 1,
+    Aborted = 2,
+}
+
+impl EndReason {
+    /// The wire byte.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
 /// Simulator → controller: the session is over (the run ended).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Bye {

@@ -532,8 +532,8 @@ impl Session {
     }
 
     /// Ends the session: tells the controller, then closes the link.
-    pub async fn close(mut self, t_s: f64, reason: u8) -> LinkReport {
-        self.send(convert::ns(t_s), Body::Bye(protocol::Bye { reason, reserved: [0; 7] })).await;
+    pub async fn close(mut self, t_s: f64, reason: protocol::EndReason) -> LinkReport {
+        self.send(convert::ns(t_s), Body::Bye(protocol::Bye { reason: reason.code(), reserved: [0; 7] })).await;
         // Let the writer put it on the wire before the link's tasks stop.
         tokio::time::sleep(Duration::from_millis(20)).await;
         self.report()

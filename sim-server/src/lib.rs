@@ -1,40 +1,39 @@
-//! The saa-hil simulation server: scenario files, the simulation clock, the
-//! JSBSim own aircraft, double-integrator intruders, sensor models, the
-//! flight controller in the loop, separation metrics, telemetry and summaries.
-//! The `saa-sim` binary (src/main.rs) is its command line.
+//! The saa-hil application on the simulation core (`sim-core`): the
+//! `saa-sim` command line (src/main.rs), `saa-sim serve`, suites and
+//! campaigns, encounter sets, reports, the experiments and the offline tools
+//! (detect, replay). The core's modules are re-exported under their names.
 
 pub mod attitude_experiment;
-pub mod camera_rotation;
-pub mod camera_stage;
 pub mod campaign;
-pub mod clock;
 pub mod detect;
 pub mod encounters;
-pub mod error;
-pub mod foxglove;
-pub mod frames;
-pub mod intruder;
-pub mod launch;
-pub mod live;
-pub mod measured;
-pub mod metrics;
-pub mod own_aircraft;
-pub mod px4_flight;
-pub mod recover;
 pub mod replay;
 pub mod report;
 pub mod rotation_experiment;
-pub mod runner;
-pub mod saa;
-pub mod scenario;
-pub mod sensors;
 pub mod serve;
 pub mod suite;
-pub mod summary;
 pub mod svg_plot;
-pub mod telemetry;
-pub mod vision;
 
-pub use error::{Result, SimError};
-pub use runner::{RunOptions, run};
-pub use scenario::Scenario;
+pub use sim_core::{
+    Result, Scenario, SimError, camera_rotation, camera_stage, clock, error, foxglove, frames, intruder, launch, live,
+    measured, metrics, own_aircraft, px4_flight, recover, runner, saa, scenario, sensors, summary, telemetry, vision,
+};
+pub use sim_core::{RunOptions, Sim, Tick};
+
+use std::path::Path;
+
+/// Runs one scenario to the end: `summary.json` and `telemetry.mcap` into
+/// `opts.out_dir` (the core's run), then `report.html` beside them (a view of
+/// those files: a failure to make it costs the run nothing).
+pub async fn run(
+    scenario_path: &Path,
+    scenario_text: &str,
+    scenario: &Scenario,
+    opts: &RunOptions,
+) -> Result<summary::Summary> {
+    let summary = sim_core::run(scenario_path, scenario_text, scenario, opts).await?;
+    if let Err(e) = report::write_run_report(&opts.out_dir, &summary) {
+        tracing::warn!("report.html: {e}");
+    }
+    Ok(summary)
+}
