@@ -12,11 +12,15 @@
 //! - [`SaaComputer`]: the loop's side of the boundary (sensor samples in,
 //!   captures announced, their outputs taking effect, guidance out);
 //!   [`ThesisComputer`] is the built-in implementation.
-//! - [`VisionComputer`]: the frame processing of a capture, on worker threads.
+//! - [`FrameProcessor`]: the frame processing of a capture, on worker
+//!   threads: [`VisionComputer`] (the thesis chain) or
+//!   [`external::ExternalVision`] (detections from another process over
+//!   `docs/saa-protocol.md`, through our trackers).
 
 pub mod camera;
 pub mod computer;
 pub mod decision;
+pub mod external;
 pub mod own;
 pub mod rotation;
 pub mod vision;
@@ -26,4 +30,4 @@ pub use computer::{Effect, SaaComputer, ThesisComputer, ThesisConfig};
 pub use decision::{DecisionReport, DecisionStage, EstimatorConfig, SaaStep};
 pub use own::{OwnEstimator, OwnMotion, OwnSnapshot};
 pub use rotation::{RotationComputer, RotationConfig, RotationOutput};
-pub use vision::{CameraOutput, VisionComputer, VisionOutput};
+pub use vision::{CameraOutput, FrameProcessor, VisionComputer, VisionOutput};

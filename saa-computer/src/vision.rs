@@ -44,6 +44,36 @@ pub struct VisionComputer {
     threads: usize,
 }
 
+/// A capture's frame processing, on the camera stage's vision thread: the
+/// built-in [`VisionComputer`], or an external computer's detections through
+/// our trackers (`crate::external`).
+pub trait FrameProcessor: Send {
+    /// Every camera's frame (`None`: unusable) with the own estimate at the capture.
+    fn process(
+        &mut self,
+        t_s: f64,
+        images: Vec<Option<GrayImage>>,
+        own: &OwnSnapshot,
+    ) -> Result<VisionOutput, crate::external::ExternalError>;
+    /// An external computer's counts, for the summary.
+    fn report(&self) -> Option<crate::external::ExternalReport> {
+        None
+    }
+    /// The run is over.
+    fn close(&mut self) {}
+}
+
+impl FrameProcessor for VisionComputer {
+    fn process(
+        &mut self,
+        t_s: f64,
+        images: Vec<Option<GrayImage>>,
+        own: &OwnSnapshot,
+    ) -> Result<VisionOutput, crate::external::ExternalError> {
+        Ok(self.process_frames(t_s, images, own))
+    }
+}
+
 /// One unit of a capture's work.
 enum Task<'a> {
     Camera(&'a mut CameraPipeline, Option<&'a GrayImage>, Option<vision::OwnEstimate>),
@@ -129,6 +159,27 @@ impl VisionComputer {
                 TaskDone::Rotation(r) => out.rotation = Some(r),
             }
         }
+        out
+    }
+
+    /// Detections made elsewhere (an external computer) through each
+    /// camera's tracker, and the rotation camera on the same frames.
+    pub fn process_detected(
+        &mut self,
+        t_s: f64,
+        images: Vec<Option<GrayImage>>,
+        detections: Vec<Vec<vision::Detection>>,
+        own: &OwnSnapshot,
+    ) -> VisionOutput {
+        let mut out = self.process_detections(t_s, detections, own);
+        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
+        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
+            && let Some(img) = images.get(k).and_then(Option::as_ref)
+        {
+            let own_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b));
+            out.rotation = Some(rot.process(t_s, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
+        }
+        out.images = images;
         out
     }
 

@@ -24,7 +24,8 @@ use crate::measured::MeasuredCameras;
 use crate::own_aircraft::OwnTruth;
 use nalgebra::Vector3;
 use render::{BodyPose, FrameTruth, IntruderPose};
-use saa_computer::{OwnSnapshot, SaaComputer, VisionComputer, VisionOutput};
+use saa_computer::external::ExternalReport;
+use saa_computer::{FrameProcessor, OwnSnapshot, SaaComputer, VisionComputer, VisionOutput};
 use saa_types::SimTime;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -70,6 +71,17 @@ pub struct CaptureTruth {
     pub own_pos_ned_m: Vector3<f64>,
     pub own_vel_ned_mps: Vector3<f64>,
     pub intruders: Vec<IntruderTruth>,
+}
+
+/// What a finished stage hands back.
+#[derive(Debug)]
+pub struct StageEnd {
+    /// Captures still in flight at the end.
+    pub rest: Vec<Completed>,
+    pub frames: Option<FramesReport>,
+    pub report: StageReport,
+    /// An external SAA computer's counts.
+    pub external: Option<ExternalReport>,
 }
 
 /// A capture whose outputs take effect now.
@@ -136,7 +148,7 @@ enum Workers {
         jobs: Option<Sender<RenderJob>>,
         done: Receiver<Done>,
         render: Option<JoinHandle<Result<Option<FramesReport>>>>,
-        vision: Option<JoinHandle<()>>,
+        vision: Option<JoinHandle<Option<ExternalReport>>>,
     },
     /// Synthesised detections through the trackers, on the loop's thread.
     /// Their outputs are done at the capture; only their effect waits.
@@ -182,7 +194,7 @@ impl CameraStage {
     pub fn rendered(
         build: impl FnOnce() -> Result<FrameRecorder> + Send + 'static,
         schedule: CaptureSchedule,
-        vision: Option<VisionComputer>,
+        vision: Option<Box<dyn FrameProcessor>>,
         opts: StageOptions,
     ) -> Result<Self> {
         let (job_tx, job_rx) = channel::<RenderJob>();
@@ -225,7 +237,7 @@ impl CameraStage {
                 let mut vision = vision;
                 let extra = opts.extra_compute;
                 for job in vjob_rx {
-                    let result = job.rendered.map(|rec| vision_of(job.t, rec, job.vision, vision.as_mut()));
+                    let result = job.rendered.and_then(|rec| vision_of(job.t, rec, job.vision, vision.as_mut()));
                     if !extra.is_zero() {
                         std::thread::sleep(extra);
                     }
@@ -233,6 +245,9 @@ impl CameraStage {
                         break;
                     }
                 }
+                let mut vision = vision?;
+                vision.close();
+                vision.report()
             })
             .map_err(|e| SimError::Setup(format!("camera stage: cannot start the vision thread: {e}")))?;
         let adapter = match ready_rx.recv() {
@@ -367,14 +382,15 @@ impl CameraStage {
 
     /// Ends the stage: waits for what is in flight, stops the threads. The
     /// captures still in flight come back (their frames' truth belongs in the
-    /// telemetry; their vision output is past the run's end).
-    pub fn finish(mut self) -> Result<(Vec<Completed>, Option<FramesReport>, StageReport)> {
+    /// telemetry; their vision output is past the run's end), and so does an
+    /// external SAA computer's report.
+    pub fn finish(mut self) -> Result<StageEnd> {
         if self.opts.realtime && !self.drain_within(Duration::from_secs_f64(self.opts.latency_s + 1.0))? {
             // A starved or slow computer: what is still in flight is given up
             // (the threads end on their own), so the run ends on time.
             self.report.unfinished += self.in_flight.len() as u64;
             self.report.abandoned = self.in_flight.len() as u64;
-            return Ok((Vec::new(), None, self.report));
+            return Ok(StageEnd { rest: Vec::new(), frames: None, report: self.report, external: None });
         }
         let mut rest = Vec::new();
         while let Some(seq) = self.in_flight.front().map(|f| f.seq) {
@@ -383,25 +399,34 @@ impl CameraStage {
             }
             if let Some(f) = self.in_flight.pop_front() {
                 self.report.unfinished += 1;
-                rest.push(completed(f)?);
+                match completed(f) {
+                    Ok(c) => rest.push(c),
+                    // A lost external computer: the run says so already.
+                    Err(SimError::SaaComputer(_)) => {}
+                    Err(e) => return Err(e),
+                }
             }
         }
-        let frames = match &mut self.workers {
+        let (frames, external) = match &mut self.workers {
             Workers::Rendered { jobs, render, vision, .. } => {
                 jobs.take();
                 let frames = render.take().map(|h| h.join());
-                if let Some(v) = vision.take() {
-                    v.join().map_err(|_| SimError::Setup("camera stage: the vision thread failed".into()))?;
-                }
-                match frames {
+                let external = match vision.take() {
+                    Some(v) => {
+                        v.join().map_err(|_| SimError::Setup("camera stage: the vision thread failed".into()))?
+                    }
+                    None => None,
+                };
+                let frames = match frames {
                     Some(Ok(r)) => r?,
                     Some(Err(_)) => return Err(SimError::Setup("camera stage: the render thread failed".into())),
                     None => None,
-                }
+                };
+                (frames, external)
             }
-            Workers::Measured { .. } => None,
+            Workers::Measured { .. } => (None, None),
         };
-        Ok((rest, frames, self.report))
+        Ok(StageEnd { rest, frames, report: self.report, external })
     }
 
     /// Real time: waits at most `limit` of wall time for every capture in
@@ -476,11 +501,11 @@ fn vision_of(
     t: SimTime,
     rec: crate::frames::Recorded,
     own: Option<OwnSnapshot>,
-    vision: Option<&mut VisionComputer>,
-) -> Processed {
+    vision: Option<&mut Box<dyn FrameProcessor>>,
+) -> Result<Processed> {
     let Some((own, vision)) = own.zip(vision) else {
         let truths = rec.frames.into_iter().map(|f| f.truth).collect();
-        return Processed { truths, written: rec.written, images: rec.images, vision: None };
+        return Ok(Processed { truths, written: rec.written, images: rec.images, vision: None });
     };
     let mut truths = Vec::with_capacity(rec.frames.len());
     let mut images = Vec::with_capacity(rec.frames.len());
@@ -493,8 +518,8 @@ fn vision_of(
         });
         truths.push(frame.truth);
     }
-    let vision = Some(vision.process_frames(t.seconds(), images, &own));
-    Processed { truths, written: rec.written, images: rec.images, vision }
+    let vision = Some(vision.process(t.seconds(), images, &own)?);
+    Ok(Processed { truths, written: rec.written, images: rec.images, vision })
 }
 
 fn completed(f: InFlight) -> Result<Completed> {

@@ -20,6 +20,9 @@ pub enum SimError {
     Link(#[from] hil_bridge::controller::ControllerError),
     #[error("the flight dynamics diverged at t = {t_s:.3} s: {property} is not a number")]
     Diverged { t_s: f64, property: &'static str },
+    /// The external SAA computer stopped answering or went away (the run is aborted, its files kept).
+    #[error(transparent)]
+    SaaComputer(#[from] saa_computer::external::ExternalError),
     #[error("telemetry: {0}")]
     Telemetry(String),
     #[error("{}: {source}", path.display())]

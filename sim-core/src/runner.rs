@@ -23,6 +23,7 @@ use crate::px4_flight::Px4FlightPlan;
 use crate::saa::SaaScoring;
 use crate::scenario::{Scenario, StartKind, encounter_start};
 use crate::sensors::SensorSuite;
+use crate::summary::ComputerInfo;
 use crate::summary::{Counts, FdmInfo, GroundImpact, PassResult, Summary};
 use crate::telemetry::Telemetry;
 use crate::vision::{Fidelity, VisionRun, camera_models};
@@ -35,7 +36,8 @@ use hil_bridge::px4::Px4Launch;
 use hil_bridge::session::{LinkMode, SessionConfig};
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
-use saa_computer::{SaaComputer, ThesisComputer, ThesisConfig, VisionComputer};
+use saa_computer::external::{ComputerSpec, ExternalVision, RunInfo};
+use saa_computer::{FrameProcessor, SaaComputer, ThesisComputer, ThesisConfig, VisionComputer};
 use saa_types::{Geodetic, LocalFrame, SaaStatus, SensorSample, SimTime};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -67,6 +69,47 @@ pub struct RunOptions {
     /// Threads the vision's cameras may use; default: the machine's cores.
     /// The telemetry does not depend on it.
     pub vision_threads: Option<usize>,
+    /// Which SAA computer flies (`builtin`, `external:…`), overriding `[saa] computer`.
+    pub saa: Option<String>,
+}
+
+/// Which SAA computer flies: the command line's, else the scenario's. An
+/// external one needs rendered frames (`with_frames`).
+fn computer_spec(scenario: &Scenario, opts: &RunOptions, with_frames: bool) -> Result<ComputerSpec> {
+    let spec = match &opts.saa {
+        Some(text) => text.parse::<ComputerSpec>().map_err(|m| SimError::Setup(format!("--saa {m}")))?,
+        None => scenario
+            .saa
+            .computer
+            .parse::<ComputerSpec>()
+            .map_err(|message| SimError::Field { field: "saa.computer".into(), message })?,
+    };
+    if matches!(spec, ComputerSpec::External(_)) && !with_frames {
+        return Err(SimError::Setup(format!(
+            "the SAA computer {spec} takes rendered frames: it needs the vision on (no --no-vision, no SAA_SIM_NO_VISION=true) at rendered fidelity"
+        )));
+    }
+    Ok(spec)
+}
+
+/// The capture's frame processing: the built-in vision, or an external
+/// computer's detections through its trackers.
+fn frame_processor(
+    spec: &ComputerSpec,
+    builtin: VisionComputer,
+    models: &[saa_computer::CameraModel],
+    run: &RunInfo,
+    timeout_s: f64,
+) -> Result<Box<dyn FrameProcessor>> {
+    Ok(match spec {
+        ComputerSpec::Builtin => Box::new(builtin),
+        ComputerSpec::External(endpoint) => {
+            let timeout = Duration::from_secs_f64(timeout_s);
+            let external = ExternalVision::connect(endpoint, models.to_vec(), builtin, run, timeout)?;
+            tracing::info!("the external SAA computer at {endpoint} flies this run");
+            Box::new(external)
+        }
+    })
 }
 
 /// The SAA computer and the simulation's scoring of what it returns.
@@ -258,6 +301,7 @@ pub struct Sim<'a> {
     scenario_text: &'a str,
     opts: &'a RunOptions,
     seed: u64,
+    computer: ComputerSpec,
     fc_spec: FcSpec,
     clock: Clock,
     fdm_group: RateGroup,
@@ -492,14 +536,27 @@ impl<'a> Sim<'a> {
         let models = camera_models(&cameras);
         // The stages in the order their outputs are logged: rendered frames (for
         // recording and, at rendered fidelity, the vision), then synthesised ones.
+        let computer_spec = computer_spec(scenario, opts, vision_on && !measurement).map_err(locate)?;
         let mut stages: Vec<CameraStage> = Vec::new();
         if frame_request.is_some() || vision_period_s.is_some() {
             let schedule = CaptureSchedule::new(frame_request.as_ref(), vision_period_s);
             let (s, path) = (scenario.clone(), scenario_path.to_owned());
             let build = move || FrameRecorder::new(&s, &path, seed, ground_down_m, frame_request);
             let rotation = Some(&vision_cfg.rotation);
-            let vision = vision_period_s
-                .map(|_| VisionComputer::new(&models, &vision_cfg.pipeline, rotation, stage_opts.vision_threads));
+            let vision = match vision_period_s {
+                Some(_) => {
+                    let builtin =
+                        VisionComputer::new(&models, &vision_cfg.pipeline, rotation, stage_opts.vision_threads);
+                    let run = RunInfo {
+                        scenario: scenario.name.clone(),
+                        seed,
+                        latency_s: stage_opts.latency_s,
+                        realtime: opts.realtime,
+                    };
+                    Some(frame_processor(&computer_spec, builtin, &models, &run, scenario.saa.timeout_s)?)
+                }
+                None => None,
+            };
             let stage = CameraStage::rendered(build, schedule, vision, stage_opts).map_err(locate)?;
             let mut m = BTreeMap::new();
             m.insert("adapter".into(), stage.adapter().unwrap_or_default().to_owned());
@@ -564,6 +621,7 @@ impl<'a> Sim<'a> {
             scenario_text,
             opts,
             seed,
+            computer: computer_spec,
             fc_spec,
             clock,
             fdm_group,
@@ -622,7 +680,15 @@ impl<'a> Sim<'a> {
         let fdm_due = self.fdm_group.due(self.tick);
         if fdm_due {
             self.pace(t).await;
-            self.observe(t).await?;
+            match self.observe(t).await {
+                Ok(()) => {}
+                // An external SAA computer that went away ends the run like a lost controller.
+                Err(SimError::SaaComputer(e)) => {
+                    self.aborted = Some(e.to_string());
+                    return Ok(Tick::Ended);
+                }
+                Err(e) => return Err(e),
+            }
         }
         self.sense(t).await?;
         if self.ctrl_group.due(self.tick) && self.control(t).await? == Tick::Ended {
@@ -853,17 +919,20 @@ impl<'a> Sim<'a> {
         // output would take effect after the end.
         let mut frames = None;
         let mut pipeline = None;
+        let mut external = None;
         let vision_stage = stages.len().saturating_sub(1);
         for (k, stage) in stages.into_iter().enumerate() {
-            let (rest, written, report) = stage.finish()?;
-            for c in rest {
+            let end = stage.finish()?;
+            for c in end.rest {
                 log_frames(&mut log, &c)?;
             }
-            frames = frames.or(written);
+            frames = frames.or(end.frames);
+            external = external.or(end.external);
             if k == vision_stage {
-                pipeline = Some(report);
+                pipeline = Some(end.report);
             }
         }
+        let saa_computer = ComputerInfo { spec: self.computer.to_string(), external };
         let simulated_s = self.clock.time(self.tick.min(self.end_tick)).seconds();
         let reason = match (&self.aborted, self.interrupted) {
             (Some(_), _) => EndReason::Aborted,
@@ -908,6 +977,7 @@ impl<'a> Sim<'a> {
         let failures = verdict.failures(scenario, self.interrupted, self.aborted.as_deref(), &link);
 
         let summary = Summary {
+            saa_computer,
             frames,
             saa_pipeline: pipeline,
             scenario: scenario.name.clone(),

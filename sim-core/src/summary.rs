@@ -52,9 +52,20 @@ impl Counts {
     }
 }
 
+/// Which SAA computer flew (`builtin` or `external:…`) and, for an external
+/// one, its name and counts.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ComputerInfo {
+    pub spec: String,
+    #[serde(flatten)]
+    pub external: Option<saa_computer::external::ExternalReport>,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub scenario: String,
+    /// Which SAA computer flew.
+    pub saa_computer: ComputerInfo,
     pub scenario_file: String,
     pub seed: u64,
     pub fdm: FdmInfo,
@@ -259,6 +270,18 @@ impl Summary {
                     (u, 0) => format!(", {u} still in flight at the end"),
                     (u, a) => format!(", {u} still in flight at the end ({a} given up)"),
                 },
+            );
+        }
+        if let Some(x) = &self.saa_computer.external {
+            s += &format!(
+                "saa computer {} (\"{}\", {}): {} captures sent, {} answered, {} messages refused{}\n",
+                self.saa_computer.spec,
+                x.name,
+                x.returns,
+                x.captures_sent,
+                x.answers,
+                x.malformed,
+                x.lost.as_ref().map_or(String::new(), |l| format!("; lost: {l}")),
             );
         }
         match &self.vision {

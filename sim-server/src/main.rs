@@ -86,6 +86,11 @@ enum Command {
         /// `[vision] latency_s` [default: one vision frame period].
         #[arg(long)]
         latency_s: Option<f64>,
+        /// Which SAA computer flies: `builtin` (the thesis chain) or
+        /// `external:HOST:PORT` / `external:unix:PATH` (your own, over
+        /// docs/saa-protocol.md), overriding `[saa] computer`.
+        #[arg(long)]
+        saa: Option<String>,
     },
     /// The long-running server: an HTTP API to submit scenarios and suites,
     /// follow runs live (server-sent events), cancel them and fetch their
@@ -655,6 +660,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             fidelity,
             vision_threads,
             latency_s,
+            saa,
         } => {
             let text =
                 std::fs::read_to_string(&scenario).with_context(|| format!("cannot read {}", scenario.display()))?;
@@ -708,6 +714,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 no_vision,
                 live: None,
                 vision_threads: vision_threads.map(usize::from),
+                saa,
             };
             // One thread: JSBSim's FDM never leaves the thread that made it.
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

@@ -96,6 +96,26 @@ pub struct Scenario {
     /// Collision risk, the avoidance decision and its manoeuvres.
     #[serde(default)]
     pub avoidance: estimator::avoid::AvoidanceConfig,
+    /// Which SAA computer flies: the built-in thesis chain or an external one.
+    #[serde(default)]
+    pub saa: SaaConfig,
+}
+
+/// `[saa]`: which SAA computer flies (docs/saa-protocol.md for an external one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SaaConfig {
+    /// `builtin`, `external:HOST:PORT` or `external:unix:PATH`.
+    pub computer: String,
+    /// How long an external computer may take to answer one capture, s
+    /// (wall time); past it the run is aborted.
+    pub timeout_s: f64,
+}
+
+impl Default for SaaConfig {
+    fn default() -> Self {
+        Self { computer: "builtin".into(), timeout_s: 10.0 }
+    }
 }
 
 /// Where frames rendered during `run` go.
@@ -781,6 +801,12 @@ impl Scenario {
         }
         if let Some((field, message)) = self.vision.check() {
             return bad(&field, message);
+        }
+        if let Err(m) = self.saa.computer.parse::<saa_computer::external::ComputerSpec>() {
+            return bad("saa.computer", m);
+        }
+        if !(self.saa.timeout_s.is_finite() && self.saa.timeout_s > 0.0 && self.saa.timeout_s <= 3600.0) {
+            return bad("saa.timeout_s", format!("must be in (0, 3600] s, got {}", self.saa.timeout_s));
         }
         if let Some(e) = saa_computer::decision::check_avoidance(&self.avoidance) {
             return bad(&format!("avoidance.{}", e.field), e.message);

@@ -1,0 +1,190 @@
+"""An external SAA computer for saa-hil, in Python (docs/saa-protocol.md).
+
+The simulator connects to you; you answer every capture with detections::
+
+    from saa_client import Server, Detection
+
+    with Server("127.0.0.1", 7100, name="my-detector") as server:
+        session = server.accept()          # one run
+        for capture in session.captures():
+            found = {}
+            for camera, image in capture.frames.items():   # image: (h, w) uint8
+                found[camera] = [Detection(centroid_px=(x, y), box_px=(x0, y0, x1, y1))]
+            session.send_detections(capture.seq, found)
+
+Detections go through saa-hil's own trackers, intruder filters and avoidance
+decision; the run is scored against the truth as with the built-in chain.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+from dataclasses import dataclass, field
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+PROTOCOL_VERSION = 1
+MAX_HEADER_BYTES = 1 << 20
+
+__all__ = ["Camera", "Capture", "Detection", "ProtocolError", "Server", "Session", "PROTOCOL_VERSION"]
+
+
+class ProtocolError(Exception):
+    """The simulator sent something this client cannot read."""
+
+
+@dataclass(frozen=True)
+class Camera:
+    """One camera of the rig: pinhole intrinsics (OpenCV conventions) and mount."""
+
+    id: int
+    name: str
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    #: body <- camera rotation (3x3); camera axes: x right, y down, z forward.
+    body_from_cam: np.ndarray
+
+
+@dataclass
+class Capture:
+    """One capture: every camera's frame and the own estimate at that instant."""
+
+    seq: int
+    t_s: float
+    #: camera id -> (height, width) uint8 array.
+    frames: Dict[int, np.ndarray]
+    #: NED <- body of the SAA computer's own estimate (3x3), or None before it is ready.
+    ned_from_body: Optional[np.ndarray]
+    #: Height above the ground of the own estimate, m, or None.
+    height_agl_m: Optional[float]
+
+
+@dataclass
+class Detection:
+    """An object in one frame, in pixels (pixel centres at integers)."""
+
+    centroid_px: Tuple[float, float]
+    #: Inclusive box (x0, y0, x1, y1).
+    box_px: Tuple[float, float, float, float]
+    #: Left and right wingtip, if known; else the box's width across the centroid.
+    wingtips_px: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None
+    score: float = 1.0
+
+    def to_json(self) -> dict:
+        d = {"centroid_px": list(map(float, self.centroid_px)), "box_px": list(map(float, self.box_px)),
+             "score": float(self.score)}
+        if self.wingtips_px is not None:
+            d["wingtips_px"] = [list(map(float, p)) for p in self.wingtips_px]
+        return d
+
+
+def _read_exact(sock: socket.socket, n: int) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        chunk = sock.recv(min(n - len(buf), 1 << 20))
+        if not chunk:
+            raise EOFError("the simulator closed the connection")
+        buf += chunk
+    return bytes(buf)
+
+
+def read_message(sock: socket.socket) -> Tuple[dict, bytes]:
+    """One message: (header, payload)."""
+    (n,) = struct.unpack("<I", _read_exact(sock, 4))
+    if n > MAX_HEADER_BYTES:
+        raise ProtocolError(f"a header of {n} bytes: the stream is out of step")
+    header = json.loads(_read_exact(sock, n))
+    if not isinstance(header, dict):
+        raise ProtocolError("the header is not a JSON object")
+    payload = _read_exact(sock, int(header.get("payload_len", 0)))
+    return header, payload
+
+
+def write_message(sock: socket.socket, header: dict, payload: bytes = b"") -> None:
+    text = json.dumps(header, separators=(",", ":")).encode()
+    sock.sendall(struct.pack("<I", len(text)) + text + payload)
+
+
+class Session:
+    """One run of the simulator on one connection."""
+
+    def __init__(self, sock: socket.socket, name: str):
+        self.sock = sock
+        hello, _ = read_message(sock)
+        if hello.get("type") != "hello":
+            raise ProtocolError(f"the first message is {hello.get('type')!r}, not a hello")
+        if hello.get("version") != PROTOCOL_VERSION:
+            raise ProtocolError(f"the simulator speaks version {hello.get('version')}, this client {PROTOCOL_VERSION}")
+        self.hello = hello
+        self.run = hello.get("run", {})
+        self.cameras: List[Camera] = [
+            Camera(c["id"], c["name"], c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"],
+                   np.array(c["body_from_cam"], dtype=float))
+            for c in hello["cameras"]
+        ]
+        write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections"})
+
+    def captures(self) -> Iterator[Capture]:
+        """Every capture until the simulator says bye or closes the connection."""
+        while True:
+            try:
+                header, payload = read_message(self.sock)
+            except EOFError:
+                return
+            kind = header.get("type")
+            if kind == "bye":
+                return
+            if kind != "capture":
+                raise ProtocolError(f"unexpected message {kind!r}")
+            frames = {}
+            for f in header["frames"]:
+                if f.get("format") != "gray8":
+                    raise ProtocolError(f"pixel format {f.get('format')!r}: this client reads gray8")
+                start, n = f["offset"], f["len"]
+                frames[f["camera"]] = np.frombuffer(payload, np.uint8, n, start).reshape(f["height"], f["width"])
+            own = header.get("own") or {}
+            r = own.get("ned_from_body")
+            yield Capture(header["seq"], header["t_s"], frames, None if r is None else np.array(r, dtype=float),
+                          own.get("height_agl_m"))
+
+    def send_detections(self, seq: int, detections: Dict[int, Sequence[Detection]]) -> None:
+        """The answer to capture `seq`: per camera id, its detections (cameras left out: none)."""
+        cams = [{"camera": int(k), "detections": [d.to_json() for d in v]} for k, v in detections.items()]
+        write_message(self.sock, {"type": "detections", "seq": int(seq), "cameras": cams})
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class Server:
+    """Listens for the simulator (`saa-sim run ... --saa external:HOST:PORT`)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client"):
+        self.name = name
+        self.sock = socket.create_server((host, port))
+
+    @property
+    def address(self) -> str:
+        host, port = self.sock.getsockname()[:2]
+        return f"{host}:{port}"
+
+    def accept(self) -> Session:
+        conn, _ = self.sock.accept()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        return Session(conn, self.name)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> "Server":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,647 @@
+//! An SAA computer in another process or on another machine
+//! (`docs/saa-protocol.md`): the simulator sends it every capture's frames
+//! with the camera models and the own estimate, it answers with detections,
+//! which go through our trackers and the rest of the thesis chain.
+//!
+//! Messages are a little-endian `u32` header length, a JSON header, and a
+//! binary payload of `payload_len` bytes (the pixels). A connection carries
+//! one run.
+
+use crate::camera::CameraModel;
+use crate::own::OwnSnapshot;
+use crate::vision::{FrameProcessor, VisionComputer, VisionOutput};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::io::{Read, Write};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use vision::{Detection, GrayImage, Polarity, Rect};
+
+/// The protocol's version: the handshake refuses any other.
+pub const PROTOCOL_VERSION: u64 = 1;
+/// The longest JSON header either side accepts, bytes.
+pub const MAX_HEADER_BYTES: usize = 1 << 20;
+/// The most detections one camera's answer may carry.
+pub const MAX_DETECTIONS: usize = 256;
+
+/// Which SAA computer flies: `builtin` or `external:HOST:PORT` /
+/// `external:unix:PATH`.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum ComputerSpec {
+    #[default]
+    Builtin,
+    External(Endpoint),
+}
+
+/// Where an external computer listens.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Endpoint {
+    Tcp(String),
+    Unix(PathBuf),
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Tcp(a) => write!(f, "{a}"),
+            Self::Unix(p) => write!(f, "unix:{}", p.display()),
+        }
+    }
+}
+
+impl std::fmt::Display for ComputerSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Builtin => f.write_str("builtin"),
+            Self::External(e) => write!(f, "external:{e}"),
+        }
+    }
+}
+
+impl std::str::FromStr for ComputerSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let usage = "`builtin`, `external:HOST:PORT` or `external:unix:PATH`";
+        match s.split_once(':') {
+            None if s == "builtin" => Ok(Self::Builtin),
+            Some(("external", rest)) => match rest.strip_prefix("unix:") {
+                Some("") => Err(format!("`{s}`: no socket path; the SAA computer is {usage}")),
+                Some(path) => Ok(Self::External(Endpoint::Unix(PathBuf::from(path)))),
+                None if rest.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok()) => {
+                    Ok(Self::External(Endpoint::Tcp(rest.to_owned())))
+                }
+                None => Err(format!("`{s}`: `{rest}` is not HOST:PORT; the SAA computer is {usage}")),
+            },
+            _ => Err(format!("`{s}`: the SAA computer is {usage}")),
+        }
+    }
+}
+
+/// Why the external computer cannot go on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExternalError {
+    #[error("cannot connect to the external SAA computer at {endpoint}: {reason}")]
+    Connect { endpoint: String, reason: String },
+    #[error("the external SAA computer at {endpoint} did not say hello properly: {reason}")]
+    Handshake { endpoint: String, reason: String },
+    #[error("the external SAA computer speaks protocol version {got}; this simulator speaks {PROTOCOL_VERSION}")]
+    Version { got: u64 },
+    #[error("the external SAA computer returns `{returns}`; this simulator takes `detections` from it")]
+    Unsupported { returns: String },
+    #[error("the external SAA computer did not answer capture {seq} (t = {t_s:.2} s) within {timeout_s} s")]
+    Timeout { seq: u64, t_s: f64, timeout_s: f64 },
+    #[error("the external SAA computer went away at capture {seq} (t = {t_s:.2} s): {reason}")]
+    Lost { seq: u64, t_s: f64, reason: String },
+}
+
+/// The summary's `saa_computer` block for an external computer.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ExternalReport {
+    pub kind: &'static str,
+    pub endpoint: String,
+    /// The name it gave in its hello.
+    pub name: String,
+    pub returns: String,
+    pub captures_sent: u64,
+    pub answers: u64,
+    /// Messages refused: not JSON, not an answer to the capture waited for,
+    /// or with a bad field (each named in the log).
+    pub malformed: u64,
+    pub detections: u64,
+    /// Why it stopped, when it did before the run's end.
+    pub lost: Option<String>,
+}
+
+/// A connected stream, TCP or Unix.
+enum Stream {
+    Tcp(std::net::TcpStream),
+    Unix(std::os::unix::net::UnixStream),
+}
+
+impl Stream {
+    fn connect(endpoint: &Endpoint) -> std::io::Result<Self> {
+        match endpoint {
+            Endpoint::Tcp(a) => {
+                let s = std::net::TcpStream::connect(a)?;
+                s.set_nodelay(true)?;
+                Ok(Self::Tcp(s))
+            }
+            Endpoint::Unix(p) => Ok(Self::Unix(std::os::unix::net::UnixStream::connect(p)?)),
+        }
+    }
+
+    fn set_read_timeout(&self, d: Duration) -> std::io::Result<()> {
+        let d = Some(d.max(Duration::from_millis(1)));
+        match self {
+            Self::Tcp(s) => s.set_read_timeout(d),
+            Self::Unix(s) => s.set_read_timeout(d),
+        }
+    }
+
+    fn io(&mut self) -> &mut dyn ReadWrite {
+        match self {
+            Self::Tcp(s) => s,
+            Self::Unix(s) => s,
+        }
+    }
+}
+
+trait ReadWrite: Read + Write {}
+impl<T: Read + Write> ReadWrite for T {}
+
+/// Writes one message: header length, JSON header, payload.
+fn write_message(w: &mut dyn Write, header: &Value, payload: &[u8]) -> std::io::Result<()> {
+    let text = serde_json::to_vec(header).map_err(std::io::Error::other)?;
+    let len = u32::try_from(text.len()).map_err(std::io::Error::other)?;
+    w.write_all(&len.to_le_bytes())?;
+    w.write_all(&text)?;
+    w.write_all(payload)?;
+    w.flush()
+}
+
+/// What reading one message gave.
+enum Incoming {
+    Message(Value),
+    /// A framed message whose header is not a JSON object.
+    NotJson(String),
+}
+
+/// Reads one message; its payload, if any, is skipped (answers carry none).
+fn read_message(r: &mut dyn Read) -> std::io::Result<Incoming> {
+    let mut len = [0u8; 4];
+    r.read_exact(&mut len)?;
+    let len = u32::from_le_bytes(len) as usize;
+    if len > MAX_HEADER_BYTES {
+        // Nothing after this can be trusted to be in step.
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("a message header of {len} bytes (the limit is {MAX_HEADER_BYTES}): the stream is out of step"),
+        ));
+    }
+    let mut text = vec![0u8; len];
+    r.read_exact(&mut text)?;
+    let header: Value = match serde_json::from_slice(&text) {
+        Ok(v @ Value::Object(_)) => v,
+        Ok(_) => return Ok(Incoming::NotJson("the header is not a JSON object".into())),
+        Err(e) => return Ok(Incoming::NotJson(format!("the header is not JSON: {e}"))),
+    };
+    let skip = header.get("payload_len").and_then(Value::as_u64).unwrap_or(0);
+    std::io::copy(&mut r.take(skip), &mut std::io::sink())?;
+    Ok(Incoming::Message(header))
+}
+
+/// The camera models as the hello gives them.
+fn camera_json(cameras: &[CameraModel]) -> Value {
+    let list: Vec<Value> = cameras
+        .iter()
+        .enumerate()
+        .map(|(id, c)| {
+            let p = &c.pinhole;
+            let m = &c.body_from_cam;
+            let rows: Vec<[f64; 3]> = (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect();
+            json!({
+                "id": id, "name": c.name, "width": p.width, "height": p.height,
+                "fx": p.fx, "fy": p.fy, "cx": p.cx, "cy": p.cy,
+                "body_from_cam": rows, "pixel_format": "gray8",
+            })
+        })
+        .collect();
+    Value::Array(list)
+}
+
+/// The external SAA computer's frame processing: frames out, detections
+/// back, then our trackers (and our rotation camera on the same frames).
+pub struct ExternalVision {
+    stream: Stream,
+    cameras: Vec<CameraModel>,
+    trackers: VisionComputer,
+    timeout: Duration,
+    next_seq: u64,
+    report: ExternalReport,
+    /// Once lost, every later capture fails at once with the same error.
+    lost: Option<ExternalError>,
+}
+
+impl std::fmt::Debug for ExternalVision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExternalVision").field("report", &self.report).finish_non_exhaustive()
+    }
+}
+
+/// What the hello says of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunInfo {
+    pub scenario: String,
+    pub seed: u64,
+    /// The modelled processing latency: answers take effect this long after the capture.
+    pub latency_s: f64,
+    /// Unpaced (the simulator waits for every answer) or paced to the wall clock.
+    pub realtime: bool,
+}
+
+impl ExternalVision {
+    /// Connects and shakes hands. `trackers`: our vision computer, whose
+    /// trackers (and rotation camera) take the answers.
+    pub fn connect(
+        endpoint: &Endpoint,
+        cameras: Vec<CameraModel>,
+        trackers: VisionComputer,
+        run: &RunInfo,
+        timeout: Duration,
+    ) -> Result<Self, ExternalError> {
+        let name = endpoint.to_string();
+        let mut stream = Stream::connect(endpoint)
+            .map_err(|e| ExternalError::Connect { endpoint: name.clone(), reason: e.to_string() })?;
+        let hs = |reason: String| ExternalError::Handshake { endpoint: name.clone(), reason };
+        let hello = json!({
+            "type": "hello", "protocol": "saa-hil/saa", "version": PROTOCOL_VERSION,
+            "run": run, "cameras": camera_json(&cameras),
+        });
+        write_message(stream.io(), &hello, &[]).map_err(|e| hs(e.to_string()))?;
+        stream.set_read_timeout(timeout).map_err(|e| hs(e.to_string()))?;
+        let answer = match read_message(stream.io()).map_err(|e| hs(e.to_string()))? {
+            Incoming::Message(v) => v,
+            Incoming::NotJson(why) => return Err(hs(why)),
+        };
+        if answer["type"] != "hello" {
+            return Err(hs(format!("the first message is {}, not a hello", answer["type"])));
+        }
+        let got = answer["version"].as_u64().ok_or_else(|| hs("no `version`".into()))?;
+        if got != PROTOCOL_VERSION {
+            return Err(ExternalError::Version { got });
+        }
+        let returns = answer["returns"].as_str().unwrap_or("detections").to_owned();
+        if returns != "detections" {
+            return Err(ExternalError::Unsupported { returns });
+        }
+        let report = ExternalReport {
+            kind: "external",
+            endpoint: name,
+            name: answer["name"].as_str().unwrap_or("unnamed").chars().take(100).collect(),
+            returns,
+            ..ExternalReport::default()
+        };
+        Ok(Self { stream, cameras, trackers, timeout, next_seq: 0, report, lost: None })
+    }
+
+    /// Sends one capture: its frames and the own estimate.
+    fn send(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>], own: &OwnSnapshot) -> std::io::Result<()> {
+        let mut frames = Vec::new();
+        let mut offset = 0usize;
+        for (k, img) in images.iter().enumerate() {
+            if let Some(img) = img {
+                let len = img.data.len();
+                frames.push(json!({
+                    "camera": k, "width": img.width, "height": img.height,
+                    "format": "gray8", "offset": offset, "len": len,
+                }));
+                offset += len;
+            }
+        }
+        let ned_from_body =
+            own.ned_from_body.map(|m| (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect::<Vec<_>>());
+        let header = json!({
+            "type": "capture", "seq": seq, "t_s": t_s, "frames": frames,
+            "own": { "ned_from_body": ned_from_body, "height_agl_m": own.height_agl_m },
+            "payload_len": offset,
+        });
+        let text = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
+        let w = self.stream.io();
+        w.write_all(&u32::try_from(text.len()).map_err(std::io::Error::other)?.to_le_bytes())?;
+        w.write_all(&text)?;
+        for img in images.iter().flatten() {
+            w.write_all(&img.data)?;
+        }
+        w.flush()
+    }
+
+    /// Waits for the answer to `seq`; refuses (and counts) anything else.
+    fn answer(
+        &mut self,
+        seq: u64,
+        t_s: f64,
+        images: &[Option<GrayImage>],
+    ) -> Result<Vec<Vec<Detection>>, ExternalError> {
+        #[allow(clippy::disallowed_methods)] // wall time: how long the answer may take
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            #[allow(clippy::disallowed_methods)]
+            let left = deadline.saturating_duration_since(Instant::now());
+            let timeout = ExternalError::Timeout { seq, t_s, timeout_s: self.timeout.as_secs_f64() };
+            if left.is_zero() {
+                return Err(timeout);
+            }
+            let lost = |reason: String| ExternalError::Lost { seq, t_s, reason };
+            self.stream.set_read_timeout(left).map_err(|e| lost(e.to_string()))?;
+            let msg = match read_message(self.stream.io()) {
+                Ok(Incoming::Message(v)) => v,
+                Ok(Incoming::NotJson(why)) => {
+                    self.refuse(seq, &why);
+                    continue;
+                }
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                    return Err(timeout);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                    return Err(lost("it closed the connection".into()));
+                }
+                Err(e) => return Err(lost(e.to_string())),
+            };
+            match parse_answer(&msg, seq, &self.cameras, images) {
+                Ok(d) => return Ok(d),
+                Err(why) => self.refuse(seq, &why),
+            }
+        }
+    }
+
+    fn refuse(&mut self, seq: u64, why: &str) {
+        self.report.malformed += 1;
+        tracing::warn!("external SAA computer, capture {seq}: message refused: {why}");
+    }
+}
+
+impl FrameProcessor for ExternalVision {
+    fn process(
+        &mut self,
+        t_s: f64,
+        images: Vec<Option<GrayImage>>,
+        own: &OwnSnapshot,
+    ) -> Result<VisionOutput, ExternalError> {
+        if let Some(e) = &self.lost {
+            return Err(e.clone());
+        }
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        let result = self
+            .send(seq, t_s, &images, own)
+            .map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() })
+            .and_then(|()| {
+                self.report.captures_sent += 1;
+                self.answer(seq, t_s, &images)
+            });
+        match result {
+            Ok(detections) => {
+                self.report.answers += 1;
+                self.report.detections += detections.iter().map(|d| d.len() as u64).sum::<u64>();
+                Ok(self.trackers.process_detected(t_s, images, detections, own))
+            }
+            Err(e) => {
+                self.report.lost = Some(e.to_string());
+                self.lost = Some(e.clone());
+                Err(e)
+            }
+        }
+    }
+
+    fn report(&self) -> Option<ExternalReport> {
+        Some(self.report.clone())
+    }
+
+    fn close(&mut self) {
+        if self.lost.is_none() {
+            let _ = write_message(self.stream.io(), &json!({ "type": "bye" }), &[]);
+        }
+    }
+}
+
+/// The detections of an answer to capture `seq`, per camera; why not.
+fn parse_answer(
+    msg: &Value,
+    seq: u64,
+    cameras: &[CameraModel],
+    images: &[Option<GrayImage>],
+) -> Result<Vec<Vec<Detection>>, String> {
+    if msg["type"] != "detections" {
+        return Err(format!("type {} where `detections` was expected", msg["type"]));
+    }
+    if msg["seq"].as_u64() != Some(seq) {
+        return Err(format!("seq {} where {seq} was expected", msg["seq"]));
+    }
+    let mut out = vec![Vec::new(); cameras.len()];
+    let list = msg["cameras"].as_array().ok_or("no `cameras` list")?;
+    for (i, cam) in list.iter().enumerate() {
+        let k = cam["camera"].as_u64().map(|k| k as usize).filter(|&k| k < cameras.len());
+        let k = k.ok_or_else(|| format!("cameras[{i}].camera {} is not a camera of the rig", cam["camera"]))?;
+        let img =
+            images.get(k).and_then(Option::as_ref).ok_or_else(|| format!("cameras[{i}]: camera {k} sent no frame"))?;
+        let dets = cam["detections"].as_array().ok_or_else(|| format!("cameras[{i}] has no `detections` list"))?;
+        if dets.len() > MAX_DETECTIONS {
+            return Err(format!("cameras[{i}]: {} detections (at most {MAX_DETECTIONS})", dets.len()));
+        }
+        for (j, d) in dets.iter().enumerate() {
+            let d = detection(d, img).map_err(|why| format!("cameras[{i}].detections[{j}]: {why}"))?;
+            out[k].push(d);
+        }
+    }
+    Ok(out)
+}
+
+fn numbers<const N: usize>(v: &Value, name: &str) -> Result<[f64; N], String> {
+    let a = v.as_array().filter(|a| a.len() == N).ok_or_else(|| format!("`{name}` is not {N} numbers"))?;
+    let mut out = [0.0; N];
+    for (o, x) in out.iter_mut().zip(a) {
+        *o = x.as_f64().filter(|x| x.is_finite()).ok_or_else(|| format!("`{name}` is not {N} finite numbers"))?;
+    }
+    Ok(out)
+}
+
+/// One detection of an answer, with its contrast measured on our frame.
+fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
+    let c = numbers::<2>(&d["centroid_px"], "centroid_px")?;
+    let b = numbers::<4>(&d["box_px"], "box_px")?;
+    let (w, h) = (img.width as f64, img.height as f64);
+    let inside = |x: f64, y: f64| (-0.5..w - 0.5).contains(&x) && (-0.5..h - 0.5).contains(&y);
+    if !inside(c[0], c[1]) {
+        return Err(format!("centroid_px {c:?} is outside the {}×{} frame", img.width, img.height));
+    }
+    if !(b[0] <= b[2] && b[1] <= b[3] && inside(b[0], b[1]) && inside(b[2], b[3])) {
+        return Err(format!("box_px {b:?} is not x0 ≤ x1, y0 ≤ y1 inside the frame"));
+    }
+    let bbox_px = b.map(|v| v.round().max(0.0) as u32);
+    let span_box = b[2] - b[0] + 1.0;
+    let wingtips_px = match d.get("wingtips_px").filter(|v| !v.is_null()) {
+        Some(v) => {
+            let pts = v.as_array().filter(|a| a.len() == 2).ok_or("`wingtips_px` is not two points")?;
+            [numbers::<2>(&pts[0], "wingtips_px[0]")?, numbers::<2>(&pts[1], "wingtips_px[1]")?]
+        }
+        None => [[c[0] - span_box / 2.0, c[1]], [c[0] + span_box / 2.0, c[1]]],
+    };
+    let span_px = (wingtips_px[1][0] - wingtips_px[0][0]).hypot(wingtips_px[1][1] - wingtips_px[0][1]);
+    let m = measure_contrast(img, bbox_px);
+    let margin = 20;
+    let roi = Rect {
+        x0: (bbox_px[0] as usize).saturating_sub(margin),
+        y0: (bbox_px[1] as usize).saturating_sub(margin),
+        x1: (bbox_px[2] as usize + 1 + margin).min(img.width),
+        y1: (bbox_px[3] as usize + 1 + margin).min(img.height),
+    };
+    let at_image_border = bbox_px[0] == 0
+        || bbox_px[1] == 0
+        || bbox_px[2] as usize + 1 >= img.width
+        || bbox_px[3] as usize + 1 >= img.height;
+    Ok(Detection {
+        centroid_px: c,
+        binary_centroid_px: c,
+        bbox_px,
+        pixels: ((bbox_px[2] - bbox_px[0] + 1) * (bbox_px[3] - bbox_px[1] + 1)),
+        wingtips_px,
+        span_px,
+        contrast: m.mean,
+        peak_contrast: m.peak,
+        noise_sigma: m.noise_sigma,
+        sharpness: m.sharpness,
+        polarity: m.polarity,
+        roi,
+        at_image_border,
+    })
+}
+
+/// A box's contrast against the ring of pixels around it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Contrast {
+    mean: f64,
+    peak: f64,
+    noise_sigma: f64,
+    sharpness: f64,
+    polarity: Polarity,
+}
+
+/// Background: the median of a 2-px ring around the box; noise: the ring's
+/// robust σ (1.4826 × MAD); sharpness: the steepest step between
+/// neighbouring pixels in the box (the smaller of rows and columns) over the
+/// peak contrast, as the built-in detector measures it.
+fn measure_contrast(img: &GrayImage, b: [u32; 4]) -> Contrast {
+    let [x0, y0, x1, y1] = b.map(|v| v as usize);
+    let (w, h) = (img.width, img.height);
+    let mut ring = Vec::new();
+    for y in y0.saturating_sub(2)..(y1 + 3).min(h) {
+        for x in x0.saturating_sub(2)..(x1 + 3).min(w) {
+            if !(x0..=x1).contains(&x) || !(y0..=y1).contains(&y) {
+                ring.push(f64::from(img.get(x, y)));
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
+    let bg = median(&mut ring);
+    let mut dev: Vec<f64> = ring.iter().map(|v| (v - bg).abs()).collect();
+    let noise_sigma = (1.4826 * median(&mut dev)).max(0.5);
+    let (mut sum, mut abs_sum, mut peak, mut n) = (0.0, 0.0, 0.0f64, 0.0);
+    let (mut step_row, mut step_col) = (0.0f64, 0.0f64);
+    for y in y0..=y1.min(h - 1) {
+        for x in x0..=x1.min(w - 1) {
+            let v = f64::from(img.get(x, y));
+            sum += v - bg;
+            abs_sum += (v - bg).abs();
+            peak = peak.max((v - bg).abs());
+            n += 1.0;
+            if x + 1 < w {
+                step_row = step_row.max((f64::from(img.get(x + 1, y)) - v).abs());
+            }
+            if y + 1 < h {
+                step_col = step_col.max((f64::from(img.get(x, y + 1)) - v).abs());
+            }
+        }
+    }
+    Contrast {
+        mean: if n > 0.0 { abs_sum / n } else { 0.0 },
+        peak,
+        noise_sigma,
+        sharpness: if peak > 0.0 { (step_row.min(step_col) / peak).min(1.0) } else { 0.0 },
+        polarity: if sum < 0.0 { Polarity::Dark } else { Polarity::Bright },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_and_nonsense_says_what_is_expected() {
+        assert_eq!("builtin".parse::<ComputerSpec>(), Ok(ComputerSpec::Builtin));
+        assert_eq!(
+            "external:127.0.0.1:7100".parse::<ComputerSpec>(),
+            Ok(ComputerSpec::External(Endpoint::Tcp("127.0.0.1:7100".into())))
+        );
+        assert_eq!(
+            "external:unix:/tmp/saa.sock".parse::<ComputerSpec>(),
+            Ok(ComputerSpec::External(Endpoint::Unix("/tmp/saa.sock".into())))
+        );
+        for bad in ["", "external", "external:", "external:host", "external:host:99999", "external:unix:", "gpu"] {
+            let e = bad.parse::<ComputerSpec>().unwrap_err();
+            assert!(e.contains("external:HOST:PORT"), "{bad}: {e}");
+        }
+    }
+
+    fn frame_with_dark_square() -> GrayImage {
+        let mut img = GrayImage::from_vec(40, 30, vec![200; 1200]).unwrap();
+        for y in 10..14 {
+            for x in 20..26 {
+                img.data[y * 40 + x] = 80;
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn a_box_is_measured_on_the_frame() {
+        let img = frame_with_dark_square();
+        let d = detection(&json!({"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13]}), &img).unwrap();
+        assert_eq!(d.polarity, Polarity::Dark);
+        assert!((d.peak_contrast - 120.0).abs() < 1e-9 && (d.contrast - 120.0).abs() < 1e-9, "{d:?}");
+        assert_eq!(d.bbox_px, [20, 10, 25, 13]);
+        assert!((d.span_px - 6.0).abs() < 1e-9);
+        assert!(!d.at_image_border);
+    }
+
+    #[test]
+    fn bad_answers_are_refused_with_the_field() {
+        let img = frame_with_dark_square();
+        let cams = vec![CameraModel {
+            name: "front".into(),
+            pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
+            body_from_cam: nalgebra::Matrix3::identity(),
+        }];
+        let images = vec![Some(img)];
+        let ok = json!({"type": "detections", "seq": 3, "cameras": [
+            {"camera": 0, "detections": [{"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13]}]}]});
+        assert_eq!(parse_answer(&ok, 3, &cams, &images).unwrap()[0].len(), 1);
+        let cases = [
+            (json!({"type": "detections", "seq": 2, "cameras": []}), "seq 2"),
+            (json!({"type": "hello", "seq": 3}), "type"),
+            (json!({"type": "detections", "seq": 3, "cameras": [{"camera": 5, "detections": []}]}), "camera 5"),
+            (
+                json!({"type": "detections", "seq": 3, "cameras": [{"camera": 0, "detections": [{"centroid_px": [99, 1], "box_px": [0, 0, 1, 1]}]}]}),
+                "outside",
+            ),
+            (
+                json!({"type": "detections", "seq": 3, "cameras": [{"camera": 0, "detections": [{"centroid_px": [1, 1], "box_px": [5, 0, 1, 1]}]}]}),
+                "box_px",
+            ),
+            (
+                json!({"type": "detections", "seq": 3, "cameras": [{"camera": 0, "detections": [{"centroid_px": ["a", 1], "box_px": [0, 0, 1, 1]}]}]}),
+                "finite",
+            ),
+        ];
+        for (msg, want) in cases {
+            let e = parse_answer(&msg, 3, &cams, &images).unwrap_err();
+            assert!(e.contains(want), "{msg}: {e}");
+        }
+    }
+
+    #[test]
+    fn messages_round_trip_and_oversized_headers_stop_the_stream() {
+        let mut buf = Vec::new();
+        write_message(&mut buf, &json!({"type": "x", "payload_len": 3}), b"abc").unwrap();
+        write_message(&mut buf, &json!({"type": "y"}), &[]).unwrap();
+        let mut r = std::io::Cursor::new(buf);
+        assert!(matches!(read_message(&mut r).unwrap(), Incoming::Message(v) if v["type"] == "x"));
+        assert!(matches!(read_message(&mut r).unwrap(), Incoming::Message(v) if v["type"] == "y"));
+        let mut junk = std::io::Cursor::new(b"\x05\x00\x00\x00hello".to_vec());
+        assert!(matches!(read_message(&mut junk).unwrap(), Incoming::NotJson(_)));
+        let mut huge = std::io::Cursor::new(u32::MAX.to_le_bytes().to_vec());
+        assert!(read_message(&mut huge).is_err());
+    }
+}

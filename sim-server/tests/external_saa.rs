@@ -1,0 +1,153 @@
+//! An external SAA computer over docs/saa-protocol.md (`--saa external:…`):
+//! the Python client's threshold detector flies the default head-on through
+//! our trackers, filters and avoidance; computers that send garbage, stall,
+//! disconnect, lose the framing or speak another version get a clear error
+//! or an aborted run with its files kept, never a hang.
+//! Needs a graphics adapter and the Python environment (scripts/test).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+
+mod common;
+use common::{python, repo};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("saa-external-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A Python external computer (`script` with `args`), once it listens: the process and its address.
+fn start(python: &Path, script: &Path, args: &[&str]) -> (Child, String) {
+    let mut child = Command::new(python)
+        .arg(script)
+        .args(args)
+        .env("PYTHONPATH", repo().join("clients/python"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("python starts");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let addr = line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("no address: {line:?}")).to_owned();
+    (child, addr)
+}
+
+/// `saa-sim run` with the vision on and the external computer at `addr`.
+fn run(scenario: &Path, out: &Path, addr: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"])
+        .args(["--saa", &format!("external:{addr}")])
+        .env_remove("SAA_SIM_NO_VISION")
+        .output()
+        .unwrap()
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary.json is written")).unwrap()
+}
+
+#[test]
+fn the_python_threshold_detector_flies_the_head_on() {
+    let Some(py) = python() else { return };
+    let script = repo().join("clients/python/examples/threshold_detector.py");
+    let (mut child, addr) = start(&py, &script, &["--listen", "127.0.0.1:0"]);
+    let out = scratch("detector");
+    let o = run(&repo().join("scenarios/head-on.toml"), &out, &addr);
+    child.wait().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    let c = &s["saa_computer"];
+    assert_eq!(c["spec"], format!("external:{addr}"));
+    assert_eq!(c["name"], "threshold-detector");
+    assert!(c["captures_sent"].as_u64() > Some(500) && c["answers"] == c["captures_sent"], "{c}");
+    assert_eq!(c["malformed"], 0);
+    // Detected and confirmed by our tracker, estimated, avoided.
+    let intruder = &s["vision"]["intruders"][0];
+    assert!(intruder["first_confirmed_range_m"].as_f64() > Some(800.0), "{intruder}");
+    assert!(s["saa"]["first_avoid_t_s"].is_number(), "{}", s["saa"]);
+    assert_eq!(s["nmac"], false);
+    assert_eq!(s["pass"]["passed"], true, "{}", s["pass"]);
+}
+
+/// The head-on, 4 s, one camera, a 1 s answer time-out.
+fn short_scenario(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 4.0");
+    let path = dir.join("s.toml");
+    std::fs::write(&path, format!("{text}\n[camera]\npreset = \"cam752\"\n\n[saa]\ntimeout_s = 1.0\n")).unwrap();
+    path
+}
+
+#[test]
+fn garbage_is_refused_and_counted_and_the_run_goes_on() {
+    let Some(py) = python() else { return };
+    let dir = scratch("garbage");
+    let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["garbage"]);
+    let o = run(&short_scenario(&dir), &dir.join("out"), &addr);
+    child.wait().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c = &summary(&dir.join("out"))["saa_computer"];
+    let answers = c["answers"].as_u64().unwrap();
+    assert!(answers >= 40, "{c}");
+    // Three refused per answer: not JSON, another capture's, a detection off the frame.
+    assert_eq!(c["malformed"].as_u64(), Some(3 * answers), "{c}");
+    assert!(c["lost"].is_null());
+}
+
+#[test]
+fn a_computer_that_stalls_disconnects_or_loses_the_framing_aborts_the_run_and_keeps_its_files() {
+    let Some(py) = python() else { return };
+    for (mode, why) in
+        [("stall", "did not answer capture 5"), ("disconnect", "went away at capture 5"), ("huge", "out of step")]
+    {
+        let dir = scratch(mode);
+        let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &[mode]);
+        #[allow(clippy::disallowed_methods)] // wall time: the run must not hang
+        let started = std::time::Instant::now();
+        let o = run(&short_scenario(&dir), &dir.join("out"), &addr);
+        child.kill().ok();
+        child.wait().unwrap();
+        assert!(started.elapsed().as_secs() < 30, "{mode}: the run took {:?}", started.elapsed());
+        assert_eq!(o.status.code(), Some(5), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+        let s = summary(&dir.join("out"));
+        let aborted = s["aborted"].as_str().unwrap_or_default();
+        assert!(aborted.contains(why), "{mode}: {aborted}");
+        assert_eq!(s["pass"]["passed"], false);
+        assert!(s["saa_computer"]["lost"].as_str().is_some_and(|l| l.contains(why)), "{mode}: {}", s["saa_computer"]);
+        // What was flown until then is kept and readable.
+        assert!(s["simulated_s"].as_f64() > Some(0.4), "{mode}: {}", s["simulated_s"]);
+        assert!(std::fs::metadata(dir.join("out/telemetry.mcap")).unwrap().len() > 10_000);
+    }
+}
+
+#[test]
+fn another_protocol_version_is_a_clear_error() {
+    let Some(py) = python() else { return };
+    let dir = scratch("old");
+    let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["old"]);
+    let o = run(&short_scenario(&dir), &dir.join("out"), &addr);
+    child.wait().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("protocol version 99") && err.contains("speaks 1"), "{err}");
+}
+
+#[test]
+fn nobody_listening_is_a_clear_error() {
+    let dir = scratch("nobody");
+    // A port just released: nothing listens there.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let o = run(&short_scenario(&dir), &dir.join("out"), &format!("127.0.0.1:{port}"));
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("cannot connect to the external SAA computer"), "{err}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", "scenarios/head-on.toml", "--saa", "external:nowhere"])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("external:HOST:PORT"));
+}

@@ -1,0 +1,50 @@
+#!/usr/bin/env python3
+"""An external SAA computer that misbehaves on purpose (tests/external_saa.rs):
+
+  garbage     every answer comes after junk: a header that is not JSON, an
+              answer to another capture, a detection outside the frame
+  stall       answers captures 0..4, then never again
+  disconnect  answers captures 0..4, then closes the connection
+  huge        answers captures 0..4, then a header length past any limit
+  old         says hello with protocol version 99
+
+Prints "listening on HOST:PORT" once it listens.
+"""
+
+import socket
+import struct
+import sys
+import time
+
+from saa_client import Server, write_message
+
+mode = sys.argv[1]
+with Server("127.0.0.1", 0, name=f"misbehaving-{mode}") as server:
+    print(f"listening on {server.address}", flush=True)
+    if mode == "old":
+        conn, _ = server.sock.accept()
+        from saa_client import read_message
+        read_message(conn)
+        write_message(conn, {"type": "hello", "version": 99, "name": "old", "returns": "detections"})
+        time.sleep(2)
+        sys.exit(0)
+    session = server.accept()
+    for capture in session.captures():
+        if mode == "garbage":
+            session.sock.sendall(struct.pack("<I", 7) + b"garbage")
+            write_message(session.sock, {"type": "detections", "seq": capture.seq + 1000, "cameras": []})
+            bad = {"camera": 0, "detections": [{"centroid_px": [1e6, 1], "box_px": [0, 0, 1, 1]}]}
+            write_message(session.sock, {"type": "detections", "seq": capture.seq, "cameras": [bad]})
+            session.send_detections(capture.seq, {})
+            continue
+        if capture.seq >= 5:
+            if mode == "stall":
+                time.sleep(30)
+            elif mode == "disconnect":
+                session.sock.shutdown(socket.SHUT_RDWR)
+                session.close()
+                sys.exit(0)
+            elif mode == "huge":
+                session.sock.sendall(struct.pack("<I", 0xFFFFFFF0))
+                time.sleep(30)
+        session.send_detections(capture.seq, {})
