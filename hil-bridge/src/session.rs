@@ -402,6 +402,12 @@ impl Session {
         self.report_counts.0 += 1;
         let t_ns = convert::ns(t_s);
         if !self.cfg.lockstep {
+            if self.report_counts.0 == 1 {
+                // A free-running board answers what it is sent: its silence
+                // counts from the first step, not from the connection (the
+                // simulator's own set-up, the renderer's start, comes between).
+                self.last_answer = self.last_answer.max(Instant::now());
+            }
             while let Some(p) = self.link.try_recv() {
                 self.absorb(&p, t_s);
             }

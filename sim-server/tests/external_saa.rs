@@ -124,6 +124,22 @@ fn a_computer_that_stalls_disconnects_or_loses_the_framing_aborts_the_run_and_ke
 }
 
 #[test]
+fn a_unix_socket_carries_the_same() {
+    let Some(py) = python() else { return };
+    let dir = scratch("unix");
+    let sock = dir.join("saa.sock");
+    let _ = std::fs::remove_file(&sock);
+    let (mut child, addr) =
+        start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["unix", sock.to_str().unwrap()]);
+    assert_eq!(addr, format!("unix:{}", sock.display()));
+    let o = run(&short_scenario(&dir), &dir.join("out"), &addr);
+    child.wait().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c = &summary(&dir.join("out"))["saa_computer"];
+    assert!(c["answers"].as_u64() >= Some(40) && c["answers"] == c["captures_sent"] && c["malformed"] == 0, "{c}");
+}
+
+#[test]
 fn another_protocol_version_is_a_clear_error() {
     let Some(py) = python() else { return };
     let dir = scratch("old");

@@ -348,6 +348,9 @@ fn sigterm_cancels_the_running_job_and_keeps_finished_ones() {
     wait_state(&server, &finished, "passed");
     // Paced to the wall clock: still running when the signal comes.
     let running = submit(&server, "?fidelity=measurement&realtime=true", &head_on());
+    // The worker takes it before the next one queues (on a loaded machine it
+    // may not have yet, and then the queue of one is full too soon).
+    wait_state(&server, &running, "running");
     let queued = submit(&server, "?fidelity=measurement", &head_on());
     // Back-pressure: one job may wait, the next is turned away.
     let (status, body, retry) = post(&server.url("/runs"), "application/toml", &head_on());

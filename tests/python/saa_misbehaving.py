@@ -7,6 +7,7 @@
   disconnect  answers captures 0..4, then closes the connection
   huge        answers captures 0..4, then a header length past any limit
   old         says hello with protocol version 99
+  unix PATH   behaves, on a Unix socket at PATH
 
 Prints "listening on HOST:PORT" once it listens.
 """
@@ -19,7 +20,8 @@ import time
 from saa_client import Server, write_message
 
 mode = sys.argv[1]
-with Server("127.0.0.1", 0, name=f"misbehaving-{mode}") as server:
+unix_path = sys.argv[2] if mode == "unix" else None
+with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as server:
     print(f"listening on {server.address}", flush=True)
     if mode == "old":
         conn, _ = server.sock.accept()

@@ -166,18 +166,30 @@ class Session:
 class Server:
     """Listens for the simulator (`saa-sim run ... --saa external:HOST:PORT`)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client"):
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client",
+                 unix_path: Optional[str] = None):
+        """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`)."""
         self.name = name
-        self.sock = socket.create_server((host, port))
+        self.unix_path = unix_path
+        if unix_path is None:
+            self.sock = socket.create_server((host, port))
+        else:
+            self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            self.sock.bind(unix_path)
+            self.sock.listen(1)
 
     @property
     def address(self) -> str:
+        """What `--saa external:` takes."""
+        if self.unix_path is not None:
+            return f"unix:{self.unix_path}"
         host, port = self.sock.getsockname()[:2]
         return f"{host}:{port}"
 
     def accept(self) -> Session:
         conn, _ = self.sock.accept()
-        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if self.unix_path is None:
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         return Session(conn, self.name)
 
     def close(self) -> None:
