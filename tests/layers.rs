@@ -79,3 +79,23 @@ fn the_simulation_core_is_below_the_application() {
     assert!(core.contains("saa-computer") && core.contains("jsbsim") && core.contains("render"), "{core:?}");
     assert!(closure(&graph, "sim-server").contains("sim-core"));
 }
+
+#[test]
+fn scenario_files_are_plain_data_at_the_bottom_of_the_core() {
+    // The scenario module (and each crate's own config types) is what every
+    // other module reads: it must not read them back (the old import cycle
+    // ran scenario → vision → telemetry → error → scenario).
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim-core/src/scenario");
+    let mut files = 0;
+    for entry in std::fs::read_dir(&dir).expect("sim-core/src/scenario") {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or_default();
+            let outside = code.match_indices("crate::").any(|(i, _)| !code[i..].starts_with("crate::scenario"));
+            assert!(!outside, "{}:{}: the scenario reaches into the core: {line}", path.display(), n + 1);
+        }
+        files += 1;
+    }
+    assert!(files >= 3, "{files} files in {}", dir.display());
+}

@@ -29,91 +29,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use render::truth::{self, FrameTruth, IntruderPose};
 use render::{BodyPose, Camera, CloudLayer, Mesh, SceneConfig};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use vision::{Detection, Polarity, Rect};
 
-/// `[vision.measurement]`: the detection model of measurement fidelity.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MeasurementModel {
-    /// Apparent size (px) detected in half of the frames.
-    pub detect_size_px_50: f64,
-    /// σ of ln(size) of the detection threshold (the probit's width).
-    pub detect_log_sigma: f64,
-    /// Largest share of frames with a detection, however large the target
-    /// (the rendered chain loses targets against terrain and cloud): a second
-    /// wander, with the same correlation time, drops the rest.
-    pub detect_max: f64,
-    /// Correlation time of the threshold's wander, s (0: independent frames).
-    pub detect_correlation_s: f64,
-    /// Centroid noise per axis, px.
-    pub centroid_sigma_px: f64,
-    /// Measured / true wingspan in pixels, by true span: rows of
-    /// [true span px, median ratio, σ of ln ratio], ascending in span;
-    /// linear in between, the end rows beyond.
-    pub phi_ratio: Vec<[f64; 3]>,
-    /// The rotation camera's attitude increments between frames (for the
-    /// attitude EKF, as the rendered chain's five-point gives them): the true
-    /// increment times a random rotation of this σ per body axis (roll, pitch, yaw), deg …
-    pub rotation_sigma_deg: [f64; 3],
-    /// … with this share of frame pairs giving none.
-    pub rotation_failure_share: f64,
-}
+pub use crate::scenario::vision_config::MeasurementModel;
 
-impl Default for MeasurementModel {
-    fn default() -> Self {
-        // Fitted to the rendered chain on the standard encounter set
-        // (`saa-sim calibrate`, 7 rendered runs, 1366 detections; docs/suites.md).
-        Self {
-            detect_size_px_50: 0.528,
-            detect_log_sigma: 0.173,
-            detect_max: 0.889,
-            // Not identifiable from per-frame sums: of 0, 0.2 and 0.5 s, the
-            // value whose first-confirmation ranges match the rendered set best.
-            detect_correlation_s: 0.0,
-            centroid_sigma_px: 0.218,
-            // The same fit the intruder EKF's size response is (one table).
-            phi_ratio: estimator::intruder::VISION_SIZE_RESPONSE.to_vec(),
-            // The rendered five-point's median errors 0.003/0.008/0.003° at 10 Hz
-            // (README, rotation) are 0.674 σ of a normal.
-            rotation_sigma_deg: [0.005, 0.012, 0.005],
-            rotation_failure_share: 0.06,
-        }
-    }
-}
-
+/// The model at work (its fields and checks are scenario data).
 impl MeasurementModel {
-    /// The first invalid field and why.
-    pub fn check(&self) -> Option<(String, String)> {
-        let bad = |f: &str, m: String| Some((format!("vision.measurement.{f}"), m));
-        if !(self.detect_size_px_50.is_finite() && self.detect_size_px_50 > 0.0) {
-            return bad("detect_size_px_50", format!("must be positive, got {}", self.detect_size_px_50));
-        }
-        if !(self.detect_log_sigma.is_finite() && self.detect_log_sigma > 0.0) {
-            return bad("detect_log_sigma", format!("must be positive, got {}", self.detect_log_sigma));
-        }
-        if !(self.detect_max > 0.0 && self.detect_max <= 1.0) {
-            return bad("detect_max", format!("must be in (0, 1], got {}", self.detect_max));
-        }
-        if !(self.detect_correlation_s.is_finite() && self.detect_correlation_s >= 0.0) {
-            return bad("detect_correlation_s", format!("must be ≥ 0, got {}", self.detect_correlation_s));
-        }
-        if !(self.centroid_sigma_px.is_finite() && self.centroid_sigma_px >= 0.0) {
-            return bad("centroid_sigma_px", format!("must be ≥ 0, got {}", self.centroid_sigma_px));
-        }
-        if self.rotation_sigma_deg.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-            return bad("rotation_sigma_deg", "three σ ≥ 0, deg".into());
-        }
-        if !(0.0..=1.0).contains(&self.rotation_failure_share) {
-            return bad("rotation_failure_share", format!("must be 0…1, got {}", self.rotation_failure_share));
-        }
-        if self.phi_ratio.is_empty() {
-            return bad("phi_ratio", "needs at least one row [span px, ratio, σ ln]".into());
-        }
-        estimator::intruder::check_size_response(&self.phi_ratio)
-            .and_then(|(i, why)| bad(&format!("phi_ratio[{i}]"), why))
-    }
-
     /// P(detect) in one frame for an apparent size.
     pub fn detect_probability(&self, size_px: f64) -> f64 {
         if size_px <= 0.0 {

@@ -6,6 +6,7 @@
 
 mod geometry;
 mod locate;
+pub mod vision_config;
 
 pub use geometry::{IntruderStart, encounter_start};
 
@@ -89,7 +90,7 @@ pub struct Scenario {
     pub render: RenderConfig,
     /// The detection and tracking chain on the rendered frames.
     #[serde(default)]
-    pub vision: crate::vision::VisionConfig,
+    pub vision: vision_config::VisionConfig,
     /// The intruder filters (and, later, the own-state estimator).
     #[serde(default)]
     pub estimator: saa_computer::EstimatorConfig,
