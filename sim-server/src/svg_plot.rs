@@ -36,6 +36,8 @@ pub struct Plot {
 
 const W: u32 = 900;
 const H: u32 = 520;
+/// The legend's column on the right, px.
+const LEGEND_W: u32 = 190;
 
 /// `#rgb` / `#rrggbb` as a colour (black for anything else).
 fn rgb(hex: &str) -> RGBColor {
@@ -112,14 +114,17 @@ impl Plot {
         let (mut x, mut y) = (x, y);
         if self.equal_axes && !self.log_y {
             // Same units per pixel on both axes (a map must not distort).
-            let (pw, ph) = (f64::from(W - 290), f64::from(H - 120));
+            let (pw, ph) = (f64::from(W - LEGEND_W - 100), f64::from(H - 120));
             let scale = ((x.1 - x.0) / pw).max((y.1 - y.0) / ph);
             let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
             x = (cx - scale * pw / 2.0, cx + scale * pw / 2.0);
             y = (cy - scale * ph / 2.0, cy + scale * ph / 2.0);
         }
-        let mut builder = ChartBuilder::on(area);
-        builder.margin(10).margin_right(200).x_label_area_size(40).y_label_area_size(80);
+        // The legend beside the chart, where it hides no data.
+        let (area, legend) = area.split_horizontally(W - LEGEND_W);
+        self.draw_legend(&legend)?;
+        let mut builder = ChartBuilder::on(&area);
+        builder.margin(10).x_label_area_size(40).y_label_area_size(80);
         if self.log_y {
             let mut chart = builder.build_cartesian_2d(x.0..x.1, (y.0..y.1).log_scale())?;
             chart.configure_mesh().x_desc(&self.x_label).y_desc(&self.y_label).draw()?;
@@ -150,18 +155,19 @@ impl Plot {
             if markers {
                 chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
             }
-            // One legend entry per series, whatever it is drawn with.
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-                .label(s.name.as_str())
-                .legend(move |(px, py)| PathElement::new([(px, py), (px + 18, py)], c.stroke_width(3)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .draw()?;
+        Ok(())
+    }
+
+    /// One row per series: its colour and name.
+    fn draw_legend(&self, area: &DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>> {
+        let text = TextStyle::from(("sans-serif", 12).into_font());
+        for (i, s) in self.series.iter().enumerate() {
+            let y = 30 + 20 * i as i32;
+            let c = rgb(s.color);
+            area.draw(&PathElement::new([(8, y), (28, y)], c.stroke_width(3)))?;
+            area.draw_text(&s.name, &text, (34, y - 7))?;
+        }
         Ok(())
     }
 }
