@@ -26,13 +26,23 @@ pub struct Effect {
     pub step: Option<SaaStep>,
 }
 
+/// What goes with a capture's frames to the frame processing: the computer's
+/// own estimate at the capture, and (for an external computer) the own
+/// sensor samples since the previous capture, in the order they came.
+#[derive(Debug, Clone, Default)]
+pub struct CaptureInput {
+    pub own: OwnSnapshot,
+    pub samples: Vec<SensorSample>,
+}
+
 /// The onboard SAA computer, as the simulation loop sees it.
 pub trait SaaComputer: Send {
     /// One own-sensor sample, when the sensor gives it.
     fn sensor(&mut self, sample: &SensorSample);
     /// A camera capture at `t`: what the frame processing needs of the
-    /// computer's own state (its attitude and height estimate then).
-    fn capture(&mut self, t: SimTime) -> OwnSnapshot;
+    /// computer (its attitude and height estimate then; the samples since
+    /// the last capture where the frames go to another process).
+    fn capture(&mut self, t: SimTime) -> CaptureInput;
     /// The frame processing's output for the capture at `t_capture` takes
     /// effect now (captures take effect in capture order).
     fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect;
@@ -59,6 +69,9 @@ pub struct ThesisConfig {
     /// Outputs take effect at their capture (no modelled latency): a
     /// capture's increment then needs no carrying over.
     pub instantaneous: bool,
+    /// Hand the own sensor samples on with each capture (an external
+    /// computer's frame processing takes them).
+    pub forward_samples: bool,
 }
 
 /// What the computer had of itself at a capture.
@@ -81,6 +94,8 @@ pub struct ThesisComputer {
     ground_alt_m: f64,
     instantaneous: bool,
     captures: VecDeque<AtCapture>,
+    /// The samples since the last capture, when they are handed on.
+    samples: Option<Vec<SensorSample>>,
 }
 
 impl ThesisComputer {
@@ -92,6 +107,7 @@ impl ThesisComputer {
             ground_alt_m: cfg.ground_alt_m,
             instantaneous: cfg.instantaneous,
             captures: VecDeque::new(),
+            samples: cfg.forward_samples.then(Vec::new),
         }
     }
 
@@ -108,6 +124,9 @@ impl ThesisComputer {
 
 impl SaaComputer for ThesisComputer {
     fn sensor(&mut self, sample: &SensorSample) {
+        if let Some(buf) = &mut self.samples {
+            buf.push(*sample);
+        }
         match sample {
             SensorSample::Imu(s) => self.own.imu(s),
             SensorSample::Mag(s) => self.own.mag(s),
@@ -117,10 +136,11 @@ impl SaaComputer for ThesisComputer {
         }
     }
 
-    fn capture(&mut self, t: SimTime) -> OwnSnapshot {
+    fn capture(&mut self, t: SimTime) -> CaptureInput {
         let nav_ned_from_body = self.own.nav.as_ref().map(|n| n.ned_from_body());
         self.captures.push_back(AtCapture { t, motion: self.own.motion(), nav_ned_from_body });
-        self.own.snapshot(self.ground_alt_m)
+        let samples = self.samples.as_mut().map(std::mem::take).unwrap_or_default();
+        CaptureInput { own: self.own.snapshot(self.ground_alt_m), samples }
     }
 
     fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect {

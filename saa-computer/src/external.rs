@@ -8,8 +8,9 @@
 //! one run.
 
 use crate::camera::CameraModel;
-use crate::own::OwnSnapshot;
+use crate::computer::CaptureInput;
 use crate::vision::{FrameProcessor, VisionComputer, VisionOutput};
+use saa_types::SensorSample;
 use serde::Serialize;
 use serde_json::{Value, json};
 use std::io::{Read, Write};
@@ -284,8 +285,9 @@ impl ExternalVision {
         Ok(Self { stream, cameras, trackers, timeout, next_seq: 0, report, lost: None })
     }
 
-    /// Sends one capture: its frames and the own estimate.
-    fn send(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>], own: &OwnSnapshot) -> std::io::Result<()> {
+    /// Sends one capture: its frames, the own estimate, the samples since the last one.
+    fn send(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>], input: &CaptureInput) -> std::io::Result<()> {
+        let own = &input.own;
         let mut frames = Vec::new();
         let mut offset = 0usize;
         for (k, img) in images.iter().enumerate() {
@@ -303,6 +305,7 @@ impl ExternalVision {
         let header = json!({
             "type": "capture", "seq": seq, "t_s": t_s, "frames": frames,
             "own": { "ned_from_body": ned_from_body, "height_agl_m": own.height_agl_m },
+            "sensors": input.samples.iter().map(sample_json).collect::<Vec<_>>(),
             "payload_len": offset,
         });
         let text = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
@@ -365,7 +368,7 @@ impl FrameProcessor for ExternalVision {
         &mut self,
         t_s: f64,
         images: Vec<Option<GrayImage>>,
-        own: &OwnSnapshot,
+        input: &CaptureInput,
     ) -> Result<VisionOutput, ExternalError> {
         if let Some(e) = &self.lost {
             return Err(e.clone());
@@ -373,7 +376,7 @@ impl FrameProcessor for ExternalVision {
         let seq = self.next_seq;
         self.next_seq += 1;
         let result = self
-            .send(seq, t_s, &images, own)
+            .send(seq, t_s, &images, input)
             .map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() })
             .and_then(|()| {
                 self.report.captures_sent += 1;
@@ -383,7 +386,7 @@ impl FrameProcessor for ExternalVision {
             Ok(detections) => {
                 self.report.answers += 1;
                 self.report.detections += detections.iter().map(|d| d.len() as u64).sum::<u64>();
-                Ok(self.trackers.process_detected(t_s, images, detections, own))
+                Ok(self.trackers.process_detected(t_s, images, detections, &input.own))
             }
             Err(e) => {
                 self.report.lost = Some(e.to_string());
@@ -402,6 +405,22 @@ impl FrameProcessor for ExternalVision {
             let _ = write_message(self.stream.io(), &json!({ "type": "bye" }), &[]);
         }
     }
+}
+
+/// One sensor sample as the capture carries it: its fields and its `kind`.
+fn sample_json(sample: &SensorSample) -> Value {
+    let kind = match sample {
+        SensorSample::Imu(_) => "imu",
+        SensorSample::Mag(_) => "mag",
+        SensorSample::Baro(_) => "baro",
+        SensorSample::Pitot(_) => "pitot",
+        SensorSample::Gps(_) => "gps",
+    };
+    let mut v = serde_json::to_value(sample).unwrap_or(Value::Null);
+    if let Value::Object(m) = &mut v {
+        m.insert("kind".into(), kind.into());
+    }
+    v
 }
 
 /// The detections of an answer to capture `seq`, per camera; why not.

@@ -26,7 +26,7 @@ pub mod rotation;
 pub mod vision;
 
 pub use camera::CameraModel;
-pub use computer::{Effect, SaaComputer, ThesisComputer, ThesisConfig};
+pub use computer::{CaptureInput, Effect, SaaComputer, ThesisComputer, ThesisConfig};
 pub use decision::{DecisionReport, DecisionStage, EstimatorConfig, SaaStep};
 pub use own::{OwnEstimator, OwnMotion, OwnSnapshot};
 pub use rotation::{RotationComputer, RotationConfig, RotationOutput};

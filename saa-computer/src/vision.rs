@@ -48,12 +48,12 @@ pub struct VisionComputer {
 /// built-in [`VisionComputer`], or an external computer's detections through
 /// our trackers (`crate::external`).
 pub trait FrameProcessor: Send {
-    /// Every camera's frame (`None`: unusable) with the own estimate at the capture.
+    /// Every camera's frame (`None`: unusable) with what the computer gave the capture.
     fn process(
         &mut self,
         t_s: f64,
         images: Vec<Option<GrayImage>>,
-        own: &OwnSnapshot,
+        input: &crate::CaptureInput,
     ) -> Result<VisionOutput, crate::external::ExternalError>;
     /// An external computer's counts, for the summary.
     fn report(&self) -> Option<crate::external::ExternalReport> {
@@ -68,9 +68,9 @@ impl FrameProcessor for VisionComputer {
         &mut self,
         t_s: f64,
         images: Vec<Option<GrayImage>>,
-        own: &OwnSnapshot,
+        input: &crate::CaptureInput,
     ) -> Result<VisionOutput, crate::external::ExternalError> {
-        Ok(self.process_frames(t_s, images, own))
+        Ok(self.process_frames(t_s, images, &input.own))
     }
 }
 

@@ -25,7 +25,7 @@ use crate::own_aircraft::OwnTruth;
 use nalgebra::Vector3;
 use render::{BodyPose, FrameTruth, IntruderPose};
 use saa_computer::external::ExternalReport;
-use saa_computer::{FrameProcessor, OwnSnapshot, SaaComputer, VisionComputer, VisionOutput};
+use saa_computer::{CaptureInput, FrameProcessor, SaaComputer, VisionComputer, VisionOutput};
 use saa_types::SimTime;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -107,7 +107,7 @@ struct RenderJob {
     intruders: Vec<IntruderPose>,
     write: bool,
     /// The own estimate for the vision (`None`: not for the vision).
-    vision: Option<OwnSnapshot>,
+    vision: Option<CaptureInput>,
 }
 
 /// A rendered capture for the vision thread.
@@ -115,7 +115,7 @@ struct VisionJob {
     seq: u64,
     t: SimTime,
     rendered: Result<crate::frames::Recorded>,
-    vision: Option<OwnSnapshot>,
+    vision: Option<CaptureInput>,
 }
 
 /// What the workers made of one capture.
@@ -336,7 +336,7 @@ impl CameraStage {
                 let m = cameras.frame(t_s, own_truth, intruders);
                 let (truths, detections): (Vec<FrameTruth>, Vec<_>) =
                     m.frames.into_iter().map(|f| (f.truth, f.detections)).unzip();
-                let mut out = vision.process_detections(t_s, detections, &computer.capture(t));
+                let mut out = vision.process_detections(t_s, detections, &computer.capture(t).own);
                 out.synthetic_rotation = m.rotation;
                 let processed = Processed { truths, written: false, images: Vec::new(), vision: Some(out) };
                 Some(Done { seq, result: Ok(processed) })
@@ -500,7 +500,7 @@ impl CameraStage {
 fn vision_of(
     t: SimTime,
     rec: crate::frames::Recorded,
-    own: Option<OwnSnapshot>,
+    own: Option<CaptureInput>,
     vision: Option<&mut Box<dyn FrameProcessor>>,
 ) -> Result<Processed> {
     let Some((own, vision)) = own.zip(vision) else {

@@ -596,6 +596,7 @@ impl<'a> Sim<'a> {
             decision: vision_on.then(|| (scenario.estimator.clone(), scenario.avoidance.clone())),
             ground_alt_m,
             instantaneous: stage_opts.latency_s == 0.0,
+            forward_samples: matches!(computer_spec, ComputerSpec::External(_)),
         });
         let saa = SaaSide { computer: Box::new(computer), scoring };
         let sensor_suite = SensorSuite::new(sensors, seed, frame, &clock);

@@ -7,7 +7,9 @@
   disconnect  answers captures 0..4, then closes the connection
   huge        answers captures 0..4, then a header length past any limit
   old         says hello with protocol version 99
-  unix PATH   behaves, on a Unix socket at PATH
+  unix PATH   behaves, on a Unix socket at PATH, and checks the sensor samples
+              of each capture (IMU at 120 Hz, in time order, after the last
+              capture's): a capture without them is answered wrongly
 
 Prints "listening on HOST:PORT" once it listens.
 """
@@ -31,7 +33,16 @@ with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as 
         time.sleep(2)
         sys.exit(0)
     session = server.accept()
+    last_t = -1.0
     for capture in session.captures():
+        if mode == "unix":
+            imu = [s for s in capture.sensors if s["kind"] == "imu" and len(s["gyro_body_radps"]) == 3]
+            times = [s["t_s"] for s in imu]
+            ordered = times == sorted(times) and (not times or times[0] > last_t)
+            if capture.seq > 0 and (len(imu) < 10 or not ordered):
+                print(f"capture {capture.seq}: {len(imu)} IMU samples, ordered {ordered}", file=sys.stderr)
+                write_message(session.sock, {"type": "detections", "seq": -1, "cameras": []})
+            last_t = times[-1] if times else last_t
         if mode == "garbage":
             session.sock.sendall(struct.pack("<I", 7) + b"garbage")
             write_message(session.sock, {"type": "detections", "seq": capture.seq + 1000, "cameras": []})

@@ -64,6 +64,9 @@ class Capture:
     ned_from_body: Optional[np.ndarray]
     #: Height above the ground of the own estimate, m, or None.
     height_agl_m: Optional[float]
+    #: The own sensor samples since the previous capture, in order: dicts with
+    #: "kind" (imu, mag, baro, pitot, gps) and the fields of docs/saa-protocol.md.
+    sensors: List[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -152,7 +155,7 @@ class Session:
             own = header.get("own") or {}
             r = own.get("ned_from_body")
             yield Capture(header["seq"], header["t_s"], frames, None if r is None else np.array(r, dtype=float),
-                          own.get("height_agl_m"))
+                          own.get("height_agl_m"), list(header.get("sensors", [])))
 
     def send_detections(self, seq: int, detections: Dict[int, Sequence[Detection]]) -> None:
         """The answer to capture `seq`: per camera id, its detections (cameras left out: none)."""
