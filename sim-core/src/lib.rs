@@ -29,4 +29,5 @@ pub mod vision;
 
 pub use error::{Result, SimError};
 pub use runner::{RunOptions, Sim, Tick, run};
+pub use saa_computer::external::ComputerSpec;
 pub use scenario::Scenario;

@@ -14,11 +14,11 @@ pub mod serve;
 pub mod suite;
 pub mod svg_plot;
 
+pub use sim_core::{ComputerSpec, RunOptions, Sim, Tick};
 pub use sim_core::{
     Result, Scenario, SimError, camera_rotation, camera_stage, clock, error, foxglove, frames, intruder, launch, live,
     measured, metrics, own_aircraft, px4_flight, recover, runner, saa, scenario, sensors, summary, telemetry, vision,
 };
-pub use sim_core::{RunOptions, Sim, Tick};
 
 use std::path::Path;
 

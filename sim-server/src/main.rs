@@ -203,6 +203,11 @@ enum Command {
         /// Start no run after the first failure (the running ones finish); exit 3.
         #[arg(long)]
         fail_fast: bool,
+        /// Which SAA computer flies every run (`builtin`, `external:HOST:PORT`,
+        /// `external:unix:PATH`), overriding the scenarios' `[saa] computer`;
+        /// an external one gets a connection per run, `--jobs` at a time.
+        #[arg(long)]
+        saa: Option<String>,
     },
     /// Merge shard folders of one suite into one report (same totals as an unsharded run).
     Merge {
@@ -488,6 +493,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             list,
             filter,
             fail_fast,
+            saa,
         } => {
             use sim_server::suite::{self, Suite, SuiteOptions};
             let shard = shard.as_deref().map(suite::parse_shard).transpose().map_err(anyhow::Error::msg)?;
@@ -500,6 +506,9 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             };
             if count == Some(0) {
                 anyhow::bail!("--count 0: a suite needs at least one encounter");
+            }
+            if let Some(s) = &saa {
+                s.parse::<sim_server::ComputerSpec>().map_err(|m| anyhow::anyhow!("--saa {m}"))?;
             }
             let stop = Arc::new(AtomicBool::new(false));
             for signal in [SIGINT, SIGTERM] {
@@ -518,6 +527,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 progress: std::io::stderr().is_terminal() && !json,
                 stop: Some(stop),
                 fail_fast,
+                saa,
                 ..SuiteOptions::default()
             };
             let mut loaded = Suite::load(&path, &opts)?;

@@ -111,6 +111,8 @@ pub struct SuiteOptions {
     pub done: Option<Arc<AtomicUsize>>,
     /// Start no run after the first that fails (those running finish).
     pub fail_fast: bool,
+    /// Which SAA computer flies every run, overriding `[saa] computer`.
+    pub saa: Option<String>,
 }
 
 /// One run of the list.
@@ -546,6 +548,7 @@ fn run_one(spec: &RunSpec, opts: &SuiteOptions) -> RunRecord {
             seed: spec.seed,
             progress: false,
             stop: opts.stop.clone(),
+            saa: opts.saa.clone(),
             ..RunOptions::default()
         };
         let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;

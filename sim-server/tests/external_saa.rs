@@ -124,6 +124,44 @@ fn a_computer_that_stalls_disconnects_or_loses_the_framing_aborts_the_run_and_ke
 }
 
 #[test]
+fn a_suite_flies_every_run_with_the_external_computer_jobs_at_a_time() {
+    let Some(py) = python() else { return };
+    let dir = scratch("suite");
+    short_scenario(&dir);
+    let suite = dir.join("suite.toml");
+    std::fs::write(
+        &suite,
+        "[suite]\nname = \"external\"\nscenarios = [\"s.toml\"]\nseeds = [1, 2]\nfidelity = \"rendered\"\n",
+    )
+    .unwrap();
+    let script = repo().join("clients/python/examples/threshold_detector.py");
+    let (mut child, addr) = start(&py, &script, &["--listen", "127.0.0.1:0", "--sessions", "2"]);
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["suite", suite.to_str().unwrap(), "--jobs", "2", "--json", "--out", out.to_str().unwrap()])
+        .args(["--saa", &format!("external:{addr}")])
+        .env_remove("SAA_SIM_NO_VISION")
+        .output()
+        .unwrap();
+    child.wait().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut runs = 0;
+    for entry in std::fs::read_dir(out.join("runs")).unwrap() {
+        let run = entry.unwrap().path();
+        let c = &summary(&run)["saa_computer"];
+        assert_eq!(c["name"], "threshold-detector", "{}: {c}", run.display());
+        assert!(c["answers"].as_u64() >= Some(40) && c["answers"] == c["captures_sent"], "{c}");
+        runs += 1;
+    }
+    assert_eq!(runs, 2);
+    let bad = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["suite", suite.to_str().unwrap(), "--saa", "external:nowhere"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--saa"));
+}
+
+#[test]
 fn a_unix_socket_carries_the_same() {
     let Some(py) = python() else { return };
     let dir = scratch("unix");

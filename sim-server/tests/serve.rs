@@ -231,6 +231,9 @@ fn run_over_http_with_token_stream_and_summary() {
     assert!(message.starts_with("scenario.toml:") && message.contains("own.airspeed_mps"), "{message}");
     let (status, body, _) = post(&server.url("/runs?avoidance=maybe"), "application/toml", &head_on());
     assert_eq!(status, 400, "{body}");
+    let (status, body, _) = post(&server.url("/runs?saa=gpu"), "application/toml", &head_on());
+    assert_eq!(status, 400, "{body}");
+    assert!(body.contains("saa:") && body.contains("external:HOST:PORT"), "{body}");
 
     // A run, watched live.
     let id = submit(&server, "?fidelity=measurement", &head_on());

@@ -9,11 +9,15 @@ there. It proves the path, not a detector worth flying.
 
     python3 threshold_detector.py --listen 127.0.0.1:7100
     saa-sim run scenarios/head-on.toml --saa external:127.0.0.1:7100
+
+    python3 threshold_detector.py --listen 127.0.0.1:7100 --sessions 0 &
+    saa-sim suite suites/ci.toml --fidelity rendered --saa external:127.0.0.1:7100
 """
 
 import argparse
 import math
 import sys
+import threading
 
 import numpy as np
 
@@ -104,25 +108,39 @@ def detect(img: np.ndarray, sky: np.ndarray):
     return [d for _, d in found[:MAX_DETECTIONS]]
 
 
-def serve(listen: str) -> None:
+def fly(session) -> None:
+    """One run: every capture answered."""
+    masks = {c.id: SkyMask(c) for c in session.cameras}
+    frames = 0
+    for capture in session.captures():
+        answer = {}
+        if capture.ned_from_body is not None and capture.height_agl_m is not None:
+            for cam, img in capture.frames.items():
+                answer[cam] = detect(img, masks[cam].sky(capture.ned_from_body, capture.height_agl_m))
+                frames += 1
+        session.send_detections(capture.seq, answer)
+    session.close()
+    print(f"{session.run.get('scenario')} (seed {session.run.get('seed')}): {frames} frames", file=sys.stderr)
+
+
+def serve(listen: str, sessions: int) -> None:
+    """`sessions` runs (0: until stopped), each on its own thread (a suite's
+    `--jobs` runs connect at once)."""
     host, port = listen.rsplit(":", 1)
     with Server(host, int(port), name="threshold-detector") as server:
         print(f"listening on {server.address}", flush=True)
-        session = server.accept()
-        masks = {c.id: SkyMask(c) for c in session.cameras}
-        frames = 0
-        for capture in session.captures():
-            answer = {}
-            if capture.ned_from_body is not None and capture.height_agl_m is not None:
-                for cam, img in capture.frames.items():
-                    answer[cam] = detect(img, masks[cam].sky(capture.ned_from_body, capture.height_agl_m))
-                    frames += 1
-            session.send_detections(capture.seq, answer)
-        session.close()
-        print(f"done: {frames} frames", file=sys.stderr)
+        threads = []
+        while sessions == 0 or len(threads) < sessions:
+            t = threading.Thread(target=fly, args=(server.accept(),))
+            t.start()
+            threads.append(t)
+        for t in threads:
+            t.join()
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--listen", default="127.0.0.1:7100", help="HOST:PORT to listen on (port 0: any free one)")
-    serve(ap.parse_args().listen)
+    ap.add_argument("--sessions", type=int, default=1, help="runs to serve, one at a time or at once (0: until stopped)")
+    args = ap.parse_args()
+    serve(args.listen, args.sessions)

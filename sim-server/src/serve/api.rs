@@ -219,6 +219,8 @@ struct RunQuery {
     avoidance: Option<String>,
     fidelity: Option<String>,
     no_vision: Option<bool>,
+    /// Which SAA computer flies (as `saa-sim run --saa`), e.g. `external:detector:7100`.
+    saa: Option<String>,
     /// The token may come in the query (see require_token).
     #[serde(rename = "access_token")]
     _access_token: Option<String>,
@@ -274,13 +276,17 @@ async fn submit_run(
     if let Some(f) = parse_fidelity(q.fidelity.as_deref())? {
         scenario.vision.fidelity = f;
     }
+    if let Some(spec) = &q.saa {
+        spec.parse::<crate::ComputerSpec>().map_err(|m| ApiError::bad_request(format!("saa: {m}")))?;
+        scenario.saa.computer = spec.clone();
+    }
     let fc = q.fc.clone().or_else(|| st.0.fc.clone());
     if let Some(spec) = &fc {
         hil_bridge::FcSpec::parse(spec).map_err(|e| ApiError::bad_request(format!("fc: {e}")))?;
     }
     let request_json = serde_json::json!({
         "seed": q.seed, "avoidance": q.avoidance, "fidelity": q.fidelity, "no_vision": q.no_vision,
-        "fc": fc, "realtime": q.realtime,
+        "fc": fc, "realtime": q.realtime, "saa": q.saa,
     });
     let name = scenario.name.clone();
     let request = Request::Run {
