@@ -150,14 +150,25 @@ impl Stream {
 trait ReadWrite: Read + Write {}
 impl<T: Read + Write> ReadWrite for T {}
 
-/// Writes one message: header length, JSON header, payload.
-fn write_message(w: &mut dyn Write, header: &Value, payload: &[u8]) -> std::io::Result<()> {
+/// Writes one message: header length, JSON header, the payload's parts in
+/// order (the frames, without copying them into one buffer).
+fn write_message(w: &mut dyn Write, header: &Value, payload: &[&[u8]]) -> std::io::Result<()> {
     let text = serde_json::to_vec(header).map_err(std::io::Error::other)?;
     let len = u32::try_from(text.len()).map_err(std::io::Error::other)?;
-    w.write_all(&len.to_le_bytes())?;
-    w.write_all(&text)?;
-    w.write_all(payload)?;
+    // Length and header in one write: with TCP_NODELAY, one segment.
+    let mut head = Vec::with_capacity(4 + text.len());
+    head.extend_from_slice(&len.to_le_bytes());
+    head.extend_from_slice(&text);
+    w.write_all(&head)?;
+    for part in payload {
+        w.write_all(part)?;
+    }
     w.flush()
+}
+
+/// A rotation as its rows, as the protocol writes matrices.
+fn rows(m: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]])
 }
 
 /// What reading one message gave.
@@ -198,12 +209,10 @@ fn camera_json(cameras: &[CameraModel]) -> Value {
         .enumerate()
         .map(|(id, c)| {
             let p = &c.pinhole;
-            let m = &c.body_from_cam;
-            let rows: Vec<[f64; 3]> = (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect();
             json!({
                 "id": id, "name": c.name, "width": p.width, "height": p.height,
                 "fx": p.fx, "fy": p.fy, "cx": p.cx, "cy": p.cy,
-                "body_from_cam": rows, "pixel_format": "gray8",
+                "body_from_cam": rows(&c.body_from_cam), "pixel_format": "gray8",
             })
         })
         .collect();
@@ -300,22 +309,15 @@ impl ExternalVision {
                 offset += len;
             }
         }
-        let ned_from_body =
-            own.ned_from_body.map(|m| (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect::<Vec<_>>());
+        let ned_from_body = own.ned_from_body.as_ref().map(rows);
         let header = json!({
             "type": "capture", "seq": seq, "t_s": t_s, "frames": frames,
             "own": { "ned_from_body": ned_from_body, "height_agl_m": own.height_agl_m },
             "sensors": input.samples.iter().map(sample_json).collect::<Vec<_>>(),
             "payload_len": offset,
         });
-        let text = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
-        let w = self.stream.io();
-        w.write_all(&u32::try_from(text.len()).map_err(std::io::Error::other)?.to_le_bytes())?;
-        w.write_all(&text)?;
-        for img in images.iter().flatten() {
-            w.write_all(&img.data)?;
-        }
-        w.flush()
+        let pixels: Vec<&[u8]> = images.iter().flatten().map(|img| img.data.as_slice()).collect();
+        write_message(self.stream.io(), &header, &pixels)
     }
 
     /// Waits for the answer to `seq`; refuses (and counts) anything else.
@@ -653,7 +655,7 @@ mod tests {
     #[test]
     fn messages_round_trip_and_oversized_headers_stop_the_stream() {
         let mut buf = Vec::new();
-        write_message(&mut buf, &json!({"type": "x", "payload_len": 3}), b"abc").unwrap();
+        write_message(&mut buf, &json!({"type": "x", "payload_len": 3}), &[b"ab", b"c"]).unwrap();
         write_message(&mut buf, &json!({"type": "y"}), &[]).unwrap();
         let mut r = std::io::Cursor::new(buf);
         assert!(matches!(read_message(&mut r).unwrap(), Incoming::Message(v) if v["type"] == "x"));

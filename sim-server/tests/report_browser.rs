@@ -7,18 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::repo;
-
-/// With the SAA chain on (the tests' default is off): at measurement
-/// fidelity it costs no rendering.
-fn saa_sim(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-        .args(args)
-        .env_remove("SAA_SIM_NO_VISION")
-        .current_dir(repo())
-        .output()
-        .expect("saa-sim runs")
-}
+use common::saa_sim;
 
 /// Chromium's screenshot of `page`, `width` px wide.
 fn screenshot(page: &Path, name: &str, width: u32, height: u32) -> PathBuf {

@@ -4,19 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod common;
-use common::{python, repo};
-
-/// `saa-sim` with the camera chain on: `scripts/test` turns it off for the
-/// loop tests (`SAA_SIM_NO_VISION`), and these runs need it (at measurement
-/// fidelity it renders nothing).
-fn saa_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-        .args(args)
-        .env_remove("SAA_SIM_NO_VISION")
-        .current_dir(repo())
-        .output()
-        .expect("saa-sim runs")
-}
+use common::{python, repo, saa_sim};
 
 fn text(o: &Output) -> String {
     format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))

@@ -17,3 +17,15 @@ pub fn python() -> Option<PathBuf> {
     assert!(p.exists(), "{} not found: run scripts/setup-python (or SAA_SKIP_PYTHON=1)", p.display());
     Some(p)
 }
+
+/// `saa-sim ARGS` in the repository, with the camera chain on:
+/// `scripts/test` turns it off for the loop tests (`SAA_SIM_NO_VISION`),
+/// and these runs need it (at measurement fidelity it renders nothing).
+pub fn saa_sim(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(args)
+        .env_remove("SAA_SIM_NO_VISION")
+        .current_dir(repo())
+        .output()
+        .expect("saa-sim runs")
+}
