@@ -59,6 +59,16 @@ fn the_saa_computer_depends_on_algorithms_and_messages_only() {
 }
 
 #[test]
+fn the_rust_client_stands_alone() {
+    // A detector written against the protocol pulls in none of the simulator.
+    let graph = workspace_graph();
+    assert!(graph.contains_key("saa-client"), "the workspace has the Rust client");
+    let deps = closure(&graph, "saa-client");
+    assert!(deps.is_empty(), "saa-client depends on {deps:?}");
+    assert!(!closure(&graph, "saa-computer").contains("saa-client"), "the simulator side speaks the protocol itself");
+}
+
+#[test]
 fn the_algorithms_do_not_reach_the_simulator() {
     let graph = workspace_graph();
     let simulator = ["sim-server", "sim-core", "render", "jsbsim", "jsbsim-sys", "hil-bridge", "saa-computer"];

@@ -16,7 +16,7 @@ use serde_json::{Value, json};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use vision::{Detection, GrayImage, Polarity, Rect};
+use vision::{Detection, FrameSearch, GrayImage, Polarity, Rect};
 
 /// The protocol's version: the handshake refuses any other.
 pub const PROTOCOL_VERSION: u64 = 1;
@@ -326,7 +326,7 @@ impl ExternalVision {
         seq: u64,
         t_s: f64,
         images: &[Option<GrayImage>],
-    ) -> Result<Vec<Vec<Detection>>, ExternalError> {
+    ) -> Result<Vec<(Vec<Detection>, FrameSearch)>, ExternalError> {
         #[allow(clippy::disallowed_methods)] // wall time: how long the answer may take
         let deadline = Instant::now() + self.timeout;
         loop {
@@ -387,7 +387,7 @@ impl FrameProcessor for ExternalVision {
         match result {
             Ok(detections) => {
                 self.report.answers += 1;
-                self.report.detections += detections.iter().map(|d| d.len() as u64).sum::<u64>();
+                self.report.detections += detections.iter().map(|(d, _)| d.len() as u64).sum::<u64>();
                 Ok(self.trackers.process_detected(t_s, images, detections, &input.own))
             }
             Err(e) => {
@@ -431,14 +431,14 @@ fn parse_answer(
     seq: u64,
     cameras: &[CameraModel],
     images: &[Option<GrayImage>],
-) -> Result<Vec<Vec<Detection>>, String> {
+) -> Result<Vec<(Vec<Detection>, FrameSearch)>, String> {
     if msg["type"] != "detections" {
         return Err(format!("type {} where `detections` was expected", msg["type"]));
     }
     if msg["seq"].as_u64() != Some(seq) {
         return Err(format!("seq {} where {seq} was expected", msg["seq"]));
     }
-    let mut out = vec![Vec::new(); cameras.len()];
+    let mut out = vec![(Vec::new(), FrameSearch::default()); cameras.len()];
     let list = msg["cameras"].as_array().ok_or("no `cameras` list")?;
     for (i, cam) in list.iter().enumerate() {
         let k = cam["camera"].as_u64().map(|k| k as usize).filter(|&k| k < cameras.len());
@@ -451,8 +451,9 @@ fn parse_answer(
         }
         for (j, d) in dets.iter().enumerate() {
             let d = detection(d, img).map_err(|why| format!("cameras[{i}].detections[{j}]: {why}"))?;
-            out[k].push(d);
+            out[k].0.push(d);
         }
+        out[k].1 = frame_search(cam).map_err(|why| format!("cameras[{i}]: {why}"))?;
     }
     Ok(out)
 }
@@ -500,7 +501,7 @@ fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
         || bbox_px[1] == 0
         || bbox_px[2] as usize + 1 >= img.width
         || bbox_px[3] as usize + 1 >= img.height;
-    Ok(Detection {
+    let measured = Detection {
         centroid_px: c,
         binary_centroid_px: c,
         bbox_px,
@@ -514,7 +515,65 @@ fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
         polarity: m.polarity,
         roi,
         at_image_border,
-    })
+    };
+    with_reported(d, measured, img)
+}
+
+/// The optional fields a detector may report of its own segmentation in
+/// place of what we measure on the frame (the built-in chain run through
+/// the protocol sends them all).
+fn with_reported(d: &Value, mut det: Detection, img: &GrayImage) -> Result<Detection, String> {
+    let present = |name: &str| d.get(name).filter(|v| !v.is_null());
+    let level = |name: &str| -> Result<Option<f64>, String> {
+        present(name)
+            .map(|v| v.as_f64().filter(|x| x.is_finite() && *x >= 0.0).ok_or(format!("`{name}` is not a number ≥ 0")))
+            .transpose()
+    };
+    if let Some(v) = present("binary_centroid_px") {
+        det.binary_centroid_px = numbers::<2>(v, "binary_centroid_px")?;
+    }
+    if let Some(v) = present("pixels") {
+        det.pixels = v.as_u64().and_then(|n| u32::try_from(n).ok()).ok_or("`pixels` is not a count")?;
+    }
+    if let Some(v) = present("span_px") {
+        det.span_px = v.as_f64().filter(|x| x.is_finite() && *x >= 0.0).ok_or("`span_px` is not a number ≥ 0")?;
+    }
+    det.contrast = level("contrast")?.unwrap_or(det.contrast);
+    det.peak_contrast = level("peak_contrast")?.unwrap_or(det.peak_contrast);
+    det.noise_sigma = level("noise_sigma")?.unwrap_or(det.noise_sigma);
+    det.sharpness = level("sharpness")?.unwrap_or(det.sharpness);
+    if let Some(v) = present("polarity") {
+        det.polarity = match v.as_str() {
+            Some("dark") => Polarity::Dark,
+            Some("bright") => Polarity::Bright,
+            _ => return Err(format!("`polarity` is {v}, not \"dark\" or \"bright\"")),
+        };
+    }
+    if let Some(v) = present("roi_px") {
+        let r = numbers::<4>(v, "roi_px")?;
+        let (w, h) = (img.width as f64, img.height as f64);
+        if !(r.iter().all(|x| x.fract() == 0.0 && *x >= 0.0) && r[0] < r[2] && r[1] < r[3] && r[2] <= w && r[3] <= h) {
+            return Err(format!("roi_px {r:?} is not whole x0 < x1 ≤ width, y0 < y1 ≤ height"));
+        }
+        det.roi = Rect { x0: r[0] as usize, y0: r[1] as usize, x1: r[2] as usize, y1: r[3] as usize };
+    }
+    if let Some(v) = present("at_image_border") {
+        det.at_image_border = v.as_bool().ok_or("`at_image_border` is not true or false")?;
+    }
+    Ok(det)
+}
+
+/// How the detector searched a camera's frame (optional; default: all of it).
+fn frame_search(cam: &Value) -> Result<FrameSearch, String> {
+    let mut search = FrameSearch::default();
+    if let Some(v) = cam.get("below_horizon").filter(|v| !v.is_null()) {
+        search.below_horizon =
+            v.as_u64().and_then(|n| u32::try_from(n).ok()).ok_or("`below_horizon` is not a count")?;
+    }
+    if let Some(v) = cam.get("full_frame").filter(|v| !v.is_null()) {
+        search.full_frame = v.as_bool().ok_or("`full_frame` is not true or false")?;
+    }
+    Ok(search)
 }
 
 /// A box's contrast against the ring of pixels around it.
@@ -628,7 +687,7 @@ mod tests {
         let images = vec![Some(img)];
         let ok = json!({"type": "detections", "seq": 3, "cameras": [
             {"camera": 0, "detections": [{"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13]}]}]});
-        assert_eq!(parse_answer(&ok, 3, &cams, &images).unwrap()[0].len(), 1);
+        assert_eq!(parse_answer(&ok, 3, &cams, &images).unwrap()[0].0.len(), 1);
         let cases = [
             (json!({"type": "detections", "seq": 2, "cameras": []}), "seq 2"),
             (json!({"type": "hello", "seq": 3}), "type"),
@@ -649,6 +708,45 @@ mod tests {
         for (msg, want) in cases {
             let e = parse_answer(&msg, 3, &cams, &images).unwrap_err();
             assert!(e.contains(want), "{msg}: {e}");
+        }
+    }
+
+    #[test]
+    fn what_a_detector_reports_of_its_segmentation_replaces_our_measurement() {
+        let img = frame_with_dark_square();
+        let cams = vec![CameraModel {
+            name: "front".into(),
+            pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
+            body_from_cam: nalgebra::Matrix3::identity(),
+        }];
+        let images = vec![Some(img)];
+        let reported = json!({"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13],
+            "binary_centroid_px": [22.4, 11.6], "pixels": 21, "span_px": 5.5, "contrast": 33.0,
+            "peak_contrast": 40.0, "noise_sigma": 1.5, "sharpness": 0.9, "polarity": "bright",
+            "roi_px": [0, 0, 40, 30], "at_image_border": true});
+        let msg = json!({"type": "detections", "seq": 0, "cameras": [
+            {"camera": 0, "detections": [reported], "below_horizon": 4, "full_frame": false}]});
+        let (dets, search) = parse_answer(&msg, 0, &cams, &images).unwrap().remove(0);
+        let d = &dets[0];
+        assert_eq!((d.binary_centroid_px, d.pixels, d.span_px), ([22.4, 11.6], 21, 5.5));
+        assert_eq!((d.contrast, d.peak_contrast, d.noise_sigma, d.sharpness), (33.0, 40.0, 1.5, 0.9));
+        assert_eq!(
+            (d.polarity, d.roi, d.at_image_border),
+            (Polarity::Bright, Rect { x0: 0, y0: 0, x1: 40, y1: 30 }, true)
+        );
+        assert_eq!(search, FrameSearch { below_horizon: 4, full_frame: false });
+        let bad = [
+            (json!({"polarity": "grey"}), "polarity"),
+            (json!({"roi_px": [0, 0, 41, 30]}), "roi_px"),
+            (json!({"pixels": -1}), "pixels"),
+            (json!({"contrast": -3.0}), "contrast"),
+        ];
+        for (field, want) in bad {
+            let mut det = json!({"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13]});
+            det.as_object_mut().unwrap().extend(field.as_object().unwrap().clone());
+            let msg = json!({"type": "detections", "seq": 0, "cameras": [{"camera": 0, "detections": [det]}]});
+            let e = parse_answer(&msg, 0, &cams, &images).unwrap_err();
+            assert!(e.contains(want), "{e}");
         }
     }
 

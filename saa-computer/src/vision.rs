@@ -7,7 +7,7 @@ use crate::camera::CameraModel;
 use crate::own::OwnSnapshot;
 use crate::rotation::{RotationComputer, RotationConfig, RotationOutput};
 use nalgebra::Matrix3;
-use vision::{CameraPipeline, FrameResult, GrayImage, PipelineConfig};
+use vision::{CameraPipeline, FrameResult, FrameSearch, GrayImage, PipelineConfig};
 
 /// One camera's output for one capture.
 #[derive(Debug)]
@@ -162,16 +162,18 @@ impl VisionComputer {
         out
     }
 
-    /// Detections made elsewhere (an external computer) through each
-    /// camera's tracker, and the rotation camera on the same frames.
+    /// Detections made elsewhere (an external computer) through the tracker
+    /// of each camera that sent a frame, and the rotation camera on the same
+    /// frames.
     pub fn process_detected(
         &mut self,
         t_s: f64,
         images: Vec<Option<GrayImage>>,
-        detections: Vec<Vec<vision::Detection>>,
+        detections: Vec<(Vec<vision::Detection>, FrameSearch)>,
         own: &OwnSnapshot,
     ) -> VisionOutput {
-        let mut out = self.process_detections(t_s, detections, own);
+        let detections = detections.into_iter().zip(&images).map(|(d, img)| img.as_ref().map(|_| d)).collect();
+        let mut out = self.track_detections(t_s, detections, own);
         let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
         if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
             && let Some(img) = images.get(k).and_then(Option::as_ref)
@@ -190,10 +192,25 @@ impl VisionComputer {
         detections: Vec<Vec<vision::Detection>>,
         own: &OwnSnapshot,
     ) -> VisionOutput {
+        let detections = detections.into_iter().map(|d| Some((d, FrameSearch::default()))).collect();
+        self.track_detections(t_s, detections, own)
+    }
+
+    /// Each camera's detections (`None`: no frame) through its tracker.
+    fn track_detections(
+        &mut self,
+        t_s: f64,
+        detections: Vec<Option<(Vec<vision::Detection>, FrameSearch)>>,
+        own: &OwnSnapshot,
+    ) -> VisionOutput {
         let mut out = VisionOutput::default();
-        for ((pipe, body_from_cam), d) in self.pipelines.iter_mut().zip(detections) {
+        for ((pipe, body_from_cam), camera) in self.pipelines.iter_mut().zip(detections) {
+            let Some((d, search)) = camera else {
+                out.cameras.push(None);
+                continue;
+            };
             let own_est = own.camera(body_from_cam);
-            let result = pipe.process_detections(d, t_s, own_est.as_ref());
+            let result = pipe.process_detections(d, search, t_s, own_est.as_ref());
             out.cameras.push(Some(CameraOutput { result, ned_from_cam: own_est.map(|o| o.ned_from_cam), ms: None }));
         }
         out

@@ -4,6 +4,7 @@
 //! (detect, replay). The core's modules are re-exported under their names.
 
 pub mod attitude_experiment;
+pub mod builtin_computer;
 pub mod campaign;
 pub mod detect;
 pub mod encounters;

@@ -261,6 +261,23 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Serve the built-in vision (detection, segmentation, tracking) as an
+    /// external SAA computer (docs/saa-protocol.md) for runs flown with
+    /// `--saa external:ADDR`: on another machine, or to check the protocol
+    /// (the telemetry is the built-in run's). Prints `listening on ADDR`.
+    SaaComputer {
+        /// The scenario whose `[vision]` settings the detector and trackers use.
+        scenario: PathBuf,
+        /// `HOST:PORT` (port 0: any free one) or `unix:PATH`.
+        #[arg(long, default_value = "127.0.0.1:5760")]
+        listen: String,
+        /// Runs to serve, one after another (0: until stopped).
+        #[arg(long, default_value_t = 0)]
+        sessions: u64,
+        /// Threads for a capture's cameras [default: the machine's cores].
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+        vision_threads: Option<u16>,
+    },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
 }
@@ -811,6 +828,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             let report = sim_server::replay::replay(&log, &jsbsim::data::default_root()?)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(if report.bit_exact { ExitCode::SUCCESS } else { ExitCode::from(4) })
+        }
+        Command::SaaComputer { scenario, listen, sessions, vision_threads } => {
+            let threads = vision_threads
+                .map(usize::from)
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+            sim_server::builtin_computer::serve(&scenario, &listen, sessions, threads)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Recover { telemetry, out } => {
             let out = out.unwrap_or_else(|| sim_server::recover::default_output(&telemetry));

@@ -20,14 +20,14 @@ fn scratch(name: &str) -> PathBuf {
 
 /// A Python external computer (`script` with `args`), once it listens: the process and its address.
 fn start(python: &Path, script: &Path, args: &[&str]) -> (Child, String) {
-    let mut child = Command::new(python)
-        .arg(script)
-        .args(args)
-        .env("PYTHONPATH", repo().join("clients/python"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python starts");
+    let mut cmd = Command::new(python);
+    cmd.arg(script).args(args).env("PYTHONPATH", repo().join("clients/python"));
+    listening(cmd)
+}
+
+/// Starts an external computer and reads its `listening on ADDR` line.
+fn listening(mut cmd: Command) -> (Child, String) {
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().expect("the computer starts");
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
     let addr = line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("no address: {line:?}")).to_owned();
@@ -69,6 +69,39 @@ fn the_python_threshold_detector_flies_the_head_on() {
     assert!(s["saa"]["first_avoid_t_s"].is_number(), "{}", s["saa"]);
     assert_eq!(s["nmac"], false);
     assert_eq!(s["pass"]["passed"], true, "{}", s["pass"]);
+}
+
+/// The built-in vision run through the protocol by the Rust client
+/// (`saa-sim saa-computer`, another process, a Unix socket) flies the same
+/// run as in-process: the same telemetry, hash for hash, lockstep. 35 s of
+/// the head-on: past the first confirmed track (23.9 s) and the filters' start.
+#[test]
+fn the_builtin_vision_through_the_protocol_gives_the_builtin_telemetry() {
+    let dir = scratch("rust-client");
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
+    let scenario = dir.join("head-on-35.toml");
+    std::fs::write(&scenario, text.replace("duration_s = 60.0", "duration_s = 35.0")).unwrap();
+    let sock = dir.join("vision.sock");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_saa-sim"));
+    cmd.args(["saa-computer", scenario.to_str().unwrap(), "--sessions", "1"])
+        .args(["--listen", &format!("unix:{}", sock.display())]);
+    let (mut child, addr) = listening(cmd);
+    let external = run(&scenario, &dir.join("external"), &addr);
+    child.wait().unwrap();
+    assert!(external.status.success(), "{}", String::from_utf8_lossy(&external.stderr));
+    let builtin = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--out", dir.join("builtin").to_str().unwrap(), "--json"])
+        .env_remove("SAA_SIM_NO_VISION")
+        .output()
+        .unwrap();
+    assert!(builtin.status.success(), "{}", String::from_utf8_lossy(&builtin.stderr));
+    let (e, b) = (summary(&dir.join("external")), summary(&dir.join("builtin")));
+    assert_eq!(e["saa_computer"]["name"], "saa-sim builtin vision");
+    assert_eq!(e["saa_computer"]["malformed"], 0);
+    assert!(e["saa_computer"]["detections"].as_u64() > Some(1000), "{}", e["saa_computer"]);
+    assert!(b["vision"]["intruders"][0]["first_confirmed_t_s"].is_number(), "{}", b["vision"]);
+    assert_eq!(e["telemetry"]["messages"], b["telemetry"]["messages"]);
+    assert_eq!(e["telemetry"]["sha256"], b["telemetry"]["sha256"]);
 }
 
 /// The head-on, 4 s, one camera, a 1 s answer time-out.

@@ -23,4 +23,6 @@ pub use measure::{Measurement, PinholeCamera, measure};
 pub use tracker::{Track, Tracker, TrackerConfig};
 pub mod pipeline;
 pub mod pose;
-pub use pipeline::{CameraPipeline, DetectionReport, FrameResult, OwnEstimate, PipelineConfig, TrackReport};
+pub use pipeline::{
+    CameraPipeline, DetectionReport, FrameResult, FrameSearch, OwnEstimate, PipelineConfig, TrackReport,
+};

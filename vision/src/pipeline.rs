@@ -94,6 +94,22 @@ pub struct FrameResult {
     pub full_frame: bool,
 }
 
+/// How a frame was searched, as a detector elsewhere reports it (it goes
+/// into the frame's result as the built-in detector's does).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameSearch {
+    /// Objects of the first threshold dropped as ground objects.
+    pub below_horizon: u32,
+    /// The full frame searched (else windows around the tracks).
+    pub full_frame: bool,
+}
+
+impl Default for FrameSearch {
+    fn default() -> Self {
+        Self { below_horizon: 0, full_frame: true }
+    }
+}
+
 #[derive(Debug)]
 pub struct CameraPipeline {
     pub camera: PinholeCamera,
@@ -164,18 +180,20 @@ impl CameraPipeline {
     }
 
     /// Detections that come from elsewhere than this pipeline's detector (the
-    /// measurement-fidelity model synthesises them from the true geometry):
+    /// measurement-fidelity model synthesises them from the true geometry; an
+    /// external SAA computer sends them, with how it searched the frame):
     /// ego-motion compensation, tracking, measurement and α as in `process`.
     pub fn process_detections(
         &mut self,
         detections: Vec<Detection>,
+        search: FrameSearch,
         t_s: f64,
         own: Option<&OwnEstimate>,
     ) -> FrameResult {
         let dt_s = self.last.map_or(0.1, |(t, _)| (t_s - t).max(1e-3));
         let ned_from_cam = own.map(|o| o.ned_from_cam);
         self.compensate_ego_motion(ned_from_cam);
-        self.track(t_s, dt_s, detections, ned_from_cam, 0, true)
+        self.track(t_s, dt_s, detections, ned_from_cam, search.below_horizon, search.full_frame)
     }
 
     /// Ego-motion: a track's image position under the rotation since the last frame.
