@@ -9,6 +9,7 @@
 
 use crate::camera::CameraModel;
 use crate::computer::CaptureInput;
+use crate::frame_region::FrameRegion;
 use crate::vision::{FrameProcessor, VisionComputer, VisionOutput};
 use saa_types::SensorSample;
 use serde::Serialize;
@@ -103,6 +104,8 @@ pub struct ExternalReport {
     /// The name it gave in its hello.
     pub name: String,
     pub returns: String,
+    /// How the frames travel: `inline` (after each capture's header) or `shm`.
+    pub frames: &'static str,
     pub captures_sent: u64,
     pub answers: u64,
     /// Messages refused: not JSON, not an answer to the capture waited for,
@@ -225,6 +228,8 @@ pub struct ExternalVision {
     stream: Stream,
     cameras: Vec<CameraModel>,
     trackers: VisionComputer,
+    /// Where the frames go when the computer asked for shared memory.
+    region: Option<FrameRegion>,
     timeout: Duration,
     next_seq: u64,
     report: ExternalReport,
@@ -265,7 +270,7 @@ impl ExternalVision {
         let hs = |reason: String| ExternalError::Handshake { endpoint: name.clone(), reason };
         let hello = json!({
             "type": "hello", "protocol": "saa-hil/saa", "version": PROTOCOL_VERSION,
-            "run": run, "cameras": camera_json(&cameras),
+            "run": run, "cameras": camera_json(&cameras), "frame_transports": ["inline", "shm"],
         });
         write_message(stream.io(), &hello, &[]).map_err(|e| hs(e.to_string()))?;
         stream.set_read_timeout(timeout).map_err(|e| hs(e.to_string()))?;
@@ -284,17 +289,27 @@ impl ExternalVision {
         if returns != "detections" {
             return Err(ExternalError::Unsupported { returns });
         }
+        let region = match answer["frames"].as_str().unwrap_or("inline") {
+            "inline" => None,
+            "shm" => {
+                let len = cameras.iter().map(|c| u64::from(c.pinhole.width) * u64::from(c.pinhole.height)).sum();
+                Some(FrameRegion::create(len).map_err(|e| hs(format!("the shared-memory frame region: {e}")))?)
+            }
+            other => return Err(hs(format!("`frames` is {other:?}, not \"inline\" or \"shm\""))),
+        };
         let report = ExternalReport {
             kind: "external",
             endpoint: name,
             name: answer["name"].as_str().unwrap_or("unnamed").chars().take(100).collect(),
             returns,
+            frames: if region.is_some() { "shm" } else { "inline" },
             ..ExternalReport::default()
         };
-        Ok(Self { stream, cameras, trackers, timeout, next_seq: 0, report, lost: None })
+        Ok(Self { stream, cameras, trackers, region, timeout, next_seq: 0, report, lost: None })
     }
 
-    /// Sends one capture: its frames, the own estimate, the samples since the last one.
+    /// Sends one capture: its frames (inline after the header, or into the
+    /// shared region first), the own estimate, the samples since the last one.
     fn send(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>], input: &CaptureInput) -> std::io::Result<()> {
         let own = &input.own;
         let mut frames = Vec::new();
@@ -302,6 +317,9 @@ impl ExternalVision {
         for (k, img) in images.iter().enumerate() {
             if let Some(img) = img {
                 let len = img.data.len();
+                if let Some(region) = &self.region {
+                    region.write_at(&img.data, offset as u64)?;
+                }
                 frames.push(json!({
                     "camera": k, "width": img.width, "height": img.height,
                     "format": "gray8", "offset": offset, "len": len,
@@ -310,13 +328,21 @@ impl ExternalVision {
             }
         }
         let ned_from_body = own.ned_from_body.as_ref().map(rows);
-        let header = json!({
+        let mut header = json!({
             "type": "capture", "seq": seq, "t_s": t_s, "frames": frames,
             "own": { "ned_from_body": ned_from_body, "height_agl_m": own.height_agl_m },
             "sensors": input.samples.iter().map(sample_json).collect::<Vec<_>>(),
-            "payload_len": offset,
         });
-        let pixels: Vec<&[u8]> = images.iter().flatten().map(|img| img.data.as_slice()).collect();
+        let pixels: Vec<&[u8]> = match &self.region {
+            Some(region) => {
+                header["shm"] = json!({ "path": region.path(), "len": region.len() });
+                Vec::new()
+            }
+            None => {
+                header["payload_len"] = offset.into();
+                images.iter().flatten().map(|img| img.data.as_slice()).collect()
+            }
+        };
         write_message(self.stream.io(), &header, &pixels)
     }
 

@@ -21,6 +21,7 @@ pub mod camera;
 pub mod computer;
 pub mod decision;
 pub mod external;
+pub mod frame_region;
 pub mod own;
 pub mod rotation;
 pub mod vision;

@@ -10,7 +10,7 @@
 //! configuration, as a companion computer has its own).
 
 use anyhow::{Context, Result};
-use saa_client::{CameraDetections, Capture, Listener, Message, Session};
+use saa_client::{CameraDetections, Capture, FrameTransport, Listener, Message, Session};
 use saa_computer::{CameraModel, OwnSnapshot, VisionComputer};
 use std::path::Path;
 use vision::{Detection, GrayImage, PinholeCamera, PipelineConfig, Polarity};
@@ -21,7 +21,7 @@ pub const NAME: &str = "saa-sim builtin vision";
 /// Listens on `addr` and serves `sessions` runs one after another (0: until
 /// stopped), printing `listening on ADDR` first. A run that fails is logged
 /// and the next one served.
-pub fn serve(scenario: &Path, addr: &str, sessions: u64, threads: usize) -> Result<()> {
+pub fn serve(scenario: &Path, addr: &str, sessions: u64, threads: usize, frames: FrameTransport) -> Result<()> {
     let pipeline = sim_core::scenario::Scenario::load(scenario)
         .with_context(|| format!("{}", scenario.display()))?
         .vision
@@ -31,7 +31,7 @@ pub fn serve(scenario: &Path, addr: &str, sessions: u64, threads: usize) -> Resu
     let mut served = 0;
     while sessions == 0 || served < sessions {
         served += 1;
-        match listener.accept(NAME) {
+        match listener.accept_with(NAME, frames) {
             Ok(session) => match run(session, &pipeline, threads) {
                 Ok(n) => tracing::info!("run {served}: {n} captures answered"),
                 Err(e) => tracing::warn!("run {served}: {e:#}"),

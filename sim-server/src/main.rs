@@ -277,6 +277,10 @@ enum Command {
         /// Threads for a capture's cameras [default: the machine's cores].
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
         vision_threads: Option<u16>,
+        /// Ask for the frames through the simulator's shared memory (same
+        /// machine only) instead of in the capture messages.
+        #[arg(long)]
+        shm: bool,
     },
     /// Print the folder holding the JSBSim data (stock aircraft, engines, systems, ours).
     DataDir,
@@ -829,11 +833,12 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(if report.bit_exact { ExitCode::SUCCESS } else { ExitCode::from(4) })
         }
-        Command::SaaComputer { scenario, listen, sessions, vision_threads } => {
+        Command::SaaComputer { scenario, listen, sessions, vision_threads, shm } => {
             let threads = vision_threads
                 .map(usize::from)
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
-            sim_server::builtin_computer::serve(&scenario, &listen, sessions, threads)?;
+            let frames = if shm { saa_client::FrameTransport::Shm } else { saa_client::FrameTransport::Inline };
+            sim_server::builtin_computer::serve(&scenario, &listen, sessions, threads, frames)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Recover { telemetry, out } => {

@@ -73,8 +73,9 @@ fn the_python_threshold_detector_flies_the_head_on() {
 
 /// The built-in vision run through the protocol by the Rust client
 /// (`saa-sim saa-computer`, another process, a Unix socket) flies the same
-/// run as in-process: the same telemetry, hash for hash, lockstep. 35 s of
-/// the head-on: past the first confirmed track (23.9 s) and the filters' start.
+/// run as in-process: the same telemetry, hash for hash and message for
+/// message, lockstep. 35 s of the head-on: past the first confirmed track and
+/// the avoidance decision (both 23.9 s).
 #[test]
 fn the_builtin_vision_through_the_protocol_gives_the_builtin_telemetry() {
     let dir = scratch("rust-client");
@@ -99,9 +100,22 @@ fn the_builtin_vision_through_the_protocol_gives_the_builtin_telemetry() {
     assert_eq!(e["saa_computer"]["name"], "saa-sim builtin vision");
     assert_eq!(e["saa_computer"]["malformed"], 0);
     assert!(e["saa_computer"]["detections"].as_u64() > Some(1000), "{}", e["saa_computer"]);
-    assert!(b["vision"]["intruders"][0]["first_confirmed_t_s"].is_number(), "{}", b["vision"]);
-    assert_eq!(e["telemetry"]["messages"], b["telemetry"]["messages"]);
+    // The avoidance flew inside the window, so the hash covers a loop the vision steered.
+    assert!(b["saa"]["first_avoid_t_s"].as_f64() < Some(35.0), "{}", b["saa"]);
     assert_eq!(e["telemetry"]["sha256"], b["telemetry"]["sha256"]);
+    // And every message, the unhashed vision records and estimates too.
+    let read = |d: &str| sim_server::telemetry::read_log(&dir.join(d).join("telemetry.mcap")).unwrap().messages;
+    let (em, bm) = (read("external"), read("builtin"));
+    assert_eq!(em.len(), bm.len());
+    assert!(bm.iter().any(|m| m.topic == "/saa/estimates"));
+    for (x, y) in em.iter().zip(&bm) {
+        assert!(
+            x.topic == y.topic && x.log_time_ns == y.log_time_ns && x.data == y.data,
+            "{} at {} ns differs",
+            y.topic,
+            y.log_time_ns
+        );
+    }
 }
 
 /// The head-on, 4 s, one camera, a 1 s answer time-out.
@@ -237,4 +251,46 @@ fn nobody_listening_is_a_clear_error() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&bad.stderr).contains("external:HOST:PORT"));
+}
+
+/// Frames through the simulator's shared memory are the frames sent inline:
+/// the built-in vision answers the same, message for message, and the Python
+/// detector (NumPy views of the mapping) finds the same.
+#[test]
+fn shared_memory_carries_the_same_frames() {
+    let dir = scratch("shm");
+    let scenario = short_scenario(&dir);
+    let mut tried = Vec::new();
+    for (name, shm) in [("inline", false), ("shm", true)] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_saa-sim"));
+        cmd.args(["saa-computer", scenario.to_str().unwrap(), "--sessions", "1", "--listen", "127.0.0.1:0"]);
+        if shm {
+            cmd.arg("--shm");
+        }
+        let (mut child, addr) = listening(cmd);
+        let o = run(&scenario, &dir.join(name), &addr);
+        child.wait().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(summary(&dir.join(name))["saa_computer"]["frames"], name);
+        tried.push(sim_server::telemetry::read_log(&dir.join(name).join("telemetry.mcap")).unwrap().messages);
+    }
+    let vision = |m: &[sim_server::telemetry::LoggedMessage]| -> Vec<Vec<u8>> {
+        m.iter().filter(|m| m.topic.starts_with("/vision/")).map(|m| m.data.clone()).collect()
+    };
+    assert!(!vision(&tried[0]).is_empty());
+    assert_eq!(vision(&tried[0]), vision(&tried[1]));
+    let Some(py) = python() else { return };
+    let script = repo().join("clients/python/examples/threshold_detector.py");
+    let mut found = Vec::new();
+    for frames in ["inline", "shm"] {
+        let (mut child, addr) = start(&py, &script, &["--listen", "127.0.0.1:0", "--frames", frames]);
+        let out = dir.join(format!("py-{frames}"));
+        let o = run(&scenario, &out, &addr);
+        child.wait().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let c = summary(&out)["saa_computer"].clone();
+        assert_eq!(c["frames"], frames);
+        found.push((c["answers"].clone(), c["detections"].clone()));
+    }
+    assert_eq!(found[0], found[1]);
 }

@@ -123,11 +123,11 @@ def fly(session) -> None:
     print(f"{session.run.get('scenario')} (seed {session.run.get('seed')}): {frames} frames", file=sys.stderr)
 
 
-def serve(listen: str, sessions: int) -> None:
+def serve(listen: str, sessions: int, frames: str = "inline") -> None:
     """`sessions` runs (0: until stopped), each on its own thread (a suite's
     `--jobs` runs connect at once)."""
     host, port = listen.rsplit(":", 1)
-    with Server(host, int(port), name="threshold-detector") as server:
+    with Server(host, int(port), name="threshold-detector", frames=frames) as server:
         print(f"listening on {server.address}", flush=True)
         threads = []
         while sessions == 0 or len(threads) < sessions:
@@ -142,5 +142,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--listen", default="127.0.0.1:7100", help="HOST:PORT to listen on (port 0: any free one)")
     ap.add_argument("--sessions", type=int, default=1, help="runs to serve, one at a time or at once (0: until stopped)")
+    ap.add_argument("--frames", choices=["inline", "shm"], default="inline",
+                    help="frames in the capture messages, or through the simulator's shared memory (same machine)")
     args = ap.parse_args()
-    serve(args.listen, args.sessions)
+    serve(args.listen, args.sessions, args.frames)

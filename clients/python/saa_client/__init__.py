@@ -19,6 +19,8 @@ decision; the run is scored against the truth as with the built-in chain.
 from __future__ import annotations
 
 import json
+import mmap
+import os
 import socket
 import struct
 from dataclasses import dataclass, field
@@ -116,10 +118,17 @@ def write_message(sock: socket.socket, header: dict, payload: bytes = b"") -> No
 
 
 class Session:
-    """One run of the simulator on one connection."""
+    """One run of the simulator on one connection.
 
-    def __init__(self, sock: socket.socket, name: str):
+    With ``frames="shm"`` (the simulator on this machine) the frames are
+    read-only NumPy views of the simulator's shared frame region: valid until
+    the capture is answered (copy what you keep longer)."""
+
+    def __init__(self, sock: socket.socket, name: str, frames: str = "inline"):
+        if frames not in ("inline", "shm"):
+            raise ValueError(f"frames={frames!r}: 'inline' or 'shm'")
         self.sock = sock
+        self._region: Optional[Tuple[str, mmap.mmap]] = None
         hello, _ = read_message(sock)
         if hello.get("type") != "hello":
             raise ProtocolError(f"the first message is {hello.get('type')!r}, not a hello")
@@ -132,7 +141,22 @@ class Session:
                    np.array(c["body_from_cam"], dtype=float))
             for c in hello["cameras"]
         ]
-        write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections"})
+        if "shm" not in hello.get("frame_transports", []):
+            frames = "inline"
+        self.frames = frames
+        write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections",
+                             "frames": frames})
+
+    def _shared(self, shm: dict):
+        """The simulator's frame region, mapped once (read-only)."""
+        path, n = shm["path"], int(shm["len"])
+        if self._region is None or self._region[0] != path:
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                self._region = (path, mmap.mmap(fd, n, access=mmap.ACCESS_READ))
+            finally:
+                os.close(fd)
+        return self._region[1]
 
     def captures(self) -> Iterator[Capture]:
         """Every capture until the simulator says bye or closes the connection."""
@@ -147,6 +171,8 @@ class Session:
             if kind != "capture":
                 raise ProtocolError(f"unexpected message {kind!r}")
             frames = {}
+            if "shm" in header:
+                payload = self._shared(header["shm"])
             for f in header["frames"]:
                 if f.get("format") != "gray8":
                     raise ProtocolError(f"pixel format {f.get('format')!r}: this client reads gray8")
@@ -163,6 +189,11 @@ class Session:
         write_message(self.sock, {"type": "detections", "seq": int(seq), "cameras": cams})
 
     def close(self) -> None:
+        if self._region is not None:
+            try:
+                self._region[1].close()
+            except BufferError:
+                pass  # frames still referenced: the mapping goes with them
         self.sock.close()
 
 
@@ -170,9 +201,12 @@ class Server:
     """Listens for the simulator (`saa-sim run ... --saa external:HOST:PORT`)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client",
-                 unix_path: Optional[str] = None):
-        """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`)."""
+                 unix_path: Optional[str] = None, frames: str = "inline"):
+        """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`).
+        `frames`: "inline" (in each capture message) or "shm" (the simulator's
+        shared-memory frame region; the simulator on this machine)."""
         self.name = name
+        self.frames = frames
         self.unix_path = unix_path
         if unix_path is None:
             self.sock = socket.create_server((host, port))
@@ -193,7 +227,7 @@ class Server:
         conn, _ = self.sock.accept()
         if self.unix_path is None:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        return Session(conn, self.name)
+        return Session(conn, self.name, self.frames)
 
     def close(self) -> None:
         self.sock.close()

@@ -42,8 +42,15 @@ impl Listener {
         })
     }
 
-    /// Waits for the simulator and shakes hands, answering as `name`.
+    /// Waits for the simulator and shakes hands, answering as `name`; the
+    /// frames come inline, after each capture's header.
     pub fn accept(&self, name: &str) -> Result<Session, ClientError> {
+        self.accept_with(name, FrameTransport::Inline)
+    }
+
+    /// As [`Listener::accept`], with the frames through `transport` where the
+    /// simulator offers it (shared memory: the simulator is on this machine).
+    pub fn accept_with(&self, name: &str, transport: FrameTransport) -> Result<Session, ClientError> {
         let stream = match self {
             Self::Tcp(l) => {
                 let (s, _) = l.accept()?;
@@ -52,8 +59,19 @@ impl Listener {
             }
             Self::Unix(l, _) => Stream::Unix(l.accept()?.0),
         };
-        Session::handshake(stream, name)
+        Session::handshake(stream, name, transport)
     }
+}
+
+/// How the frames travel from the simulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameTransport {
+    /// In the capture message, after its header.
+    #[default]
+    Inline,
+    /// Through a file on tmpfs the simulator names in each capture (`shm`):
+    /// the pixels cross no socket. Same machine only.
+    Shm,
 }
 
 impl Drop for Listener {
@@ -87,10 +105,14 @@ impl<T: Read + Write> ReadWrite for T {}
 pub struct Session {
     stream: Stream,
     pub hello: Hello,
+    /// The frames' transport agreed in the handshake.
+    pub transport: FrameTransport,
+    /// The simulator's frame region, once a capture named it.
+    region: Option<(PathBuf, std::fs::File)>,
 }
 
 impl Session {
-    fn handshake(mut stream: Stream, name: &str) -> Result<Self, ClientError> {
+    fn handshake(mut stream: Stream, name: &str, wanted: FrameTransport) -> Result<Self, ClientError> {
         let (header, _) = read_message(stream.io())?;
         if header["type"] != "hello" {
             return Err(ClientError::Protocol(format!("the first message is {}, not a hello", header["type"])));
@@ -100,19 +122,46 @@ impl Session {
             return Err(ClientError::Version { got });
         }
         let hello = Hello::deserialize(&header).map_err(|e| ClientError::Protocol(format!("hello: {e}")))?;
-        let answer = json!({"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections"});
+        let offered = header["frame_transports"].as_array().is_some_and(|a| a.iter().any(|t| t == "shm"));
+        let transport = if offered { wanted } else { FrameTransport::Inline };
+        let frames = match transport {
+            FrameTransport::Inline => "inline",
+            FrameTransport::Shm => "shm",
+        };
+        let answer = json!({"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections", "frames": frames});
         write_message(stream.io(), &answer)?;
-        Ok(Self { stream, hello })
+        Ok(Self { stream, hello, transport, region: None })
     }
 
     /// The next capture, or the bye.
     pub fn receive(&mut self) -> Result<Message, ClientError> {
         let (header, payload) = read_message(self.stream.io())?;
         match header["type"].as_str() {
-            Some("capture") => capture(&header, payload).map(Message::Capture),
+            Some("capture") => {
+                let payload = match header.get("shm") {
+                    Some(shm) => self.shared_pixels(shm)?,
+                    None => payload,
+                };
+                capture(&header, payload).map(Message::Capture)
+            }
             Some("bye") => Ok(Message::Bye),
             _ => Err(ClientError::Protocol(format!("a message of type {}", header["type"]))),
         }
+    }
+
+    /// The frame region's bytes (read, one copy), opened when first named.
+    fn shared_pixels(&mut self, shm: &Value) -> Result<Vec<u8>, ClientError> {
+        let path = shm["path"].as_str().ok_or_else(|| ClientError::Protocol("`shm` without a path".into()))?;
+        let len = shm["len"].as_u64().filter(|&n| n <= MAX_PAYLOAD_BYTES);
+        let len = len.ok_or_else(|| ClientError::Protocol(format!("`shm.len` {}", shm["len"])))?;
+        if self.region.as_ref().is_none_or(|(p, _)| p.as_path() != std::path::Path::new(path)) {
+            self.region = Some((PathBuf::from(path), std::fs::File::open(path)?));
+        }
+        let mut pixels = vec![0u8; len as usize];
+        if let Some((_, file)) = &self.region {
+            std::os::unix::fs::FileExt::read_exact_at(file, &mut pixels, 0)?;
+        }
+        Ok(pixels)
     }
 
     /// Answers capture `seq` with every camera's detections.
@@ -225,7 +274,7 @@ mod tests {
         send(&mut sim, &hello(1), &[]);
         send(&mut sim, &capture(0, 0), &[1, 2, 3, 4]);
         send(&mut sim, &json!({"type": "bye"}), &[]);
-        let mut session = Session::handshake(Stream::Unix(computer), "t").unwrap();
+        let mut session = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap();
         assert_eq!(session.hello.cameras[0].name, "front");
         assert_eq!(session.hello.run.seed, 3);
         let Message::Capture(c) = session.receive().unwrap() else { panic!("a capture") };
@@ -244,12 +293,12 @@ mod tests {
     fn another_version_and_a_frame_outside_the_payload_are_errors() {
         let (mut sim, computer) = UnixStream::pair().unwrap();
         send(&mut sim, &hello(2), &[]);
-        let err = Session::handshake(Stream::Unix(computer), "t").unwrap_err();
+        let err = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap_err();
         assert!(matches!(err, ClientError::Version { got: 2 }), "{err}");
         let (mut sim, computer) = UnixStream::pair().unwrap();
         send(&mut sim, &hello(1), &[]);
         send(&mut sim, &capture(0, 2), &[1, 2, 3, 4]);
-        let mut session = Session::handshake(Stream::Unix(computer), "t").unwrap();
+        let mut session = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap();
         let err = session.receive().unwrap_err();
         assert!(matches!(&err, ClientError::Protocol(why) if why.contains("outside the payload")), "{err}");
     }
