@@ -10,7 +10,7 @@ use crate::CameraModel;
 use crate::decision::{CameraResult, DecisionReport, DecisionStage, EstimatorConfig, SaaStep};
 use crate::own::{OwnEstimator, OwnMotion, OwnSnapshot};
 use crate::vision::VisionOutput;
-use estimator::avoid::AvoidanceConfig;
+use estimator::avoid::{AvoidanceConfig, Threat};
 use estimator::nav::NavEstimate;
 use nalgebra::Matrix3;
 use saa_types::{Guidance, SaaStatus, SensorSample, SimTime};
@@ -28,11 +28,22 @@ pub struct Effect {
 
 /// What goes with a capture's frames to the frame processing: the computer's
 /// own estimate at the capture, and (for an external computer) the own
-/// sensor samples since the previous capture, in the order they came.
+/// sensor samples since the previous capture, in the order they came, and
+/// the intruder estimates as of the last capture that took effect.
 #[derive(Debug, Clone, Default)]
 pub struct CaptureInput {
     pub own: OwnSnapshot,
     pub samples: Vec<SensorSample>,
+    pub threats: Vec<Threat>,
+}
+
+/// What an external SAA computer that decides for itself returned for a
+/// capture: its traffic status and the guidance to fly (`None`: none, the
+/// flight controller flies its mission).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalGuidance {
+    pub status: SaaStatus,
+    pub guidance: Option<Guidance>,
 }
 
 /// The onboard SAA computer, as the simulation loop sees it.
@@ -69,9 +80,12 @@ pub struct ThesisConfig {
     /// Outputs take effect at their capture (no modelled latency): a
     /// capture's increment then needs no carrying over.
     pub instantaneous: bool,
-    /// Hand the own sensor samples on with each capture (an external
-    /// computer's frame processing takes them).
+    /// Hand the own sensor samples and the intruder estimates on with each
+    /// capture (an external computer's frame processing takes them).
     pub forward_samples: bool,
+    /// The guidance comes from an external computer (its answers), not from
+    /// our avoider, which then only estimates and assesses.
+    pub external_guidance: bool,
 }
 
 /// What the computer had of itself at a capture.
@@ -96,6 +110,16 @@ pub struct ThesisComputer {
     captures: VecDeque<AtCapture>,
     /// The samples since the last capture, when they are handed on.
     samples: Option<Vec<SensorSample>>,
+    /// The external computer's guidance, when it decides (`Some` from the start).
+    flown: Option<Flown>,
+}
+
+/// The guidance an external computer gave, and when it first alerted and avoided.
+#[derive(Debug, Clone, Copy, Default)]
+struct Flown {
+    latest: Option<ExternalGuidance>,
+    first_traffic_t_s: Option<f64>,
+    first_avoid_t_s: Option<f64>,
 }
 
 impl ThesisComputer {
@@ -108,6 +132,7 @@ impl ThesisComputer {
             instantaneous: cfg.instantaneous,
             captures: VecDeque::new(),
             samples: cfg.forward_samples.then(Vec::new),
+            flown: cfg.external_guidance.then(Flown::default),
         }
     }
 
@@ -140,7 +165,11 @@ impl SaaComputer for ThesisComputer {
         let nav_ned_from_body = self.own.nav.as_ref().map(|n| n.ned_from_body());
         self.captures.push_back(AtCapture { t, motion: self.own.motion(), nav_ned_from_body });
         let samples = self.samples.as_mut().map(std::mem::take).unwrap_or_default();
-        CaptureInput { own: self.own.snapshot(self.ground_alt_m), samples }
+        let threats = match (&self.samples, &self.decision) {
+            (Some(_), Some(d)) => d.threats().to_vec(),
+            _ => Vec::new(),
+        };
+        CaptureInput { own: self.own.snapshot(self.ground_alt_m), samples, threats }
     }
 
     fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect {
@@ -177,18 +206,43 @@ impl SaaComputer for ThesisComputer {
             (Some(d), Some(m)) => Some(d.step(t_capture, &results, &m)),
             _ => None,
         };
+        if let (Some(flown), Some(g)) = (&mut self.flown, out.guidance) {
+            let t_s = t_capture.seconds();
+            if g.status >= SaaStatus::Traffic {
+                flown.first_traffic_t_s.get_or_insert(t_s);
+            }
+            if g.status == SaaStatus::Avoiding {
+                flown.first_avoid_t_s.get_or_insert(t_s);
+            }
+            flown.latest = Some(g);
+        }
         Effect { own, step }
     }
 
     fn guidance(&self) -> Option<(Guidance, SaaStatus)> {
-        self.decision.as_ref()?.command()
+        match &self.flown {
+            Some(f) => f.latest.and_then(|g| g.guidance.map(|c| (c, g.status))),
+            None => self.decision.as_ref()?.command(),
+        }
     }
 
     fn status(&self) -> SaaStatus {
-        self.decision.as_ref().map_or(SaaStatus::Clear, |d| d.level().into())
+        match &self.flown {
+            Some(f) => f.latest.map_or(SaaStatus::Clear, |g| g.status),
+            None => self.decision.as_ref().map_or(SaaStatus::Clear, |d| d.level().into()),
+        }
     }
 
     fn finish(self: Box<Self>) -> Option<DecisionReport> {
-        self.decision.map(DecisionStage::finish)
+        let mut report = self.decision.map(DecisionStage::finish)?;
+        if let Some(f) = self.flown {
+            // What flew was the external computer's: our avoider only assessed.
+            report.guidance_by = crate::decision::GuidanceSource::External;
+            report.first_traffic_t_s = f.first_traffic_t_s;
+            report.first_avoid_t_s = f.first_avoid_t_s;
+            report.manoeuvres.clear();
+            report.ranging.clear();
+        }
+        Some(report)
     }
 }

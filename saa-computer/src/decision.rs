@@ -93,11 +93,23 @@ pub struct SaaStep {
     pub decision: Decision,
 }
 
+/// Whose avoidance guidance the flight controller was given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuidanceSource {
+    #[default]
+    Builtin,
+    External,
+}
+
 /// What the decision stage did over a run (the summary's `saa` block, with
 /// the simulation's scoring beside it).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct DecisionReport {
     pub avoidance_enabled: bool,
+    /// Whose guidance flew: our avoider's, or an external computer's (then
+    /// the times are its alerts and the manoeuvre records are empty).
+    pub guidance_by: GuidanceSource,
     pub first_traffic_t_s: Option<f64>,
     pub first_avoid_t_s: Option<f64>,
     /// Avoidance manoeuvres: start, end (None: still flying at the end), the manoeuvre.
@@ -172,6 +184,8 @@ pub struct DecisionStage {
     last_own_velocity: Option<Vector3<f64>>,
     report: DecisionReport,
     decision: Option<Decision>,
+    /// The intruder estimates of the last step, as the decision took them.
+    threats: Vec<Threat>,
 }
 
 impl DecisionStage {
@@ -184,7 +198,14 @@ impl DecisionStage {
             last_own_velocity: None,
             report: DecisionReport { avoidance_enabled: avoid.enabled, ..DecisionReport::default() },
             decision: None,
+            threats: Vec::new(),
         }
+    }
+
+    /// The intruder estimates of the last step (relative to the own
+    /// aircraft, NED, with their covariance): what an external avoider is sent.
+    pub fn threats(&self) -> &[Threat] {
+        &self.threats
     }
 
     /// The latest decision's guidance, if avoiding.
@@ -281,6 +302,7 @@ impl DecisionStage {
             .collect();
         let own_state = OwnState { velocity_ned_mps: own.velocity_ned_mps, altitude_m: own.altitude_m };
         let decision = self.avoider.step(t_s, &own_state, &threats);
+        self.threats = threats;
         if decision.level >= Level::Traffic {
             self.report.first_traffic_t_s.get_or_insert(t_s);
         }

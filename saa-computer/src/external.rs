@@ -8,10 +8,10 @@
 //! one run.
 
 use crate::camera::CameraModel;
-use crate::computer::CaptureInput;
+use crate::computer::{CaptureInput, ExternalGuidance};
 use crate::frame_region::FrameRegion;
 use crate::vision::{FrameProcessor, VisionComputer, VisionOutput};
-use saa_types::SensorSample;
+use saa_types::{Guidance, SaaStatus, SensorSample};
 use serde::Serialize;
 use serde_json::{Value, json};
 use std::io::{Read, Write};
@@ -79,6 +79,26 @@ impl std::str::FromStr for ComputerSpec {
     }
 }
 
+/// What an external computer answers each capture with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Returns {
+    /// Detections: our trackers, intruder filters and avoidance do the rest.
+    #[default]
+    Detections,
+    /// Its traffic status and guidance, flown as given: our vision and
+    /// filters still run (the captures carry their estimates) but our avoider only assesses.
+    Guidance,
+}
+
+impl Returns {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Detections => "detections",
+            Self::Guidance => "guidance",
+        }
+    }
+}
+
 /// Why the external computer cannot go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ExternalError {
@@ -88,7 +108,7 @@ pub enum ExternalError {
     Handshake { endpoint: String, reason: String },
     #[error("the external SAA computer speaks protocol version {got}; this simulator speaks {PROTOCOL_VERSION}")]
     Version { got: u64 },
-    #[error("the external SAA computer returns `{returns}`; this simulator takes `detections` from it")]
+    #[error("the external SAA computer returns `{returns}`; this simulator takes `detections` or `guidance` from it")]
     Unsupported { returns: String },
     #[error("the external SAA computer did not answer capture {seq} (t = {t_s:.2} s) within {timeout_s} s")]
     Timeout { seq: u64, t_s: f64, timeout_s: f64 },
@@ -230,6 +250,7 @@ pub struct ExternalVision {
     trackers: VisionComputer,
     /// Where the frames go when the computer asked for shared memory.
     region: Option<FrameRegion>,
+    returns: Returns,
     timeout: Duration,
     next_seq: u64,
     report: ExternalReport,
@@ -285,10 +306,11 @@ impl ExternalVision {
         if got != PROTOCOL_VERSION {
             return Err(ExternalError::Version { got });
         }
-        let returns = answer["returns"].as_str().unwrap_or("detections").to_owned();
-        if returns != "detections" {
-            return Err(ExternalError::Unsupported { returns });
-        }
+        let returns = match answer["returns"].as_str().unwrap_or("detections") {
+            "detections" => Returns::Detections,
+            "guidance" => Returns::Guidance,
+            other => return Err(ExternalError::Unsupported { returns: other.chars().take(100).collect() }),
+        };
         let region = match answer["frames"].as_str().unwrap_or("inline") {
             "inline" => None,
             "shm" => {
@@ -301,11 +323,16 @@ impl ExternalVision {
             kind: "external",
             endpoint: name,
             name: answer["name"].as_str().unwrap_or("unnamed").chars().take(100).collect(),
-            returns,
+            returns: returns.name().to_owned(),
             frames: if region.is_some() { "shm" } else { "inline" },
             ..ExternalReport::default()
         };
-        Ok(Self { stream, cameras, trackers, region, timeout, next_seq: 0, report, lost: None })
+        Ok(Self { stream, cameras, trackers, region, returns, timeout, next_seq: 0, report, lost: None })
+    }
+
+    /// What it answers with (as its hello said).
+    pub fn returns(&self) -> Returns {
+        self.returns
     }
 
     /// Sends one capture: its frames (inline after the header, or into the
@@ -332,6 +359,7 @@ impl ExternalVision {
             "type": "capture", "seq": seq, "t_s": t_s, "frames": frames,
             "own": { "ned_from_body": ned_from_body, "height_agl_m": own.height_agl_m },
             "sensors": input.samples.iter().map(sample_json).collect::<Vec<_>>(),
+            "estimates": input.threats.iter().map(threat_json).collect::<Vec<_>>(),
         });
         let pixels: Vec<&[u8]> = match &self.region {
             Some(region) => {
@@ -347,12 +375,7 @@ impl ExternalVision {
     }
 
     /// Waits for the answer to `seq`; refuses (and counts) anything else.
-    fn answer(
-        &mut self,
-        seq: u64,
-        t_s: f64,
-        images: &[Option<GrayImage>],
-    ) -> Result<Vec<(Vec<Detection>, FrameSearch)>, ExternalError> {
+    fn answer(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>]) -> Result<Answer, ExternalError> {
         #[allow(clippy::disallowed_methods)] // wall time: how long the answer may take
         let deadline = Instant::now() + self.timeout;
         loop {
@@ -378,8 +401,12 @@ impl ExternalVision {
                 }
                 Err(e) => return Err(lost(e.to_string())),
             };
-            match parse_answer(&msg, seq, &self.cameras, images) {
-                Ok(d) => return Ok(d),
+            let parsed = match self.returns {
+                Returns::Detections => parse_answer(&msg, seq, &self.cameras, images).map(Answer::Detections),
+                Returns::Guidance => parse_guidance(&msg, seq).map(Answer::Guidance),
+            };
+            match parsed {
+                Ok(a) => return Ok(a),
                 Err(why) => self.refuse(seq, &why),
             }
         }
@@ -403,18 +430,28 @@ impl FrameProcessor for ExternalVision {
         }
         let seq = self.next_seq;
         self.next_seq += 1;
-        let result = self
-            .send(seq, t_s, &images, input)
-            .map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() })
-            .and_then(|()| {
-                self.report.captures_sent += 1;
-                self.answer(seq, t_s, &images)
-            });
+        let sent =
+            self.send(seq, t_s, &images, input).map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() });
+        // A computer that decides gets our estimates; our vision runs while it thinks.
+        let ours = match (&sent, self.returns) {
+            (Ok(()), Returns::Guidance) => Some(self.trackers.process_frames(t_s, images.clone(), &input.own)),
+            _ => None,
+        };
+        let result = sent.and_then(|()| {
+            self.report.captures_sent += 1;
+            self.answer(seq, t_s, &images)
+        });
         match result {
-            Ok(detections) => {
+            Ok(Answer::Detections(detections)) => {
                 self.report.answers += 1;
                 self.report.detections += detections.iter().map(|(d, _)| d.len() as u64).sum::<u64>();
                 Ok(self.trackers.process_detected(t_s, images, detections, &input.own))
+            }
+            Ok(Answer::Guidance(g)) => {
+                self.report.answers += 1;
+                let mut out = ours.unwrap_or_default();
+                out.guidance = Some(g);
+                Ok(out)
             }
             Err(e) => {
                 self.report.lost = Some(e.to_string());
@@ -433,6 +470,60 @@ impl FrameProcessor for ExternalVision {
             let _ = write_message(self.stream.io(), &json!({ "type": "bye" }), &[]);
         }
     }
+}
+
+/// What an answer carried, by what the computer returns.
+enum Answer {
+    Detections(Vec<(Vec<Detection>, FrameSearch)>),
+    Guidance(ExternalGuidance),
+}
+
+/// One of our intruder estimates as the capture carries it.
+fn threat_json(t: &estimator::avoid::Threat) -> Value {
+    let p = t.position_ned_m;
+    let v = t.velocity_ned_mps;
+    let cov: Vec<[f64; 6]> = (0..6).map(|i| [0, 1, 2, 3, 4, 5].map(|j| t.covariance[(i, j)])).collect();
+    json!({
+        "id": t.id, "position_ned_m": [p.x, p.y, p.z], "velocity_ned_mps": [v.x, v.y, v.z],
+        "covariance": cov, "measured": t.measured,
+    })
+}
+
+/// The status and guidance of an answer to capture `seq`; why not.
+fn parse_guidance(msg: &Value, seq: u64) -> Result<ExternalGuidance, String> {
+    if msg["type"] != "guidance" {
+        return Err(format!("type {} where `guidance` was expected", msg["type"]));
+    }
+    if msg["seq"].as_u64() != Some(seq) {
+        return Err(format!("seq {} where {seq} was expected", msg["seq"]));
+    }
+    let status = match msg["status"].as_str() {
+        Some("clear") => SaaStatus::Clear,
+        Some("traffic") => SaaStatus::Traffic,
+        Some("avoiding") => SaaStatus::Avoiding,
+        _ => return Err(format!("`status` is {}, not \"clear\", \"traffic\" or \"avoiding\"", msg["status"])),
+    };
+    let g = &msg["guidance"];
+    if g.is_null() {
+        return Ok(ExternalGuidance { status, guidance: None });
+    }
+    if !g.is_object() {
+        return Err("`guidance` is not an object or null".into());
+    }
+    let field = |name: &str, ok: &dyn Fn(f64) -> bool, what: &str| -> Result<Option<f64>, String> {
+        match &g[name] {
+            Value::Null => Ok(None),
+            v => v
+                .as_f64()
+                .filter(|x| x.is_finite() && ok(*x))
+                .map(Some)
+                .ok_or(format!("`guidance.{name}` {v} is not {what}")),
+        }
+    };
+    let course_rad = field("course_rad", &|x| x.abs() <= 2.0 * std::f64::consts::TAU, "an angle in rad")?;
+    let altitude_m = field("altitude_m", &|x| (-500.0..=20_000.0).contains(&x), "an altitude in m (−500…20000)")?;
+    let airspeed_mps = field("airspeed_mps", &|x| (0.0..=150.0).contains(&x) && x > 0.0, "an airspeed in m/s (0…150)")?;
+    Ok(ExternalGuidance { status, guidance: Some(Guidance { course_rad, altitude_m, airspeed_mps }) })
 }
 
 /// One sensor sample as the capture carries it: its fields and its `kind`.

@@ -27,8 +27,8 @@ pub mod rotation;
 pub mod vision;
 
 pub use camera::CameraModel;
-pub use computer::{CaptureInput, Effect, SaaComputer, ThesisComputer, ThesisConfig};
-pub use decision::{DecisionReport, DecisionStage, EstimatorConfig, SaaStep};
+pub use computer::{CaptureInput, Effect, ExternalGuidance, SaaComputer, ThesisComputer, ThesisConfig};
+pub use decision::{DecisionReport, DecisionStage, EstimatorConfig, GuidanceSource, SaaStep};
 pub use own::{OwnEstimator, OwnMotion, OwnSnapshot};
 pub use rotation::{RotationComputer, RotationConfig, RotationOutput};
 pub use vision::{CameraOutput, FrameProcessor, VisionComputer, VisionOutput};

@@ -30,6 +30,8 @@ pub struct VisionOutput {
     /// this pair), a simulated sensor reading like the detections.
     pub synthetic_rotation: Option<Option<Matrix3<f64>>>,
     pub images: Vec<Option<GrayImage>>,
+    /// An external computer's status and guidance for this capture, when it decides.
+    pub guidance: Option<crate::computer::ExternalGuidance>,
 }
 
 /// The SAA computer's image processing: one detection and tracking pipeline

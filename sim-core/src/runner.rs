@@ -36,7 +36,7 @@ use hil_bridge::px4::Px4Launch;
 use hil_bridge::session::{LinkMode, SessionConfig};
 use hil_bridge::{ControllerSpec, FcSpec};
 use nalgebra::Vector3;
-use saa_computer::external::{ComputerSpec, ExternalVision, RunInfo};
+use saa_computer::external::{ComputerSpec, ExternalVision, Returns, RunInfo};
 use saa_computer::{FrameProcessor, SaaComputer, ThesisComputer, ThesisConfig, VisionComputer};
 use saa_types::{Geodetic, LocalFrame, SaaStatus, SensorSample, SimTime};
 use serde::Serialize;
@@ -93,21 +93,23 @@ fn computer_spec(scenario: &Scenario, opts: &RunOptions, with_frames: bool) -> R
 }
 
 /// The capture's frame processing: the built-in vision, or an external
-/// computer's detections through its trackers.
+/// computer (its detections through our trackers, or its own guidance),
+/// with what the external one returns.
 fn frame_processor(
     spec: &ComputerSpec,
     builtin: VisionComputer,
     models: &[saa_computer::CameraModel],
     run: &RunInfo,
     timeout_s: f64,
-) -> Result<Box<dyn FrameProcessor>> {
+) -> Result<(Box<dyn FrameProcessor>, Option<Returns>)> {
     Ok(match spec {
-        ComputerSpec::Builtin => Box::new(builtin),
+        ComputerSpec::Builtin => (Box::new(builtin), None),
         ComputerSpec::External(endpoint) => {
             let timeout = Duration::from_secs_f64(timeout_s);
             let external = ExternalVision::connect(endpoint, models.to_vec(), builtin, run, timeout)?;
-            tracing::info!("the external SAA computer at {endpoint} flies this run");
-            Box::new(external)
+            let returns = external.returns();
+            tracing::info!("the external SAA computer at {endpoint} flies this run ({})", returns.name());
+            (Box::new(external), Some(returns))
         }
     })
 }
@@ -538,6 +540,7 @@ impl<'a> Sim<'a> {
         // recording and, at rendered fidelity, the vision), then synthesised ones.
         let computer_spec = computer_spec(scenario, opts, vision_on && !measurement).map_err(locate)?;
         let mut stages: Vec<CameraStage> = Vec::new();
+        let mut external_returns = None;
         if frame_request.is_some() || vision_period_s.is_some() {
             let schedule = CaptureSchedule::new(frame_request.as_ref(), vision_period_s);
             let (s, path) = (scenario.clone(), scenario_path.to_owned());
@@ -553,7 +556,10 @@ impl<'a> Sim<'a> {
                         latency_s: stage_opts.latency_s,
                         realtime: opts.realtime,
                     };
-                    Some(frame_processor(&computer_spec, builtin, &models, &run, scenario.saa.timeout_s)?)
+                    let (processor, returns) =
+                        frame_processor(&computer_spec, builtin, &models, &run, scenario.saa.timeout_s)?;
+                    external_returns = returns;
+                    Some(processor)
                 }
                 None => None,
             };
@@ -597,6 +603,7 @@ impl<'a> Sim<'a> {
             ground_alt_m,
             instantaneous: stage_opts.latency_s == 0.0,
             forward_samples: matches!(computer_spec, ComputerSpec::External(_)),
+            external_guidance: external_returns == Some(Returns::Guidance),
         });
         let saa = SaaSide { computer: Box::new(computer), scoring };
         let sensor_suite = SensorSuite::new(sensors, seed, frame, &clock);

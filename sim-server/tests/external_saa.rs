@@ -294,3 +294,62 @@ fn shared_memory_carries_the_same_frames() {
     }
     assert_eq!(found[0], found[1]);
 }
+
+/// The Python avoider (`returns: guidance`) decides from our estimates and
+/// its guidance flies: the default head-on, 40 s (past the encounter's
+/// alert), avoided by its climbing right turn, the summary saying whose
+/// guidance flew.
+#[test]
+fn the_python_avoider_flies_its_guidance_from_our_estimates() {
+    let Some(py) = python() else { return };
+    let dir = scratch("avoider");
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
+    let scenario = dir.join("head-on-40.toml");
+    std::fs::write(&scenario, text.replace("duration_s = 60.0", "duration_s = 40.0")).unwrap();
+    let script = repo().join("clients/python/examples/estimate_avoider.py");
+    let (mut child, addr) = start(&py, &script, &["--listen", "127.0.0.1:0"]);
+    let out = dir.join("out");
+    let o = run(&scenario, &out, &addr);
+    child.wait().unwrap();
+    assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    let c = &s["saa_computer"];
+    assert_eq!((c["name"].as_str(), c["returns"].as_str()), (Some("estimate-avoider"), Some("guidance")), "{c}");
+    assert!(c["answers"] == c["captures_sent"] && c["malformed"] == 0, "{c}");
+    let saa = &s["saa"];
+    assert_eq!(saa["guidance_by"], "external", "{saa}");
+    let avoid_t = saa["first_avoid_t_s"].as_f64().unwrap_or_else(|| panic!("it avoided: {saa}"));
+    assert!(avoid_t > s["vision"]["intruders"][0]["first_confirmed_t_s"].as_f64().unwrap(), "{saa}");
+    // Its climb flew: 150 m above the cruise at the end.
+    let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+    let guidance: Vec<serde_json::Value> = log.topic::<serde_json::Value>("/guidance").map(|r| r.unwrap().1).collect();
+    assert!(guidance.iter().any(|g| g.to_string().contains("altitude_m")), "{guidance:?}");
+    assert_eq!(s["nmac"], false);
+}
+
+/// Paced to the wall clock, an external computer slower than its latency
+/// budget makes late outputs and dropped captures, counted, and the loop
+/// keeps its pace: the run completes.
+#[test]
+fn in_realtime_a_slow_external_computer_is_late_and_dropped_and_the_run_goes_on() {
+    let Some(py) = python() else { return };
+    let dir = scratch("realtime");
+    let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["slow"]);
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", short_scenario(&dir).to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"])
+        .args(["--realtime", "--saa", &format!("external:{addr}")])
+        .env_remove("SAA_SIM_NO_VISION")
+        .output()
+        .unwrap();
+    child.kill().ok();
+    child.wait().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    let p = &s["saa_pipeline"];
+    // 4 s at 10 Hz, answers every ≥ 0.25 s: at most ~16 answered, the rest dropped.
+    assert!(p["late"].as_u64() > Some(0) && p["dropped"].as_u64() > Some(10), "{p}");
+    let c = &s["saa_computer"];
+    assert!(c["answers"].as_u64() < Some(20) && c["malformed"] == 0 && c["lost"].is_null(), "{c}");
+    assert!(s["real_time_factor"].as_f64().is_some_and(|r| (0.8..1.2).contains(&r)), "{}", s["real_time_factor"]);
+}

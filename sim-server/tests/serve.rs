@@ -308,6 +308,17 @@ fn run_over_http_with_token_stream_and_summary() {
     assert_eq!(get_json(&server.url(&format!("/runs/{sid}")))["progress"]["done"], 2);
     let (status, body, _) = post(&server.url("/suites?count=0"), "application/toml", suite);
     assert_eq!(status, 400, "{body}");
+    let (status, body, _) = post(&server.url("/suites?saa=gpu"), "application/toml", suite);
+    assert!(status == 400 && body.contains("saa:"), "{status} {body}");
+    // `saa` reaches every run: an external computer needs rendered frames,
+    // so this measurement-fidelity suite's runs fail saying so.
+    let (status, body, _) = post(&server.url("/suites?saa=external:127.0.0.1:9"), "application/toml", suite);
+    assert_eq!(status, 201, "{body}");
+    let xid = serde_json::from_str::<serde_json::Value>(&body).unwrap()["id"].as_str().unwrap().to_owned();
+    let stream = events(&server, &xid, |_| false);
+    assert_eq!(stream.last().unwrap().data["state"], "failed");
+    let (_, records) = get(&server.url(&format!("/runs/{xid}/telemetry")));
+    assert!(records.contains("external:127.0.0.1:9") && records.contains("rendered frames"), "{records}");
     let (status, body, _) = post(&server.url("/suites"), "application/json", r#"{"path": "../etc"}"#);
     assert_eq!(status, 400, "{body}");
     let (status, body, _) = post(&server.url("/suites"), "application/toml", "[suite]\nscenarios = []\n");
@@ -334,7 +345,11 @@ fn run_over_http_with_token_stream_and_summary() {
     assert_eq!(status, 200);
     if let Some(m) = parse_metrics(&text) {
         assert_eq!(m["saa_sim_jobs_submitted_total{kind=run}"], 1.0);
-        assert_eq!(m["saa_sim_jobs_submitted_total{kind=suite}"], 1.0);
+        assert_eq!(
+            m["saa_sim_jobs_submitted_total{kind=suite}"], 2.0,
+            "the two-seed suite and its external-computer twin"
+        );
+        assert_eq!(m["saa_sim_jobs_finished_total{state=failed}"], 1.0);
         assert_eq!(m["saa_sim_jobs_finished_total{state=passed}"], 2.0);
         assert!(m["saa_sim_http_responses_total{code=401}"].as_f64().unwrap() >= 3.0);
         assert_eq!(m["saa_sim_simulated_seconds_total{}"], 60.0);

@@ -7,6 +7,8 @@
   disconnect  answers captures 0..4, then closes the connection
   huge        answers captures 0..4, then a header length past any limit
   old         says hello with protocol version 99
+  slow        answers every capture 0.25 s late (wall time): in --realtime the
+              outputs come late and captures are dropped, the run goes on
   unix PATH   behaves, on a Unix socket at PATH, and checks the sensor samples
               of each capture (IMU at 120 Hz, in time order, after the last
               capture's): a capture without them is answered wrongly
@@ -50,6 +52,8 @@ with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as 
             write_message(session.sock, {"type": "detections", "seq": capture.seq, "cameras": [bad]})
             session.send_detections(capture.seq, {})
             continue
+        if mode == "slow":
+            time.sleep(0.25)
         if capture.seq >= 5:
             if mode == "stall":
                 time.sleep(30)

@@ -31,7 +31,7 @@ import numpy as np
 PROTOCOL_VERSION = 1
 MAX_HEADER_BYTES = 1 << 20
 
-__all__ = ["Camera", "Capture", "Detection", "ProtocolError", "Server", "Session", "PROTOCOL_VERSION"]
+__all__ = ["Camera", "Capture", "Detection", "Estimate", "ProtocolError", "Server", "Session", "PROTOCOL_VERSION"]
 
 
 class ProtocolError(Exception):
@@ -69,6 +69,21 @@ class Capture:
     #: The own sensor samples since the previous capture, in order: dicts with
     #: "kind" (imu, mag, baro, pitot, gps) and the fields of docs/saa-protocol.md.
     sensors: List[dict] = field(default_factory=list)
+    #: saa-hil's intruder estimates as of the last capture that took effect.
+    estimates: List["Estimate"] = field(default_factory=list)
+
+
+@dataclass
+class Estimate:
+    """One of saa-hil's intruder estimates, relative to the own aircraft (NED)."""
+
+    id: int
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    #: Covariance of (position, velocity), 6x6.
+    covariance: np.ndarray
+    #: Updated by a measurement just now (else coasting).
+    measured: bool
 
 
 @dataclass
@@ -124,9 +139,11 @@ class Session:
     read-only NumPy views of the simulator's shared frame region: valid until
     the capture is answered (copy what you keep longer)."""
 
-    def __init__(self, sock: socket.socket, name: str, frames: str = "inline"):
+    def __init__(self, sock: socket.socket, name: str, frames: str = "inline", returns: str = "detections"):
         if frames not in ("inline", "shm"):
             raise ValueError(f"frames={frames!r}: 'inline' or 'shm'")
+        if returns not in ("detections", "guidance"):
+            raise ValueError(f"returns={returns!r}: 'detections' or 'guidance'")
         self.sock = sock
         self._region: Optional[Tuple[str, mmap.mmap]] = None
         hello, _ = read_message(sock)
@@ -144,7 +161,8 @@ class Session:
         if "shm" not in hello.get("frame_transports", []):
             frames = "inline"
         self.frames = frames
-        write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": "detections",
+        self.returns = returns
+        write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": returns,
                              "frames": frames})
 
     def _shared(self, shm: dict):
@@ -180,13 +198,26 @@ class Session:
                 frames[f["camera"]] = np.frombuffer(payload, np.uint8, n, start).reshape(f["height"], f["width"])
             own = header.get("own") or {}
             r = own.get("ned_from_body")
+            estimates = [Estimate(e["id"], np.array(e["position_ned_m"], dtype=float),
+                                  np.array(e["velocity_ned_mps"], dtype=float), np.array(e["covariance"], dtype=float),
+                                  bool(e["measured"])) for e in header.get("estimates", [])]
             yield Capture(header["seq"], header["t_s"], frames, None if r is None else np.array(r, dtype=float),
-                          own.get("height_agl_m"), list(header.get("sensors", [])))
+                          own.get("height_agl_m"), list(header.get("sensors", [])), estimates)
 
     def send_detections(self, seq: int, detections: Dict[int, Sequence[Detection]]) -> None:
         """The answer to capture `seq`: per camera id, its detections (cameras left out: none)."""
         cams = [{"camera": int(k), "detections": [d.to_json() for d in v]} for k, v in detections.items()]
         write_message(self.sock, {"type": "detections", "seq": int(seq), "cameras": cams})
+
+    def send_guidance(self, seq: int, status: str, course_rad: Optional[float] = None,
+                      altitude_m: Optional[float] = None, airspeed_mps: Optional[float] = None) -> None:
+        """The answer to capture `seq` of a computer that decides (``returns="guidance"``):
+        `status` "clear", "traffic" or "avoiding", and the guidance to fly (course over
+        ground, true, rad; pressure altitude, m; calibrated airspeed, m/s; None: keep).
+        All three None: no guidance (the flight controller flies its mission)."""
+        g = {"course_rad": course_rad, "altitude_m": altitude_m, "airspeed_mps": airspeed_mps}
+        guidance = None if all(v is None for v in g.values()) else {k: (None if v is None else float(v)) for k, v in g.items()}
+        write_message(self.sock, {"type": "guidance", "seq": int(seq), "status": status, "guidance": guidance})
 
     def close(self) -> None:
         if self._region is not None:
@@ -201,12 +232,15 @@ class Server:
     """Listens for the simulator (`saa-sim run ... --saa external:HOST:PORT`)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client",
-                 unix_path: Optional[str] = None, frames: str = "inline"):
+                 unix_path: Optional[str] = None, frames: str = "inline", returns: str = "detections"):
         """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`).
         `frames`: "inline" (in each capture message) or "shm" (the simulator's
-        shared-memory frame region; the simulator on this machine)."""
+        shared-memory frame region; the simulator on this machine). `returns`:
+        "detections" (saa-hil's trackers, filters and avoidance do the rest) or
+        "guidance" (you decide; the captures carry saa-hil's estimates)."""
         self.name = name
         self.frames = frames
+        self.returns = returns
         self.unix_path = unix_path
         if unix_path is None:
             self.sock = socket.create_server((host, port))
@@ -227,7 +261,7 @@ class Server:
         conn, _ = self.sock.accept()
         if self.unix_path is None:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        return Session(conn, self.name, self.frames)
+        return Session(conn, self.name, self.frames, self.returns)
 
     def close(self) -> None:
         self.sock.close()

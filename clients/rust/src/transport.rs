@@ -138,30 +138,26 @@ impl Session {
         let (header, payload) = read_message(self.stream.io())?;
         match header["type"].as_str() {
             Some("capture") => {
-                let payload = match header.get("shm") {
-                    Some(shm) => self.shared_pixels(shm)?,
-                    None => payload,
+                let source = match header.get("shm") {
+                    Some(shm) => Pixels::Region(self.region(shm)?),
+                    None => Pixels::Payload(payload),
                 };
-                capture(&header, payload).map(Message::Capture)
+                capture(&header, &source).map(Message::Capture)
             }
             Some("bye") => Ok(Message::Bye),
             _ => Err(ClientError::Protocol(format!("a message of type {}", header["type"]))),
         }
     }
 
-    /// The frame region's bytes (read, one copy), opened when first named.
-    fn shared_pixels(&mut self, shm: &Value) -> Result<Vec<u8>, ClientError> {
+    /// The simulator's frame region, opened when first named, and its length.
+    fn region(&mut self, shm: &Value) -> Result<(&std::fs::File, u64), ClientError> {
         let path = shm["path"].as_str().ok_or_else(|| ClientError::Protocol("`shm` without a path".into()))?;
-        let len = shm["len"].as_u64().filter(|&n| n <= MAX_PAYLOAD_BYTES);
-        let len = len.ok_or_else(|| ClientError::Protocol(format!("`shm.len` {}", shm["len"])))?;
+        let len = shm["len"].as_u64().ok_or_else(|| ClientError::Protocol(format!("`shm.len` {}", shm["len"])))?;
         if self.region.as_ref().is_none_or(|(p, _)| p.as_path() != std::path::Path::new(path)) {
             self.region = Some((PathBuf::from(path), std::fs::File::open(path)?));
         }
-        let mut pixels = vec![0u8; len as usize];
-        if let Some((_, file)) = &self.region {
-            std::os::unix::fs::FileExt::read_exact_at(file, &mut pixels, 0)?;
-        }
-        Ok(pixels)
+        let (_, file) = self.region.as_ref().ok_or_else(|| ClientError::Protocol("no frame region".into()))?;
+        Ok((file, len))
     }
 
     /// Answers capture `seq` with every camera's detections.
@@ -190,7 +186,31 @@ struct CaptureHeader {
     sensors: Vec<Value>,
 }
 
-fn capture(header: &Value, payload: Vec<u8>) -> Result<Capture, ClientError> {
+/// Where a capture's pixels are: after its header, or in the frame region.
+enum Pixels<'a> {
+    Payload(Vec<u8>),
+    Region((&'a std::fs::File, u64)),
+}
+
+impl Pixels<'_> {
+    /// `len` bytes at `offset` (one copy out of the region).
+    fn get(&self, offset: usize, len: usize) -> Option<Vec<u8>> {
+        let end = offset.checked_add(len)?;
+        match self {
+            Self::Payload(p) => p.get(offset..end).map(<[u8]>::to_vec),
+            Self::Region((file, region_len)) => {
+                if end as u64 > *region_len {
+                    return None;
+                }
+                let mut out = vec![0u8; len];
+                std::os::unix::fs::FileExt::read_exact_at(*file, &mut out, offset as u64).ok()?;
+                Some(out)
+            }
+        }
+    }
+}
+
+fn capture(header: &Value, source: &Pixels<'_>) -> Result<Capture, ClientError> {
     let h = CaptureHeader::deserialize(header).map_err(|e| ClientError::Protocol(format!("capture: {e}")))?;
     let mut frames = Vec::with_capacity(h.frames.len());
     for f in h.frames {
@@ -201,12 +221,8 @@ fn capture(header: &Value, payload: Vec<u8>) -> Result<Capture, ClientError> {
         if f.len != f.width as usize * f.height as usize {
             return Err(bad(format!("{} bytes for {}×{}", f.len, f.width, f.height)));
         }
-        let pixels = f
-            .offset
-            .checked_add(f.len)
-            .and_then(|end| payload.get(f.offset..end))
-            .ok_or_else(|| bad("outside the payload".into()))?;
-        frames.push(Frame { camera: f.camera, width: f.width, height: f.height, pixels: pixels.to_vec() });
+        let pixels = source.get(f.offset, f.len).ok_or_else(|| bad("outside the payload".into()))?;
+        frames.push(Frame { camera: f.camera, width: f.width, height: f.height, pixels });
     }
     Ok(Capture { seq: h.seq, t_s: h.t_s, frames, own: h.own, sensors: h.sensors })
 }

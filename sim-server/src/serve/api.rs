@@ -315,6 +315,8 @@ struct SuiteQuery {
     /// `on`, `off` or `both`.
     avoidance: Option<String>,
     count: Option<usize>,
+    /// Which SAA computer flies every run (as `saa-sim suite --saa`).
+    saa: Option<String>,
     /// The token may come in the query (see require_token).
     #[serde(rename = "access_token")]
     _access_token: Option<String>,
@@ -343,6 +345,9 @@ async fn submit_suite(
     };
     if q.count == Some(0) {
         return Err(ApiError::bad_request("count: a suite needs at least one encounter"));
+    }
+    if let Some(spec) = &q.saa {
+        spec.parse::<crate::ComputerSpec>().map_err(|m| ApiError::bad_request(format!("saa: {m}")))?;
     }
     let opts = SuiteOptions {
         fidelity: parse_fidelity(q.fidelity.as_deref())?,
@@ -385,7 +390,7 @@ async fn submit_suite(
     let suite = suite.map_err(|e| ApiError::bad_request(e.to_string()))?;
     let name = suite.name.clone();
     let jobs = q.jobs.unwrap_or(st.0.suite_jobs).clamp(1, 64);
-    let request = Request::Suite { suite: Box::new(suite), jobs };
+    let request = Request::Suite { suite: Box::new(suite), jobs, saa: q.saa };
     let info =
         st.0.manager
             .submit(JobKind::Suite, name, request, |dir| match &suite_text {

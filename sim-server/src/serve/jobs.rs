@@ -105,8 +105,9 @@ pub enum Request {
         fc: Option<String>,
         realtime: bool,
     },
-    /// The suite as loaded (overrides of fidelity, equipage and count already applied).
-    Suite { suite: Box<Suite>, jobs: usize },
+    /// The suite as loaded (overrides of fidelity, equipage and count already
+    /// applied); `saa`: the SAA computer of every run (as `suite --saa`).
+    Suite { suite: Box<Suite>, jobs: usize, saa: Option<String> },
 }
 
 #[derive(Debug)]
@@ -608,9 +609,10 @@ fn execute(
                 Err(e) => Outcome::error(e.to_string()),
             }
         }
-        Request::Suite { suite, jobs } => {
+        Request::Suite { suite, jobs, saa } => {
             let opts = SuiteOptions {
                 jobs,
+                saa,
                 out_dir: dir.to_owned(),
                 stop: Some(Arc::clone(stop)),
                 live: Some(live.clone()),
