@@ -202,8 +202,9 @@ impl SaaComputer for ThesisComputer {
                 Some(CameraResult { camera: k, result: &cam.result, ned_from_cam: cam.ned_from_cam, pixel_rad })
             })
             .collect();
-        let step = match (&mut self.decision, motion) {
-            (Some(d), Some(m)) => Some(d.step(t_capture, &results, &m)),
+        let step = match (&mut self.decision, motion, &out.estimates) {
+            (Some(d), Some(m), Some(external)) => Some(d.step_external(t_capture, external.clone(), &m)),
+            (Some(d), Some(m), None) => Some(d.step(t_capture, &results, &m)),
             _ => None,
         };
         if let (Some(flown), Some(g)) = (&mut self.flown, out.guidance) {

@@ -56,12 +56,23 @@ struct Filter {
     tracks: Vec<(usize, u32)>,
 }
 
-/// A live filter as the step left it.
+/// A live estimate as the step left it: our filter's, or one an external
+/// computer returned.
 #[derive(Debug, Clone)]
 pub struct FilterState {
     pub id: u32,
     pub first_t_s: f64,
-    pub ekf: IntruderEkf,
+    /// Relative to the own aircraft, NED, with the covariance of (position, velocity).
+    pub threat: Threat,
+    /// Our EKF (its full state, wingspan included); `None` for an external estimate.
+    pub ekf: Option<IntruderEkf>,
+}
+
+/// An estimate's range σ over its range (the covariance's along the line of sight).
+fn range_sigma_rel(t: &Threat) -> f64 {
+    let u = t.position_ned_m.normalize();
+    let var = (u.transpose() * t.covariance.fixed_view::<3, 3>(0, 0) * u)[0];
+    var.max(0.0).sqrt() / t.position_ned_m.norm().max(1.0)
 }
 
 /// One filter's estimate, logged per vision frame (`/saa/estimates`).
@@ -70,7 +81,8 @@ pub struct EstimateLog {
     pub id: u32,
     pub position_ned_m: [f64; 3],
     pub velocity_ned_mps: [f64; 3],
-    pub wingspan_m: f64,
+    /// Our filter's wingspan estimate (`null` for an external estimate).
+    pub wingspan_m: Option<f64>,
     pub range_m: f64,
     pub range_sigma_m: f64,
     pub updates: u64,
@@ -186,6 +198,8 @@ pub struct DecisionStage {
     decision: Option<Decision>,
     /// The intruder estimates of the last step, as the decision took them.
     threats: Vec<Threat>,
+    /// An external computer's estimates: when each id was first seen.
+    external_first_t_s: std::collections::BTreeMap<u32, f64>,
 }
 
 impl DecisionStage {
@@ -199,6 +213,7 @@ impl DecisionStage {
             report: DecisionReport { avoidance_enabled: avoid.enabled, ..DecisionReport::default() },
             decision: None,
             threats: Vec::new(),
+            external_first_t_s: std::collections::BTreeMap::new(),
         }
     }
 
@@ -300,6 +315,74 @@ impl DecisionStage {
                 measured: t_s - f.last_update_t_s <= MEASURED_WITHIN_S,
             })
             .collect();
+        let estimates: Vec<EstimateLog> = self
+            .filters
+            .iter()
+            .map(|f| EstimateLog {
+                id: f.id,
+                position_ned_m: f.ekf.position_ned_m().into(),
+                velocity_ned_mps: f.ekf.velocity_ned_mps().into(),
+                wingspan_m: Some(f.ekf.x[6]),
+                range_m: f.ekf.range_m(),
+                range_sigma_m: f.ekf.range_sigma_m(),
+                updates: f.ekf.updates,
+                rejected: f.ekf.rejected,
+                alpha_updates: f.ekf.alpha_updates,
+                restarts: f.ekf.restarts,
+            })
+            .collect();
+        let filters = self
+            .filters
+            .iter()
+            .zip(&threats)
+            .map(|(f, t)| FilterState { id: f.id, first_t_s: f.first_t_s, threat: *t, ekf: Some(f.ekf.clone()) })
+            .collect();
+        let decision = self.decide(t_s, own, threats);
+        SaaStep { started, filters, estimates, decision }
+    }
+
+    /// One step on an external computer's intruder estimates (relative,
+    /// NED, with covariance) in place of our filters: assess and decide.
+    pub fn step_external(&mut self, t: saa_types::SimTime, threats: Vec<Threat>, own: &OwnMotion) -> SaaStep {
+        let t_s = t.seconds();
+        let mut started = Vec::new();
+        for th in &threats {
+            if let std::collections::btree_map::Entry::Vacant(e) = self.external_first_t_s.entry(th.id) {
+                e.insert(t_s);
+                started.push((th.id, th.position_ned_m));
+                self.report.filters_started += 1;
+            }
+        }
+        let estimates = threats
+            .iter()
+            .map(|th| {
+                let u = th.position_ned_m.normalize();
+                let range_var = (u.transpose() * th.covariance.fixed_view::<3, 3>(0, 0) * u)[0];
+                EstimateLog {
+                    id: th.id,
+                    position_ned_m: th.position_ned_m.into(),
+                    velocity_ned_mps: th.velocity_ned_mps.into(),
+                    wingspan_m: None,
+                    range_m: th.position_ned_m.norm(),
+                    range_sigma_m: range_var.max(0.0).sqrt(),
+                    updates: 0,
+                    rejected: 0,
+                    alpha_updates: 0,
+                    restarts: 0,
+                }
+            })
+            .collect();
+        let first = |id: u32| self.external_first_t_s.get(&id).copied().unwrap_or(t_s);
+        let filters = threats
+            .iter()
+            .map(|th| FilterState { id: th.id, first_t_s: first(th.id), threat: *th, ekf: None })
+            .collect();
+        let decision = self.decide(t_s, own, threats);
+        SaaStep { started, filters, estimates, decision }
+    }
+
+    /// Risk and the avoidance decision on this step's estimates, and the report's records.
+    fn decide(&mut self, t_s: f64, own: &OwnMotion, threats: Vec<Threat>) -> Decision {
         let own_state = OwnState { velocity_ned_mps: own.velocity_ned_mps, altitude_m: own.altitude_m };
         let decision = self.avoider.step(t_s, &own_state, &threats);
         self.threats = threats;
@@ -338,8 +421,7 @@ impl DecisionStage {
         {
             rec.end_t_s = Some(t_s);
             rec.gave_way = decision.started;
-            rec.range_sigma_rel_end =
-                self.filters.iter().find(|f| f.id == w.id).map(|f| f.ekf.range_sigma_m() / f.ekf.range_m().max(1.0));
+            rec.range_sigma_rel_end = self.threats.iter().find(|t| t.id == w.id).map(range_sigma_rel);
         }
         if let Some(r) = decision.ranging
             && was.is_none_or(|w| w.start_t_s != r.start_t_s)
@@ -353,26 +435,8 @@ impl DecisionStage {
                 gave_way: false,
             });
         }
-        let estimates: Vec<EstimateLog> = self
-            .filters
-            .iter()
-            .map(|f| EstimateLog {
-                id: f.id,
-                position_ned_m: f.ekf.position_ned_m().into(),
-                velocity_ned_mps: f.ekf.velocity_ned_mps().into(),
-                wingspan_m: f.ekf.x[6],
-                range_m: f.ekf.range_m(),
-                range_sigma_m: f.ekf.range_sigma_m(),
-                updates: f.ekf.updates,
-                rejected: f.ekf.rejected,
-                alpha_updates: f.ekf.alpha_updates,
-                restarts: f.ekf.restarts,
-            })
-            .collect();
-        let filters =
-            self.filters.iter().map(|f| FilterState { id: f.id, first_t_s: f.first_t_s, ekf: f.ekf.clone() }).collect();
         self.decision = Some(decision.clone());
-        SaaStep { started, filters, estimates, decision }
+        decision
     }
 
     /// The filter whose line of sight is within 3σ (+ 1°) of this one.

@@ -88,6 +88,9 @@ pub enum Returns {
     /// Its traffic status and guidance, flown as given: our vision and
     /// filters still run (the captures carry their estimates) but our avoider only assesses.
     Guidance,
+    /// Its intruder estimates: our risk and avoidance decide on them (our
+    /// trackers and filters do not run; the rotation camera does).
+    Estimates,
 }
 
 impl Returns {
@@ -95,6 +98,7 @@ impl Returns {
         match self {
             Self::Detections => "detections",
             Self::Guidance => "guidance",
+            Self::Estimates => "estimates",
         }
     }
 }
@@ -108,7 +112,9 @@ pub enum ExternalError {
     Handshake { endpoint: String, reason: String },
     #[error("the external SAA computer speaks protocol version {got}; this simulator speaks {PROTOCOL_VERSION}")]
     Version { got: u64 },
-    #[error("the external SAA computer returns `{returns}`; this simulator takes `detections` or `guidance` from it")]
+    #[error(
+        "the external SAA computer returns `{returns}`; this simulator takes `detections`, `estimates` or `guidance` from it"
+    )]
     Unsupported { returns: String },
     #[error("the external SAA computer did not answer capture {seq} (t = {t_s:.2} s) within {timeout_s} s")]
     Timeout { seq: u64, t_s: f64, timeout_s: f64 },
@@ -309,6 +315,7 @@ impl ExternalVision {
         let returns = match answer["returns"].as_str().unwrap_or("detections") {
             "detections" => Returns::Detections,
             "guidance" => Returns::Guidance,
+            "estimates" => Returns::Estimates,
             other => return Err(ExternalError::Unsupported { returns: other.chars().take(100).collect() }),
         };
         let region = match answer["frames"].as_str().unwrap_or("inline") {
@@ -404,6 +411,7 @@ impl ExternalVision {
             let parsed = match self.returns {
                 Returns::Detections => parse_answer(&msg, seq, &self.cameras, images).map(Answer::Detections),
                 Returns::Guidance => parse_guidance(&msg, seq).map(Answer::Guidance),
+                Returns::Estimates => parse_estimates(&msg, seq).map(Answer::Estimates),
             };
             match parsed {
                 Ok(a) => return Ok(a),
@@ -453,6 +461,12 @@ impl FrameProcessor for ExternalVision {
                 out.guidance = Some(g);
                 Ok(out)
             }
+            Ok(Answer::Estimates(threats)) => {
+                self.report.answers += 1;
+                let mut out = self.trackers.rotation_only(t_s, images, &input.own);
+                out.estimates = Some(threats);
+                Ok(out)
+            }
             Err(e) => {
                 self.report.lost = Some(e.to_string());
                 self.lost = Some(e.clone());
@@ -476,6 +490,62 @@ impl FrameProcessor for ExternalVision {
 enum Answer {
     Detections(Vec<(Vec<Detection>, FrameSearch)>),
     Guidance(ExternalGuidance),
+    Estimates(Vec<estimator::avoid::Threat>),
+}
+
+/// The most intruder estimates one answer may carry.
+pub const MAX_ESTIMATES: usize = 64;
+
+/// The intruder estimates of an answer to capture `seq`; why not.
+fn parse_estimates(msg: &Value, seq: u64) -> Result<Vec<estimator::avoid::Threat>, String> {
+    if msg["type"] != "estimates" {
+        return Err(format!("type {} where `estimates` was expected", msg["type"]));
+    }
+    if msg["seq"].as_u64() != Some(seq) {
+        return Err(format!("seq {} where {seq} was expected", msg["seq"]));
+    }
+    let list = msg["estimates"].as_array().ok_or("no `estimates` list")?;
+    if list.len() > MAX_ESTIMATES {
+        return Err(format!("{} estimates (at most {MAX_ESTIMATES})", list.len()));
+    }
+    let mut out = Vec::with_capacity(list.len());
+    for (i, e) in list.iter().enumerate() {
+        let t = estimate(e).map_err(|why| format!("estimates[{i}]: {why}"))?;
+        if out.iter().any(|o: &estimator::avoid::Threat| o.id == t.id) {
+            return Err(format!("estimates[{i}]: id {} twice", t.id));
+        }
+        out.push(t);
+    }
+    Ok(out)
+}
+
+/// One estimate: relative position and velocity, NED, and their covariance
+/// (symmetric, with a non-negative diagonal).
+fn estimate(e: &Value) -> Result<estimator::avoid::Threat, String> {
+    let id = e["id"].as_u64().and_then(|n| u32::try_from(n).ok()).ok_or("`id` is not a u32")?;
+    let p = numbers::<3>(&e["position_ned_m"], "position_ned_m")?;
+    let v = numbers::<3>(&e["velocity_ned_mps"], "velocity_ned_mps")?;
+    if nalgebra::Vector3::from(p).norm() < 1.0 {
+        return Err("`position_ned_m` is within 1 m of the own aircraft".into());
+    }
+    let rows = e["covariance"].as_array().filter(|r| r.len() == 6).ok_or("`covariance` is not 6 rows")?;
+    let mut cov = nalgebra::Matrix6::zeros();
+    for (i, row) in rows.iter().enumerate() {
+        let r = numbers::<6>(row, "covariance row")?;
+        for (j, x) in r.iter().enumerate() {
+            cov[(i, j)] = *x;
+        }
+    }
+    let symmetric =
+        (0..6).all(|i| (0..6).all(|j| (cov[(i, j)] - cov[(j, i)]).abs() <= 1e-9 * (1.0 + cov[(i, j)].abs())));
+    if !symmetric || (0..6).any(|i| cov[(i, i)] < 0.0) {
+        return Err("`covariance` is not symmetric with a non-negative diagonal".into());
+    }
+    let measured = match &e["measured"] {
+        Value::Null => true,
+        m => m.as_bool().ok_or("`measured` is not true or false")?,
+    };
+    Ok(estimator::avoid::Threat { id, position_ned_m: p.into(), velocity_ned_mps: v.into(), covariance: cov, measured })
 }
 
 /// One of our intruder estimates as the capture carries it.
@@ -824,6 +894,42 @@ mod tests {
         ];
         for (msg, want) in cases {
             let e = parse_answer(&msg, 3, &cams, &images).unwrap_err();
+            assert!(e.contains(want), "{msg}: {e}");
+        }
+    }
+
+    #[test]
+    fn guidance_and_estimates_answers_are_read_and_bad_ones_refused() {
+        let ok = json!({"type": "guidance", "seq": 4, "status": "avoiding",
+                        "guidance": {"course_rad": 0.5, "altitude_m": 1150.0, "airspeed_mps": null}});
+        let g = parse_guidance(&ok, 4).unwrap();
+        assert_eq!(g.status, SaaStatus::Avoiding);
+        assert_eq!(g.guidance, Some(Guidance { course_rad: Some(0.5), altitude_m: Some(1150.0), airspeed_mps: None }));
+        let none = json!({"type": "guidance", "seq": 4, "status": "clear", "guidance": null});
+        assert_eq!(parse_guidance(&none, 4).unwrap().guidance, None);
+        for (msg, want) in [
+            (json!({"type": "guidance", "seq": 4, "status": "panic", "guidance": null}), "status"),
+            (json!({"type": "guidance", "seq": 4, "status": "clear", "guidance": {"altitude_m": 1e9}}), "altitude_m"),
+            (json!({"type": "guidance", "seq": 4, "status": "clear", "guidance": {"airspeed_mps": -3}}), "airspeed"),
+            (json!({"type": "guidance", "seq": 5, "status": "clear", "guidance": null}), "seq 5"),
+        ] {
+            let e = parse_guidance(&msg, 4).unwrap_err();
+            assert!(e.contains(want), "{msg}: {e}");
+        }
+        let eye: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| if i == j { 4.0 } else { 0.0 }).collect()).collect();
+        let est = |id: u32, cov: &Vec<Vec<f64>>| json!({"id": id, "position_ned_m": [1500.0, 0.0, 0.0], "velocity_ned_mps": [-100.0, 0.0, 0.0], "covariance": cov});
+        let ok = json!({"type": "estimates", "seq": 1, "estimates": [est(7, &eye)]});
+        let t = parse_estimates(&ok, 1).unwrap();
+        assert_eq!((t[0].id, t[0].position_ned_m.x, t[0].covariance[(5, 5)], t[0].measured), (7, 1500.0, 4.0, true));
+        let mut lopsided = eye.clone();
+        lopsided[0][1] = 5.0;
+        for (msg, want) in [
+            (json!({"type": "estimates", "seq": 1, "estimates": [est(7, &lopsided)]}), "symmetric"),
+            (json!({"type": "estimates", "seq": 1, "estimates": [est(7, &eye), est(7, &eye)]}), "twice"),
+            (json!({"type": "estimates", "seq": 1, "estimates": [est(7, &eye[..5].to_vec())]}), "6 rows"),
+            (json!({"type": "estimates", "seq": 1}), "no `estimates`"),
+        ] {
+            let e = parse_estimates(&msg, 1).unwrap_err();
             assert!(e.contains(want), "{msg}: {e}");
         }
     }

@@ -32,6 +32,9 @@ pub struct VisionOutput {
     pub images: Vec<Option<GrayImage>>,
     /// An external computer's status and guidance for this capture, when it decides.
     pub guidance: Option<crate::computer::ExternalGuidance>,
+    /// An external computer's intruder estimates for this capture, when it
+    /// estimates (our trackers and filters then do not run).
+    pub estimates: Option<Vec<estimator::avoid::Threat>>,
 }
 
 /// The SAA computer's image processing: one detection and tracking pipeline
@@ -176,6 +179,21 @@ impl VisionComputer {
     ) -> VisionOutput {
         let detections = detections.into_iter().zip(&images).map(|(d, img)| img.as_ref().map(|_| d)).collect();
         let mut out = self.track_detections(t_s, detections, own);
+        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
+        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
+            && let Some(img) = images.get(k).and_then(Option::as_ref)
+        {
+            let own_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b));
+            out.rotation = Some(rot.process(t_s, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
+        }
+        out.images = images;
+        out
+    }
+
+    /// The rotation camera alone on the frames (the own attitude's
+    /// increments), when another computer does the intruders.
+    pub fn rotation_only(&mut self, t_s: f64, images: Vec<Option<GrayImage>>, own: &OwnSnapshot) -> VisionOutput {
+        let mut out = VisionOutput { cameras: (0..self.pipelines.len()).map(|_| None).collect(), ..Default::default() };
         let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
         if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
             && let Some(img) = images.get(k).and_then(Option::as_ref)

@@ -89,19 +89,32 @@ impl SaaScoring {
             }
         }
         for f in &step.filters {
-            let (first_t_s, ekf) = (f.first_t_s, &f.ekf);
+            let (first_t_s, th) = (f.first_t_s, &f.threat);
             let Some(k) = self.truth_of.get(&f.id).copied().flatten() else { continue };
             let (Some(it), Some(s)) = (intruders.get(k), self.scoring.get_mut(k)) else { continue };
             let rel = Vector3::from(it.pos_ned_m) - own_pos;
             let vrel = Vector3::from(it.vel_ned_mps) - own_vel;
             let r = rel.norm();
-            let err = ekf.range_m() - r;
+            let err = th.position_ned_m.norm() - r;
             s.range_err.push(err);
             s.bearing_err_deg
-                .push(ekf.position_ned_m().normalize().dot(&rel.normalize()).clamp(-1.0, 1.0).acos().to_degrees());
-            s.velocity_err.push((ekf.velocity_ned_mps() - vrel).norm());
-            let truth = State::from_iterator(rel.iter().chain(vrel.iter()).copied().chain([it.wingspan_m]));
-            if let Some(n) = ekf.nees(&truth) {
+                .push(th.position_ned_m.normalize().dot(&rel.normalize()).clamp(-1.0, 1.0).acos().to_degrees());
+            s.velocity_err.push((th.velocity_ned_mps - vrel).norm());
+            // Our filter over its whole state (the wingspan too); an external
+            // estimate over position and velocity.
+            let nees = match &f.ekf {
+                Some(ekf) => {
+                    ekf.nees(&State::from_iterator(rel.iter().chain(vrel.iter()).copied().chain([it.wingspan_m])))
+                }
+                None => {
+                    let e = nalgebra::Vector6::from_iterator(rel.iter().chain(vrel.iter()).copied())
+                        - nalgebra::Vector6::from_iterator(
+                            th.position_ned_m.iter().chain(th.velocity_ned_mps.iter()).copied(),
+                        );
+                    th.covariance.try_inverse().map(|pi| (e.transpose() * pi * e)[0])
+                }
+            };
+            if let Some(n) = nees {
                 s.nees.push(n);
             }
             let age = t_s - first_t_s;

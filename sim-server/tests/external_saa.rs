@@ -353,3 +353,37 @@ fn in_realtime_a_slow_external_computer_is_late_and_dropped_and_the_run_goes_on(
     assert!(c["answers"].as_u64() < Some(20) && c["malformed"] == 0 && c["lost"].is_null(), "{c}");
     assert!(s["real_time_factor"].as_f64().is_some_and(|r| (0.8..1.2).contains(&r)), "{}", s["real_time_factor"]);
 }
+
+/// A computer that returns intruder estimates (`returns: estimates`): our
+/// risk and avoidance decide on them — a made-up intruder closing head-on
+/// is avoided — our trackers and filters do not run, estimates with a bad
+/// covariance are refused and counted, and the scoring compares what came
+/// with the truth.
+#[test]
+fn estimates_from_an_external_computer_go_through_our_decision() {
+    let Some(py) = python() else { return };
+    let dir = scratch("estimates");
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 12.0");
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, format!("{text}\n[camera]\npreset = \"cam752\"\n")).unwrap();
+    let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["estimates"]);
+    let out = dir.join("out");
+    let o = run(&scenario, &out, &addr);
+    child.wait().unwrap();
+    assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    let c = &s["saa_computer"];
+    assert_eq!(c["returns"], "estimates", "{c}");
+    assert!(c["answers"] == c["captures_sent"] && c["malformed"].as_u64() > Some(50), "{c}");
+    assert_eq!(s["vision"]["detections"], 0, "our detector did not run");
+    let saa = &s["saa"];
+    assert_eq!((saa["guidance_by"].as_str(), saa["filters_started"].as_u64()), (Some("builtin"), Some(1)), "{saa}");
+    assert!(saa["first_avoid_t_s"].as_f64().is_some_and(|t| t >= 2.0), "our avoider acted on them: {saa}");
+    let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
+    let est: Vec<serde_json::Value> = log.topic::<serde_json::Value>("/saa/estimates").map(|r| r.unwrap().1).collect();
+    let with = est.iter().find(|e| e["estimates"].as_array().is_some_and(|a| !a.is_empty())).expect("estimates logged");
+    assert_eq!(with["estimates"][0]["id"], 7);
+    assert!(with["estimates"][0]["wingspan_m"].is_null(), "{with}");
+}

@@ -7,6 +7,10 @@
   disconnect  answers captures 0..4, then closes the connection
   huge        answers captures 0..4, then a header length past any limit
   old         says hello with protocol version 99
+  estimates   answers with intruder estimates (returns="estimates"): from
+              t = 2 s a made-up intruder straight ahead along the GPS velocity,
+              1500 m off and closing at 100 m/s (a path test, not an
+              estimator), each answer after one with a bad covariance
   slow        answers every capture 0.25 s late (wall time): in --realtime the
               outputs come late and captures are dropped, the run goes on
   unix PATH   behaves, on a Unix socket at PATH, and checks the sensor samples
@@ -25,7 +29,8 @@ from saa_client import Server, write_message
 
 mode = sys.argv[1]
 unix_path = sys.argv[2] if mode == "unix" else None
-with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as server:
+returns = "estimates" if mode == "estimates" else "detections"
+with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path, returns=returns) as server:
     print(f"listening on {server.address}", flush=True)
     if mode == "old":
         conn, _ = server.sock.accept()
@@ -36,6 +41,7 @@ with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as 
         sys.exit(0)
     session = server.accept()
     last_t = -1.0
+    vel = None
     for capture in session.captures():
         if mode == "unix":
             imu = [s for s in capture.sensors if s["kind"] == "imu" and len(s["gyro_body_radps"]) == 3]
@@ -51,6 +57,23 @@ with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path) as 
             bad = {"camera": 0, "detections": [{"centroid_px": [1e6, 1], "box_px": [0, 0, 1, 1]}]}
             write_message(session.sock, {"type": "detections", "seq": capture.seq, "cameras": [bad]})
             session.send_detections(capture.seq, {})
+            continue
+        if mode == "estimates":
+            for g in capture.sensors:
+                if g["kind"] == "gps" and g.get("fix") == "fix3d":
+                    vel = g["vel_ned_mps"]
+            found = []
+            if capture.t_s >= 2.0 and vel is not None:
+                u = [x / max(1e-3, sum(c * c for c in vel) ** 0.5) for x in vel]
+                r = max(100.0, 1500.0 - 100.0 * (capture.t_s - 2.0))
+                cov = [[100.0 if i == j and i < 3 else (4.0 if i == j else 0.0) for j in range(6)] for i in range(6)]
+                found = [{"id": 7, "position_ned_m": [r * x for x in u], "velocity_ned_mps": [-100.0 * x for x in u],
+                          "covariance": cov, "measured": True}]
+                lopsided = [row[:] for row in cov]
+                lopsided[0][1] = 5.0  # not symmetric: refused
+                bad = [dict(found[0], covariance=lopsided)]
+                write_message(session.sock, {"type": "estimates", "seq": capture.seq, "estimates": bad})
+            write_message(session.sock, {"type": "estimates", "seq": capture.seq, "estimates": found})
             continue
         if mode == "slow":
             time.sleep(0.25)

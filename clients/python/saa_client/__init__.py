@@ -142,8 +142,8 @@ class Session:
     def __init__(self, sock: socket.socket, name: str, frames: str = "inline", returns: str = "detections"):
         if frames not in ("inline", "shm"):
             raise ValueError(f"frames={frames!r}: 'inline' or 'shm'")
-        if returns not in ("detections", "guidance"):
-            raise ValueError(f"returns={returns!r}: 'detections' or 'guidance'")
+        if returns not in ("detections", "estimates", "guidance"):
+            raise ValueError(f"returns={returns!r}: 'detections', 'estimates' or 'guidance'")
         self.sock = sock
         self._region: Optional[Tuple[str, mmap.mmap]] = None
         hello, _ = read_message(sock)
@@ -209,6 +209,16 @@ class Session:
         cams = [{"camera": int(k), "detections": [d.to_json() for d in v]} for k, v in detections.items()]
         write_message(self.sock, {"type": "detections", "seq": int(seq), "cameras": cams})
 
+    def send_estimates(self, seq: int, estimates: Sequence["Estimate"]) -> None:
+        """The answer to capture `seq` of a computer that estimates (``returns="estimates"``):
+        each intruder's position and velocity relative to the own aircraft (NED) and
+        their 6x6 covariance; saa-hil's risk and avoidance decide on them."""
+        out = [{"id": int(e.id), "position_ned_m": [float(x) for x in e.position_ned_m],
+                "velocity_ned_mps": [float(x) for x in e.velocity_ned_mps],
+                "covariance": [[float(x) for x in row] for row in np.asarray(e.covariance)],
+                "measured": bool(e.measured)} for e in estimates]
+        write_message(self.sock, {"type": "estimates", "seq": int(seq), "estimates": out})
+
     def send_guidance(self, seq: int, status: str, course_rad: Optional[float] = None,
                       altitude_m: Optional[float] = None, airspeed_mps: Optional[float] = None) -> None:
         """The answer to capture `seq` of a computer that decides (``returns="guidance"``):
@@ -236,8 +246,9 @@ class Server:
         """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`).
         `frames`: "inline" (in each capture message) or "shm" (the simulator's
         shared-memory frame region; the simulator on this machine). `returns`:
-        "detections" (saa-hil's trackers, filters and avoidance do the rest) or
-        "guidance" (you decide; the captures carry saa-hil's estimates)."""
+        "detections" (saa-hil's trackers, filters and avoidance do the rest),
+        "estimates" (your intruder estimates; saa-hil's risk and avoidance decide)
+        or "guidance" (you decide; the captures carry saa-hil's estimates)."""
         self.name = name
         self.frames = frames
         self.returns = returns
