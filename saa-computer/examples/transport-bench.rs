@@ -36,13 +36,15 @@ fn models(case: &Case) -> Vec<CameraModel> {
             name: format!("cam{k}"),
             pinhole: PinholeCamera::from_hfov(case.width, case.height, 60f64.to_radians()),
             body_from_cam: nalgebra::Matrix3::identity(),
+            colour: false,
         })
         .collect()
 }
 
 /// The computer: answers every capture at once with no detections.
 fn computer(listener: Listener, transport: FrameTransport) {
-    let mut session = listener.accept_with("bench", transport).expect("handshake");
+    let options = saa_client::Options { transport, ..saa_client::Options::default() };
+    let mut session = listener.accept_with("bench", &options).expect("handshake");
     while let Ok(Message::Capture(c)) = session.receive() {
         std::hint::black_box(c.frames.iter().map(|f| f.pixels.len()).sum::<usize>());
         session.answer(c.seq, &[]).expect("answer");
@@ -106,11 +108,7 @@ fn measure(case: &Case, transport: &str, python: Option<&str>, repeats: usize) -
     let run = RunInfo { scenario: "bench".into(), seed: 0, latency_s: 0.0, realtime: false };
     let mut ext =
         ExternalVision::connect(&endpoint, cams.clone(), trackers, &run, Duration::from_secs(10)).expect("connect");
-    let input = CaptureInput {
-        own: OwnSnapshot { ned_from_body: None, height_agl_m: None },
-        samples: Vec::new(),
-        threats: Vec::new(),
-    };
+    let input = CaptureInput { own: OwnSnapshot { ned_from_body: None, height_agl_m: None }, ..Default::default() };
     let frame = |k: usize| {
         let mut img = GrayImage::new(case.width as usize, case.height as usize);
         img.data.iter_mut().enumerate().for_each(|(i, p)| *p = ((i + k) % 251) as u8);

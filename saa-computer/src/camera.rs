@@ -11,6 +11,9 @@ pub struct CameraModel {
     pub pinhole: PinholeCamera,
     /// Body ← camera (the mount).
     pub body_from_cam: Matrix3<f64>,
+    /// A colour sensor (RGB8): the vision works on its luma; an external
+    /// computer may take the colour.
+    pub colour: bool,
 }
 
 impl CameraModel {

@@ -35,6 +35,9 @@ pub struct CaptureInput {
     pub own: OwnSnapshot,
     pub samples: Vec<SensorSample>,
     pub threats: Vec<Threat>,
+    /// Per camera, a colour camera's RGB8 pixels (row by row), which the
+    /// camera stage adds beside the grey frames (`None`: a grey camera).
+    pub rgb: Vec<Option<Vec<u8>>>,
 }
 
 /// What an external SAA computer that decides for itself returned for a
@@ -169,7 +172,7 @@ impl SaaComputer for ThesisComputer {
             (Some(_), Some(d)) => d.threats().to_vec(),
             _ => Vec::new(),
         };
-        CaptureInput { own: self.own.snapshot(self.ground_alt_m), samples, threats }
+        CaptureInput { own: self.own.snapshot(self.ground_alt_m), samples, threats, rgb: Vec::new() }
     }
 
     fn take_effect(&mut self, t_capture: SimTime, out: &VisionOutput) -> Effect {

@@ -241,7 +241,8 @@ fn camera_json(cameras: &[CameraModel]) -> Value {
             json!({
                 "id": id, "name": c.name, "width": p.width, "height": p.height,
                 "fx": p.fx, "fy": p.fy, "cx": p.cx, "cy": p.cy,
-                "body_from_cam": rows(&c.body_from_cam), "pixel_format": "gray8",
+                "body_from_cam": rows(&c.body_from_cam),
+                "pixel_format": if c.colour { "rgb8" } else { "gray8" },
             })
         })
         .collect();
@@ -256,6 +257,7 @@ pub struct ExternalVision {
     trackers: VisionComputer,
     /// Where the frames go when the computer asked for shared memory.
     region: Option<FrameRegion>,
+    encoding: FrameEncoding,
     returns: Returns,
     timeout: Duration,
     next_seq: u64,
@@ -318,10 +320,11 @@ impl ExternalVision {
             "estimates" => Returns::Estimates,
             other => return Err(ExternalError::Unsupported { returns: other.chars().take(100).collect() }),
         };
+        let encoding = FrameEncoding::asked(&answer).map_err(hs)?;
         let region = match answer["frames"].as_str().unwrap_or("inline") {
             "inline" => None,
             "shm" => {
-                let len = cameras.iter().map(|c| u64::from(c.pinhole.width) * u64::from(c.pinhole.height)).sum();
+                let len = cameras.iter().map(|c| encoding.max_len(c)).sum();
                 Some(FrameRegion::create(len).map_err(|e| hs(format!("the shared-memory frame region: {e}")))?)
             }
             other => return Err(hs(format!("`frames` is {other:?}, not \"inline\" or \"shm\""))),
@@ -334,7 +337,7 @@ impl ExternalVision {
             frames: if region.is_some() { "shm" } else { "inline" },
             ..ExternalReport::default()
         };
-        Ok(Self { stream, cameras, trackers, region, returns, timeout, next_seq: 0, report, lost: None })
+        Ok(Self { stream, cameras, trackers, region, encoding, returns, timeout, next_seq: 0, report, lost: None })
     }
 
     /// What it answers with (as its hello said).
@@ -347,18 +350,23 @@ impl ExternalVision {
     fn send(&mut self, seq: u64, t_s: f64, images: &[Option<GrayImage>], input: &CaptureInput) -> std::io::Result<()> {
         let own = &input.own;
         let mut frames = Vec::new();
+        let mut parts: Vec<std::borrow::Cow<'_, [u8]>> = Vec::new();
         let mut offset = 0usize;
         for (k, img) in images.iter().enumerate() {
             if let Some(img) = img {
-                let len = img.data.len();
+                let rgb = input.rgb.get(k).and_then(Option::as_deref).filter(|_| self.encoding.rgb);
+                let (format, data) = self.encoding.encode(img, rgb)?;
+                let len = data.len();
                 if let Some(region) = &self.region {
-                    region.write_at(&img.data, offset as u64)?;
+                    region.write_at(&data, offset as u64)?;
                 }
                 frames.push(json!({
-                    "camera": k, "width": img.width, "height": img.height,
-                    "format": "gray8", "offset": offset, "len": len,
+                    "camera": k, "width": img.width, "height": img.height, "format": format,
+                    "compression": if self.encoding.jpeg_quality.is_some() { "jpeg" } else { "none" },
+                    "offset": offset, "len": len,
                 }));
                 offset += len;
+                parts.push(data);
             }
         }
         let ned_from_body = own.ned_from_body.as_ref().map(rows);
@@ -375,7 +383,7 @@ impl ExternalVision {
             }
             None => {
                 header["payload_len"] = offset.into();
-                images.iter().flatten().map(|img| img.data.as_slice()).collect()
+                parts.iter().map(|p| p.as_ref()).collect()
             }
         };
         write_message(self.stream.io(), &header, &pixels)
@@ -483,6 +491,64 @@ impl FrameProcessor for ExternalVision {
         if self.lost.is_none() {
             let _ = write_message(self.stream.io(), &json!({ "type": "bye" }), &[]);
         }
+    }
+}
+
+/// How the frames are sent, as the computer's hello asked: grey or (from
+/// colour cameras) RGB8, raw or JPEG.
+#[derive(Debug, Clone, Copy, Default)]
+struct FrameEncoding {
+    rgb: bool,
+    jpeg_quality: Option<u8>,
+}
+
+impl FrameEncoding {
+    fn asked(hello: &Value) -> Result<Self, String> {
+        let rgb = match hello["pixel_format"].as_str().unwrap_or("gray8") {
+            "gray8" => false,
+            "rgb8" => true,
+            other => return Err(format!("`pixel_format` is {other:?}, not \"gray8\" or \"rgb8\"")),
+        };
+        let jpeg_quality = match hello["compression"].as_str().unwrap_or("none") {
+            "none" => None,
+            "jpeg" => Some(match &hello["jpeg_quality"] {
+                Value::Null => 90,
+                q => q
+                    .as_u64()
+                    .filter(|q| (1..=100).contains(q))
+                    .map(|q| q as u8)
+                    .ok_or(format!("`jpeg_quality` {q} is not 1–100"))?,
+            }),
+            other => return Err(format!("`compression` is {other:?}, not \"none\" or \"jpeg\"")),
+        };
+        Ok(Self { rgb, jpeg_quality })
+    }
+
+    /// The most bytes one camera's frame can take (JPEG of noise can exceed raw).
+    fn max_len(&self, c: &CameraModel) -> u64 {
+        let channels = if self.rgb && c.colour { 3 } else { 1 };
+        let raw = u64::from(c.pinhole.width) * u64::from(c.pinhole.height) * channels;
+        if self.jpeg_quality.is_some() { 2 * raw + 4096 } else { raw }
+    }
+
+    /// One frame's pixel format and bytes: the grey image, or the colour
+    /// pixels where asked and there are some; raw or as JPEG.
+    fn encode<'a>(
+        &self,
+        gray: &'a GrayImage,
+        rgb: Option<&'a [u8]>,
+    ) -> std::io::Result<(&'static str, std::borrow::Cow<'a, [u8]>)> {
+        let (format, raw, kind) = match rgb {
+            Some(px) => ("rgb8", px, image::ExtendedColorType::Rgb8),
+            None => ("gray8", gray.data.as_slice(), image::ExtendedColorType::L8),
+        };
+        let Some(q) = self.jpeg_quality else { return Ok((format, std::borrow::Cow::Borrowed(raw))) };
+        let mut out = Vec::with_capacity(raw.len() / 8);
+        let (w, h) = (gray.width as u32, gray.height as u32);
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, q)
+            .encode(raw, w, h, kind)
+            .map_err(std::io::Error::other)?;
+        Ok((format, std::borrow::Cow::Owned(out)))
     }
 }
 
@@ -870,6 +936,7 @@ mod tests {
             name: "front".into(),
             pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
             body_from_cam: nalgebra::Matrix3::identity(),
+            colour: false,
         }];
         let images = vec![Some(img)];
         let ok = json!({"type": "detections", "seq": 3, "cameras": [
@@ -895,6 +962,32 @@ mod tests {
         for (msg, want) in cases {
             let e = parse_answer(&msg, 3, &cams, &images).unwrap_err();
             assert!(e.contains(want), "{msg}: {e}");
+        }
+    }
+
+    #[test]
+    fn frames_go_as_the_hello_asked_raw_colour_or_jpeg() {
+        let gray = frame_with_dark_square();
+        let rgb: Vec<u8> = gray.data.iter().flat_map(|&v| [v / 2, v, v]).collect();
+        let raw = FrameEncoding::asked(&json!({})).unwrap();
+        assert!(!raw.rgb && raw.jpeg_quality.is_none(), "grey and raw unless asked");
+        assert_eq!(raw.encode(&gray, None).unwrap().1.as_ref(), gray.data.as_slice());
+        let colour = FrameEncoding::asked(&json!({"pixel_format": "rgb8"})).unwrap();
+        assert!(colour.rgb);
+        let (format, data) = colour.encode(&gray, Some(&rgb)).unwrap();
+        assert_eq!((format, data.as_ref()), ("rgb8", rgb.as_slice()));
+        assert_eq!(colour.encode(&gray, None).unwrap().0, "gray8", "a grey camera stays grey");
+        let jpeg = FrameEncoding::asked(&json!({"compression": "jpeg", "jpeg_quality": 95})).unwrap();
+        let (_, data) = jpeg.encode(&gray, None).unwrap();
+        let back = image::load_from_memory_with_format(&data, image::ImageFormat::Jpeg).unwrap().into_luma8();
+        let worst = back.as_raw().iter().zip(&gray.data).map(|(a, b)| a.abs_diff(*b)).max().unwrap();
+        assert!(back.dimensions() == (40, 30) && worst <= 24, "decodes to the frame within {worst} grey levels");
+        for bad in [
+            json!({"pixel_format": "yuv"}),
+            json!({"compression": "png"}),
+            json!({"compression": "jpeg", "jpeg_quality": 0}),
+        ] {
+            assert!(FrameEncoding::asked(&bad).is_err(), "{bad}");
         }
     }
 
@@ -941,6 +1034,7 @@ mod tests {
             name: "front".into(),
             pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
             body_from_cam: nalgebra::Matrix3::identity(),
+            colour: false,
         }];
         let images = vec![Some(img)];
         let reported = json!({"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13],

@@ -507,15 +507,19 @@ fn vision_of(
         let truths = rec.frames.into_iter().map(|f| f.truth).collect();
         return Ok(Processed { truths, written: rec.written, images: rec.images, vision: None });
     };
+    let mut own = own;
     let mut truths = Vec::with_capacity(rec.frames.len());
     let mut images = Vec::with_capacity(rec.frames.len());
-    // The frames are consumed: a gray frame's pixels become the image without a copy.
+    // The frames are consumed: a gray frame's pixels become the image without
+    // a copy; a colour frame's go on beside its luma.
     for frame in rec.frames {
         let (w, h) = (frame.width as usize, frame.height as usize);
-        images.push(match frame.color {
-            render::ColorMode::Gray => vision::GrayImage::from_vec(w, h, frame.pixels),
-            render::ColorMode::Rgb => vision::GrayImage::from_rgb(w, h, &frame.pixels),
-        });
+        let (image, rgb) = match frame.color {
+            render::ColorMode::Gray => (vision::GrayImage::from_vec(w, h, frame.pixels), None),
+            render::ColorMode::Rgb => (vision::GrayImage::from_rgb(w, h, &frame.pixels), Some(frame.pixels)),
+        };
+        images.push(image);
+        own.rgb.push(rgb);
         truths.push(frame.truth);
     }
     let vision = Some(vision.process(t.seconds(), images, &own)?);

@@ -198,6 +198,7 @@ pub fn camera_models(cameras: &[Camera]) -> Vec<CameraModel> {
                 name: c.name.clone(),
                 pinhole: PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy },
                 body_from_cam: c.cam_from_body().transpose(),
+                colour: c.color == render::ColorMode::Rgb,
             }
         })
         .collect()

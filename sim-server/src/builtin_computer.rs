@@ -31,7 +31,8 @@ pub fn serve(scenario: &Path, addr: &str, sessions: u64, threads: usize, frames:
     let mut served = 0;
     while sessions == 0 || served < sessions {
         served += 1;
-        match listener.accept_with(NAME, frames) {
+        let options = saa_client::Options { transport: frames, ..saa_client::Options::default() };
+        match listener.accept_with(NAME, &options) {
             Ok(session) => match run(session, &pipeline, threads) {
                 Ok(n) => tracing::info!("run {served}: {n} captures answered"),
                 Err(e) => tracing::warn!("run {served}: {e:#}"),
@@ -80,6 +81,7 @@ fn model(c: &saa_client::CameraInfo) -> CameraModel {
         name: c.name.clone(),
         pinhole: PinholeCamera { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy },
         body_from_cam: matrix(&c.body_from_cam),
+        colour: c.pixel_format == "rgb8",
     }
 }
 
@@ -92,7 +94,15 @@ fn inputs(capture: Capture, models: &[CameraModel]) -> Result<(Vec<Option<GrayIm
     let mut images: Vec<Option<GrayImage>> = vec![None; models.len()];
     for f in capture.frames {
         let slot = images.get_mut(f.camera).with_context(|| format!("capture {}: camera {}", capture.seq, f.camera))?;
-        *slot = GrayImage::from_vec(f.width as usize, f.height as usize, f.pixels);
+        // Grey frames, raw (the hello asked for nothing else).
+        *slot = match (f.format, f.jpeg) {
+            (saa_client::PixelFormat::Gray8, false) => {
+                GrayImage::from_vec(f.width as usize, f.height as usize, f.pixels)
+            }
+            _ => {
+                anyhow::bail!("capture {}: camera {} sent a frame this computer did not ask for", capture.seq, f.camera)
+            }
+        };
     }
     let own = OwnSnapshot {
         ned_from_body: capture.own.ned_from_body.as_ref().map(matrix),

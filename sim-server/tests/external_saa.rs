@@ -387,3 +387,26 @@ fn estimates_from_an_external_computer_go_through_our_decision() {
     assert_eq!(with["estimates"][0]["id"], 7);
     assert!(with["estimates"][0]["wingspan_m"].is_null(), "{with}");
 }
+
+/// Colour frames from a colour camera (`pixel_format: rgb8`) and JPEG frames
+/// (`compression: jpeg`) reach the computer as it asked: every capture
+/// answered and none refused (the computer answers wrongly when a frame is
+/// not what it asked for); the summary's vision is ours on the luma either way.
+#[test]
+fn colour_and_jpeg_frames_arrive_as_asked() {
+    let Some(py) = python() else { return };
+    let dir = scratch("encodings");
+    let text = std::fs::read_to_string(short_scenario(&dir)).unwrap();
+    let colour = dir.join("colour.toml");
+    std::fs::write(&colour, text.replace("preset = \"cam752\"", "preset = \"cam752\"\ncolor = \"rgb\"")).unwrap();
+    for (mode, scenario) in [("rgb", &colour), ("jpeg", &dir.join("s.toml"))] {
+        let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &[mode]);
+        let out = dir.join(mode);
+        let o = run(scenario, &out, &addr);
+        child.wait().unwrap();
+        assert!(o.status.success(), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+        let c = &summary(&out)["saa_computer"];
+        assert!(c["answers"].as_u64() >= Some(40) && c["answers"] == c["captures_sent"], "{mode}: {c}");
+        assert_eq!(c["malformed"], 0, "{mode}: the frames were not as asked: {c}");
+    }
+}

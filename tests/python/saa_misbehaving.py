@@ -11,6 +11,9 @@
               t = 2 s a made-up intruder straight ahead along the GPS velocity,
               1500 m off and closing at 100 m/s (a path test, not an
               estimator), each answer after one with a bad covariance
+  rgb         asks for colour frames (a colour camera's come as (h, w, 3) RGB,
+              the sky bluer than red); a frame otherwise is answered wrongly
+  jpeg        asks for JPEG frames (decoded to (h, w) with a bright sky); likewise
   slow        answers every capture 0.25 s late (wall time): in --realtime the
               outputs come late and captures are dropped, the run goes on
   unix PATH   behaves, on a Unix socket at PATH, and checks the sensor samples
@@ -30,7 +33,8 @@ from saa_client import Server, write_message
 mode = sys.argv[1]
 unix_path = sys.argv[2] if mode == "unix" else None
 returns = "estimates" if mode == "estimates" else "detections"
-with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path, returns=returns) as server:
+encoding = {"rgb": dict(pixel_format="rgb8"), "jpeg": dict(compression="jpeg", jpeg_quality=80)}.get(mode, {})
+with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path, returns=returns, **encoding) as server:
     print(f"listening on {server.address}", flush=True)
     if mode == "old":
         conn, _ = server.sock.accept()
@@ -75,6 +79,17 @@ with Server("127.0.0.1", 0, name=f"misbehaving-{mode}", unix_path=unix_path, ret
                 write_message(session.sock, {"type": "estimates", "seq": capture.seq, "estimates": bad})
             write_message(session.sock, {"type": "estimates", "seq": capture.seq, "estimates": found})
             continue
+        if mode in ("rgb", "jpeg"):
+            ok = bool(capture.frames)
+            for img in capture.frames.values():
+                if mode == "rgb":
+                    top = img[: img.shape[0] // 8].reshape(-1, 3).mean(0) if img.ndim == 3 else None
+                    ok &= img.ndim == 3 and img.shape[2] == 3 and top[2] > top[0]
+                else:
+                    ok &= img.ndim == 2 and img[: img.shape[0] // 8].mean() > 60
+            if not ok:
+                print(f"capture {capture.seq}: frames {[f.shape for f in capture.frames.values()]}", file=sys.stderr)
+                write_message(session.sock, {"type": "detections", "seq": -1, "cameras": []})
         if mode == "slow":
             time.sleep(0.25)
         if capture.seq >= 5:

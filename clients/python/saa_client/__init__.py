@@ -60,7 +60,7 @@ class Capture:
 
     seq: int
     t_s: float
-    #: camera id -> (height, width) uint8 array.
+    #: camera id -> (height, width) uint8 array (gray8), or (height, width, 3) RGB (rgb8).
     frames: Dict[int, np.ndarray]
     #: NED <- body of the SAA computer's own estimate (3x3), or None before it is ready.
     ned_from_body: Optional[np.ndarray]
@@ -105,6 +105,45 @@ class Detection:
         return d
 
 
+def _jpeg_decoder():
+    """A JPEG decoder: OpenCV's or Pillow's, whichever is installed."""
+    try:
+        import cv2
+
+        def decode(data: np.ndarray, colour: bool) -> np.ndarray:
+            img = cv2.imdecode(data, cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE)
+            return img[:, :, ::-1] if colour else img  # OpenCV decodes to BGR
+        return decode
+    except ImportError:
+        pass
+    try:
+        import io
+
+        from PIL import Image
+
+        def decode(data: np.ndarray, colour: bool) -> np.ndarray:
+            return np.asarray(Image.open(io.BytesIO(data.tobytes())).convert("RGB" if colour else "L"))
+        return decode
+    except ImportError:
+        raise ProtocolError("JPEG frames need opencv-python or Pillow installed") from None
+
+
+def _frame(f: dict, payload) -> np.ndarray:
+    """One frame of a capture: (h, w) uint8 for gray8, (h, w, 3) RGB for rgb8."""
+    fmt, start, n = f.get("format"), f["offset"], f["len"]
+    if fmt not in ("gray8", "rgb8"):
+        raise ProtocolError(f"pixel format {fmt!r}: this client reads gray8 and rgb8")
+    data = np.frombuffer(payload, np.uint8, n, start)
+    colour = fmt == "rgb8"
+    if f.get("compression", "none") == "jpeg":
+        img = _jpeg_decoder()(data, colour)
+    else:
+        img = data.reshape((f["height"], f["width"], 3) if colour else (f["height"], f["width"]))
+    if img.shape[:2] != (f["height"], f["width"]):
+        raise ProtocolError(f"camera {f['camera']}: a {img.shape} frame where {f['height']}x{f['width']} was said")
+    return img
+
+
 def _read_exact(sock: socket.socket, n: int) -> bytes:
     buf = bytearray()
     while len(buf) < n:
@@ -139,9 +178,16 @@ class Session:
     read-only NumPy views of the simulator's shared frame region: valid until
     the capture is answered (copy what you keep longer)."""
 
-    def __init__(self, sock: socket.socket, name: str, frames: str = "inline", returns: str = "detections"):
+    def __init__(self, sock: socket.socket, name: str, frames: str = "inline", returns: str = "detections",
+                 pixel_format: str = "gray8", compression: str = "none", jpeg_quality: int = 90):
         if frames not in ("inline", "shm"):
             raise ValueError(f"frames={frames!r}: 'inline' or 'shm'")
+        if pixel_format not in ("gray8", "rgb8"):
+            raise ValueError(f"pixel_format={pixel_format!r}: 'gray8' or 'rgb8'")
+        if compression not in ("none", "jpeg"):
+            raise ValueError(f"compression={compression!r}: 'none' or 'jpeg'")
+        if compression == "jpeg":
+            _jpeg_decoder()  # fail now, not at the first frame
         if returns not in ("detections", "estimates", "guidance"):
             raise ValueError(f"returns={returns!r}: 'detections', 'estimates' or 'guidance'")
         self.sock = sock
@@ -162,8 +208,10 @@ class Session:
             frames = "inline"
         self.frames = frames
         self.returns = returns
+        self.encoding = dict(pixel_format=pixel_format, compression=compression, jpeg_quality=jpeg_quality)
         write_message(sock, {"type": "hello", "version": PROTOCOL_VERSION, "name": name, "returns": returns,
-                             "frames": frames})
+                             "frames": frames, "pixel_format": pixel_format, "compression": compression,
+                             "jpeg_quality": int(jpeg_quality)})
 
     def _shared(self, shm: dict):
         """The simulator's frame region, mapped once (read-only)."""
@@ -192,10 +240,7 @@ class Session:
             if "shm" in header:
                 payload = self._shared(header["shm"])
             for f in header["frames"]:
-                if f.get("format") != "gray8":
-                    raise ProtocolError(f"pixel format {f.get('format')!r}: this client reads gray8")
-                start, n = f["offset"], f["len"]
-                frames[f["camera"]] = np.frombuffer(payload, np.uint8, n, start).reshape(f["height"], f["width"])
+                frames[f["camera"]] = _frame(f, payload)
             own = header.get("own") or {}
             r = own.get("ned_from_body")
             estimates = [Estimate(e["id"], np.array(e["position_ned_m"], dtype=float),
@@ -242,16 +287,21 @@ class Server:
     """Listens for the simulator (`saa-sim run ... --saa external:HOST:PORT`)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, name: str = "python-client",
-                 unix_path: Optional[str] = None, frames: str = "inline", returns: str = "detections"):
+                 unix_path: Optional[str] = None, frames: str = "inline", returns: str = "detections",
+                 pixel_format: str = "gray8", compression: str = "none", jpeg_quality: int = 90):
         """TCP on host:port, or a Unix socket at `unix_path` (`--saa external:unix:PATH`).
         `frames`: "inline" (in each capture message) or "shm" (the simulator's
         shared-memory frame region; the simulator on this machine). `returns`:
         "detections" (saa-hil's trackers, filters and avoidance do the rest),
         "estimates" (your intruder estimates; saa-hil's risk and avoidance decide)
-        or "guidance" (you decide; the captures carry saa-hil's estimates)."""
+        or "guidance" (you decide; the captures carry saa-hil's estimates).
+        `pixel_format`: "gray8", or "rgb8" for colour cameras' frames in colour
+        (``[camera] color = "rgb"``; grey cameras still send gray8).
+        `compression`: "none" or "jpeg" (slow links; needs OpenCV or Pillow)."""
         self.name = name
         self.frames = frames
         self.returns = returns
+        self.encoding = dict(pixel_format=pixel_format, compression=compression, jpeg_quality=jpeg_quality)
         self.unix_path = unix_path
         if unix_path is None:
             self.sock = socket.create_server((host, port))
@@ -272,7 +322,7 @@ class Server:
         conn, _ = self.sock.accept()
         if self.unix_path is None:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        return Session(conn, self.name, self.frames, self.returns)
+        return Session(conn, self.name, self.frames, self.returns, **self.encoding)
 
     def close(self) -> None:
         self.sock.close()

@@ -18,7 +18,7 @@ mod message;
 mod transport;
 
 pub use message::{CameraDetections, CameraInfo, Capture, Detection, Frame, Hello, Message, Own, RunInfo};
-pub use transport::{FrameTransport, Listener, Session};
+pub use transport::{FrameTransport, Listener, Options, PixelFormat, Session};
 
 /// The protocol version this crate speaks.
 pub const PROTOCOL_VERSION: u64 = 1;

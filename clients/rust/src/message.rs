@@ -46,12 +46,15 @@ pub struct Own {
     pub height_agl_m: Option<f64>,
 }
 
-/// One camera's frame of a capture: `gray8`, row by row.
+/// One camera's frame of a capture, row by row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     pub camera: usize,
     pub width: u32,
     pub height: u32,
+    pub format: crate::PixelFormat,
+    /// `pixels` are JPEG bytes (asked for with `Options::jpeg_quality`).
+    pub jpeg: bool,
     pub pixels: Vec<u8>,
 }
 

@@ -45,12 +45,12 @@ impl Listener {
     /// Waits for the simulator and shakes hands, answering as `name`; the
     /// frames come inline, after each capture's header.
     pub fn accept(&self, name: &str) -> Result<Session, ClientError> {
-        self.accept_with(name, FrameTransport::Inline)
+        self.accept_with(name, &Options::default())
     }
 
-    /// As [`Listener::accept`], with the frames through `transport` where the
-    /// simulator offers it (shared memory: the simulator is on this machine).
-    pub fn accept_with(&self, name: &str, transport: FrameTransport) -> Result<Session, ClientError> {
+    /// As [`Listener::accept`], asking for the frames as `options` says
+    /// (shared memory only where the simulator offers it: on this machine).
+    pub fn accept_with(&self, name: &str, options: &Options) -> Result<Session, ClientError> {
         let stream = match self {
             Self::Tcp(l) => {
                 let (s, _) = l.accept()?;
@@ -59,7 +59,42 @@ impl Listener {
             }
             Self::Unix(l, _) => Stream::Unix(l.accept()?.0),
         };
-        Session::handshake(stream, name, transport)
+        Session::handshake(stream, name, options)
+    }
+}
+
+/// What the computer asks of the frames in its hello.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Options {
+    pub transport: FrameTransport,
+    /// `Rgb8`: colour cameras' frames in colour (grey cameras send grey).
+    pub pixel_format: PixelFormat,
+    /// JPEG at this quality (1–100) for slow links; the frames' `pixels`
+    /// are then the JPEG bytes, for the application to decode.
+    pub jpeg_quality: Option<u8>,
+}
+
+/// A frame's pixels: one byte a pixel, or three (R, G, B).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PixelFormat {
+    #[default]
+    Gray8,
+    Rgb8,
+}
+
+impl PixelFormat {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Gray8 => "gray8",
+            Self::Rgb8 => "rgb8",
+        }
+    }
+
+    fn channels(self) -> usize {
+        match self {
+            Self::Gray8 => 1,
+            Self::Rgb8 => 3,
+        }
     }
 }
 
@@ -112,7 +147,7 @@ pub struct Session {
 }
 
 impl Session {
-    fn handshake(mut stream: Stream, name: &str, wanted: FrameTransport) -> Result<Self, ClientError> {
+    fn handshake(mut stream: Stream, name: &str, options: &Options) -> Result<Self, ClientError> {
         let (header, _) = read_message(stream.io())?;
         if header["type"] != "hello" {
             return Err(ClientError::Protocol(format!("the first message is {}, not a hello", header["type"])));
@@ -123,7 +158,7 @@ impl Session {
         }
         let hello = Hello::deserialize(&header).map_err(|e| ClientError::Protocol(format!("hello: {e}")))?;
         let offered = header["frame_transports"].as_array().is_some_and(|a| a.iter().any(|t| t == "shm"));
-        let transport = if offered { wanted } else { FrameTransport::Inline };
+        let transport = if offered { options.transport } else { FrameTransport::Inline };
         let frames = match transport {
             FrameTransport::Inline => "inline",
             FrameTransport::Shm => "shm",
@@ -172,6 +207,8 @@ struct FrameHeader {
     width: u32,
     height: u32,
     format: String,
+    #[serde(default)]
+    compression: Option<String>,
     offset: usize,
     len: usize,
 }
@@ -215,14 +252,21 @@ fn capture(header: &Value, source: &Pixels<'_>) -> Result<Capture, ClientError> 
     let mut frames = Vec::with_capacity(h.frames.len());
     for f in h.frames {
         let bad = |why: String| ClientError::Protocol(format!("capture {}, camera {}: {why}", h.seq, f.camera));
-        if f.format != "gray8" {
-            return Err(bad(format!("pixel format {:?}", f.format)));
-        }
-        if f.len != f.width as usize * f.height as usize {
-            return Err(bad(format!("{} bytes for {}×{}", f.len, f.width, f.height)));
+        let format = match f.format.as_str() {
+            "gray8" => PixelFormat::Gray8,
+            "rgb8" => PixelFormat::Rgb8,
+            other => return Err(bad(format!("pixel format {other:?}"))),
+        };
+        let jpeg = match f.compression.as_deref() {
+            None | Some("none") => false,
+            Some("jpeg") => true,
+            Some(other) => return Err(bad(format!("compression {other:?}"))),
+        };
+        if !jpeg && f.len != f.width as usize * f.height as usize * format.channels() {
+            return Err(bad(format!("{} bytes for {}×{} {}", f.len, f.width, f.height, format.name())));
         }
         let pixels = source.get(f.offset, f.len).ok_or_else(|| bad("outside the payload".into()))?;
-        frames.push(Frame { camera: f.camera, width: f.width, height: f.height, pixels });
+        frames.push(Frame { camera: f.camera, width: f.width, height: f.height, format, jpeg, pixels });
     }
     Ok(Capture { seq: h.seq, t_s: h.t_s, frames, own: h.own, sensors: h.sensors })
 }
@@ -290,7 +334,7 @@ mod tests {
         send(&mut sim, &hello(1), &[]);
         send(&mut sim, &capture(0, 0), &[1, 2, 3, 4]);
         send(&mut sim, &json!({"type": "bye"}), &[]);
-        let mut session = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap();
+        let mut session = Session::handshake(Stream::Unix(computer), "t", &Options::default()).unwrap();
         assert_eq!(session.hello.cameras[0].name, "front");
         assert_eq!(session.hello.run.seed, 3);
         let Message::Capture(c) = session.receive().unwrap() else { panic!("a capture") };
@@ -309,12 +353,12 @@ mod tests {
     fn another_version_and_a_frame_outside_the_payload_are_errors() {
         let (mut sim, computer) = UnixStream::pair().unwrap();
         send(&mut sim, &hello(2), &[]);
-        let err = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap_err();
+        let err = Session::handshake(Stream::Unix(computer), "t", &Options::default()).unwrap_err();
         assert!(matches!(err, ClientError::Version { got: 2 }), "{err}");
         let (mut sim, computer) = UnixStream::pair().unwrap();
         send(&mut sim, &hello(1), &[]);
         send(&mut sim, &capture(0, 2), &[1, 2, 3, 4]);
-        let mut session = Session::handshake(Stream::Unix(computer), "t", FrameTransport::Inline).unwrap();
+        let mut session = Session::handshake(Stream::Unix(computer), "t", &Options::default()).unwrap();
         let err = session.receive().unwrap_err();
         assert!(matches!(&err, ClientError::Protocol(why) if why.contains("outside the payload")), "{err}");
     }
