@@ -17,6 +17,7 @@ pub mod live;
 pub mod measured;
 pub mod metrics;
 pub mod own_aircraft;
+pub mod progress;
 pub mod px4_flight;
 pub mod recover;
 pub mod runner;

@@ -1162,7 +1162,7 @@ fn progress_bar(visible: bool, end_tick: u64, base_hz: u32) -> indicatif::Progre
     ))
     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
-    bar
+    crate::progress::show(bar)
 }
 
 /// A value as a JSON metadata string.

@@ -388,10 +388,34 @@ fn init_logging(filter: Option<&str>) {
     // Colours only on a terminal: CI logs and files get plain text.
     tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        .with_writer(|| LogLine(Vec::new()))
         .with_ansi(std::io::stderr().is_terminal())
         .with_target(true)
         .init();
+}
+
+/// One log line, printed to stderr when the logger is done with it, above
+/// the progress bar (which it would otherwise break).
+struct LogLine(Vec<u8>);
+
+impl std::io::Write for LogLine {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Drop for LogLine {
+    fn drop(&mut self) {
+        let line = std::mem::take(&mut self.0);
+        sim_server::progress::suspended(|| {
+            let _ = std::io::Write::write_all(&mut std::io::stderr(), &line);
+        });
+    }
 }
 
 fn main() -> ExitCode {

@@ -581,7 +581,7 @@ pub fn run(suite: &Suite, opts: &SuiteOptions) -> Result<SuiteOutcome> {
             indicatif::ProgressStyle::with_template("{spinner} [{bar:40}] {pos}/{len} runs  {msg}  ({elapsed} wall)")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
         b.set_style(style);
-        b
+        sim_core::progress::show(b)
     } else {
         indicatif::ProgressBar::hidden()
     };
