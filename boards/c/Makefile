@@ -4,12 +4,18 @@
 #   make size      code and data size of the library for the host (and Cortex-M4 if arm-none-eabi-gcc is installed)
 CC ?= cc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror -Wshadow -Wconversion -Wno-sign-conversion
-SRC := src/packets.c src/serial.c src/can.c src/slcan.c
+SRC := src/packets.c src/serial.c src/can.c src/slcan.c src/session.c
 OUT ?= build
 
-.PHONY: test sanitize fuzz size clean
+.PHONY: test sanitize fuzz size clean board
 test: $(OUT)/test_board
 	$(OUT)/test_board tests/golden.txt
+
+# The example board (examples/): the library + an attitude/altitude hold on a pty or serial line.
+board: $(OUT)/saa-board-c
+$(OUT)/saa-board-c: $(SRC) examples/board.c examples/hold.c examples/hold.h include/saa_hil/*.h
+	@mkdir -p $(OUT)
+	$(CC) $(CFLAGS) -Wno-conversion -Iinclude -Iexamples $(SRC) examples/board.c examples/hold.c -lm -o $@
 
 $(OUT)/test_board: $(SRC) tests/test_board.c include/saa_hil/*.h
 	@mkdir -p $(OUT)

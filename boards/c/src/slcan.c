@@ -64,10 +64,11 @@ int saa_slcan_push(saa_slcan_decoder *d, uint8_t byte, saa_can_frame *f) {
             d->lines_bad++;
             return 0;
         }
-        if (n == 0 || d->line[0] != 'T') return 0; /* setup commands, their answers */
+        if (n == 0) return 0;              /* an adapter's acknowledgement */
+        if (d->line[0] != 'T') return 2;   /* a setup command (C, S8, O, V...): adapters answer CR */
         r = parse(d->line, n, f);
         if (r < 0) d->lines_bad++;
-        return r > 0;
+        return r > 0 ? 1 : 0;
     }
     if (d->len >= SAA_SLCAN_MAX_LINE) {
         d->overflow = 1;

@@ -91,7 +91,7 @@ int main(int argc, char **argv) {
         /* the SLCAN decoder: random printable junk and line ends */
         for (i = 0; i < 40; i++) {
             static const char alphabet[] = "T0123456789ABCDEFabcdefgxyzSCOV\r\n ";
-            if (saa_slcan_push(&ld, (uint8_t)alphabet[next() % (sizeof(alphabet) - 1)], &f) && f.len > 8) return 6;
+            if (saa_slcan_push(&ld, (uint8_t)alphabet[next() % (sizeof(alphabet) - 1)], &f) == 1 && f.len > 8) return 6;
         }
     }
     printf("fuzz_decoders: %ld iterations, %lu packets delivered (all well-formed), serial bad %u, CAN bad %u, SLCAN bad %u\n",

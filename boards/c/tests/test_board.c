@@ -192,7 +192,7 @@ static void check_slcan(const char *name, char *text, const uint8_t *bytes, size
         strcat(want, "\\r");
         line[len - 1] = '\r';
         for (k = 0; k < len; k++) {
-            if (saa_slcan_push(&d, (uint8_t)line[k], &got)) {
+            if (saa_slcan_push(&d, (uint8_t)line[k], &got) == 1) {
                 parsed++;
                 CHECK(got.id == frames[i].id && got.len == frames[i].len && memcmp(got.data, frames[i].data, got.len) == 0,
                       "%s: SLCAN line %d does not read back", name, i);

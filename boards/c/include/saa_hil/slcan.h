@@ -24,8 +24,9 @@ typedef struct {
 
 void saa_slcan_init(saa_slcan_decoder *d);
 
-/* Feeds one byte; returns 1 and fills *f when a CR ended a frame line.
- * Setup commands and their answers (`C`, `S8`, `O`, a bare CR) return 0. */
+/* Feeds one byte; returns 1 and fills *f when a CR ended a frame line, 2
+ * when it ended a setup command (`C`, `S8`, `O`, ...: an adapter answers
+ * CR), 0 otherwise (a bare CR, a bad line: counted in lines_bad). */
 int saa_slcan_push(saa_slcan_decoder *d, uint8_t byte, saa_can_frame *f);
 
 #ifdef __cplusplus
