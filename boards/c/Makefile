@@ -38,14 +38,11 @@ fuzz: $(OUT)/fuzz_decoders
 
 size:
 	@mkdir -p $(OUT)/size
-	$(CC) -std=c99 -Os -Iinclude -c src/packets.c -o $(OUT)/size/packets.o
-	$(CC) -std=c99 -Os -Iinclude -c src/serial.c -o $(OUT)/size/serial.o
-	$(CC) -std=c99 -Os -Iinclude -c src/can.c -o $(OUT)/size/can.o
-	$(CC) -std=c99 -Os -Iinclude -c src/slcan.c -o $(OUT)/size/slcan.o
-	size $(OUT)/size/*.o
+	@for f in $(SRC); do $(CC) -std=c99 -Os -Iinclude -c $$f -o $(OUT)/size/host-$$(basename $$f .c).o; done
+	size $(OUT)/size/host-*.o
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
 	  for f in $(SRC); do arm-none-eabi-gcc -std=c99 -Os -mcpu=cortex-m4 -mthumb -Iinclude -c $$f -o $(OUT)/size/m4-$$(basename $$f .c).o; done; \
-	  arm-none-eabi-size $(OUT)/size/m4-*.o; fi
+	  arm-none-eabi-size -t $(OUT)/size/m4-*.o; fi
 
 clean:
 	rm -rf $(OUT)
