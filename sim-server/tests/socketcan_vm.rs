@@ -2,7 +2,9 @@
 //! loop over `can:vcan0` and `canfd:vcan0` runs inside a QEMU VM with a stock
 //! Debian kernel (`scripts/vcan-vm`), and must give the in-process telemetry
 //! hash. In the same VM, pydronecan on vcan0 flies the loop as a DroneCAN
-//! autopilot over `can:vcan0,dronecan`. `SAA_SKIP_VM=1` skips it explicitly.
+//! autopilot over `can:vcan0,dronecan`, and the C example board
+//! (`boards/c`) over `can:vcan0` flies its pty flight's trajectory.
+//! `SAA_SKIP_VM=1` skips it explicitly.
 
 use std::path::Path;
 use std::process::Command;
@@ -73,6 +75,24 @@ fn kernel_module_ordering_skips_builtins_and_names_what_is_wrong() {
     assert!(bad.contains(":1: expected"), "{bad}");
 }
 
+/// The C board over a pty on the host: the run's telemetry hash.
+fn board_over_pty(board: &Path, sim: &str, scenario: &Path, out: &Path) -> String {
+    use std::io::{BufRead, BufReader};
+    let mut child =
+        Command::new(board).arg("--pty").stdout(std::process::Stdio::piped()).spawn().expect("the C board starts");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let pty = line.trim().strip_prefix("pty ").unwrap_or_else(|| panic!("no pty: {line:?}")).to_owned();
+    let run = Command::new(sim)
+        .args(["run", scenario.to_str().unwrap(), "--no-vision", "--fc", &format!("serial:{pty}")])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(child.wait().unwrap().success());
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    hash(&out.join("summary.json"))
+}
+
 fn hash(summary: &Path) -> String {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
     s["telemetry_sha256"].as_str().unwrap().to_owned()
@@ -94,6 +114,16 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
     std::fs::write(&scenario, text).unwrap();
     let sim = env!("CARGO_BIN_EXE_saa-sim");
     let emu = env!("CARGO_BIN_EXE_saa-fc-emu");
+    // The C example board (boards/c), and its flight over a pty on the host for reference.
+    let board_out = repo().join("target/boards-c");
+    let built = Command::new("make")
+        .args(["-C", "boards/c", "board", &format!("OUT={}", board_out.display())])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
+    let board = board_out.join("saa-board-c");
+    let board_pty = board_over_pty(&board, sim, &scenario, &dir.join("board-c-pty"));
 
     let host = Command::new(sim)
         .args(["run", scenario.to_str().unwrap(), "--no-vision", "--out", dir.join("host").to_str().unwrap()])
@@ -128,9 +158,14 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
                {sim} run {s} --no-vision --fc $mode:vcan0 --out {d}/$mode > {d}/sim-$mode.log 2>&1\n\
                wait\n\
              done\n\
+             {board} --can vcan0 > {d}/board-c.log 2>&1 &\n\
+             sleep 1\n\
+             {sim} run {s} --no-vision --fc can:vcan0 --out {d}/board-c > {d}/sim-board-c.log 2>&1\n\
+             wait\n\
              {dronecan_leg}",
             d = dir.display(),
-            s = scenario.display()
+            s = scenario.display(),
+            board = board.display()
         ),
     )
     .unwrap();
@@ -161,6 +196,22 @@ fn the_loop_over_socketcan_in_a_vm_matches_the_in_process_run() {
         assert!(report["bad"].as_array().unwrap().is_empty(), "{report}");
         assert_eq!(report["commands"], link["steps"], "pydronecan answered every RawIMU: {report}");
     }
+    // The C board over vcan: a whole run, nothing bad, its pty flight's hash.
+    let c: serde_json::Value = serde_json::from_str(&log("board-c/summary.json"))
+        .unwrap_or_else(|e| panic!("{e}: {}\n{}", log("sim-board-c.log"), log("board-c.log")));
+    let link = &c["link"];
+    assert_eq!((link["counters"]["rx_bad"].as_u64(), link["timeouts"].as_u64()), (Some(0), Some(0)), "{link}");
+    assert_eq!(link["mode"], "lockstep", "{link}");
+    assert!(
+        log("board-c.log").contains("session ended") && log("board-c.log").contains("0 bad frames"),
+        "{}",
+        log("board-c.log")
+    );
+    assert_eq!(
+        c["telemetry_sha256"].as_str(),
+        Some(board_pty.as_str()),
+        "the C board over vcan flew another trajectory than over a pty"
+    );
     let reference = hash(&dir.join("host/summary.json"));
     for mode in ["can", "canfd"] {
         assert_eq!(hash(&dir.join(mode).join("summary.json")), reference, "{mode}:vcan0 flew another trajectory");
