@@ -929,16 +929,20 @@ mod tests {
         assert!(!d.at_image_border);
     }
 
-    #[test]
-    fn bad_answers_are_refused_with_the_field() {
-        let img = frame_with_dark_square();
+    /// A 40×30 grey camera and its frame with a dark square.
+    fn one_camera_with_a_square() -> (Vec<CameraModel>, Vec<Option<GrayImage>>) {
         let cams = vec![CameraModel {
             name: "front".into(),
             pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
             body_from_cam: nalgebra::Matrix3::identity(),
             colour: false,
         }];
-        let images = vec![Some(img)];
+        (cams, vec![Some(frame_with_dark_square())])
+    }
+
+    #[test]
+    fn bad_answers_are_refused_with_the_field() {
+        let (cams, images) = one_camera_with_a_square();
         let ok = json!({"type": "detections", "seq": 3, "cameras": [
             {"camera": 0, "detections": [{"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13]}]}]});
         assert_eq!(parse_answer(&ok, 3, &cams, &images).unwrap()[0].0.len(), 1);
@@ -1029,14 +1033,7 @@ mod tests {
 
     #[test]
     fn what_a_detector_reports_of_its_segmentation_replaces_our_measurement() {
-        let img = frame_with_dark_square();
-        let cams = vec![CameraModel {
-            name: "front".into(),
-            pinhole: vision::PinholeCamera { width: 40, height: 30, fx: 40.0, fy: 40.0, cx: 19.5, cy: 14.5 },
-            body_from_cam: nalgebra::Matrix3::identity(),
-            colour: false,
-        }];
-        let images = vec![Some(img)];
+        let (cams, images) = one_camera_with_a_square();
         let reported = json!({"centroid_px": [22.5, 11.5], "box_px": [20, 10, 25, 13],
             "binary_centroid_px": [22.4, 11.6], "pixels": 21, "span_px": 5.5, "contrast": 33.0,
             "peak_contrast": 40.0, "noise_sigma": 1.5, "sharpness": 0.9, "polarity": "bright",

@@ -179,13 +179,7 @@ impl VisionComputer {
     ) -> VisionOutput {
         let detections = detections.into_iter().zip(&images).map(|(d, img)| img.as_ref().map(|_| d)).collect();
         let mut out = self.track_detections(t_s, detections, own);
-        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
-        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
-            && let Some(img) = images.get(k).and_then(Option::as_ref)
-        {
-            let own_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b));
-            out.rotation = Some(rot.process(t_s, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
-        }
+        out.rotation = self.rotation_on(t_s, &images, own);
         out.images = images;
         out
     }
@@ -193,16 +187,16 @@ impl VisionComputer {
     /// The rotation camera alone on the frames (the own attitude's
     /// increments), when another computer does the intruders.
     pub fn rotation_only(&mut self, t_s: f64, images: Vec<Option<GrayImage>>, own: &OwnSnapshot) -> VisionOutput {
-        let mut out = VisionOutput { cameras: (0..self.pipelines.len()).map(|_| None).collect(), ..Default::default() };
-        let rot_k = self.rotation.as_ref().map(|r| r.camera_index());
-        if let (Some(rot), Some(k)) = (self.rotation.as_mut(), rot_k)
-            && let Some(img) = images.get(k).and_then(Option::as_ref)
-        {
-            let own_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b));
-            out.rotation = Some(rot.process(t_s, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))));
-        }
-        out.images = images;
-        out
+        let cameras = (0..self.pipelines.len()).map(|_| None).collect();
+        VisionOutput { cameras, rotation: self.rotation_on(t_s, &images, own), images, ..Default::default() }
+    }
+
+    /// The rotation camera's increment on its frame, if it has one.
+    fn rotation_on(&mut self, t_s: f64, images: &[Option<GrayImage>], own: &OwnSnapshot) -> Option<RotationOutput> {
+        let k = self.rotation.as_ref()?.camera_index();
+        let img = images.get(k)?.as_ref()?;
+        let own_cam = self.pipelines.get(k).and_then(|(_, b)| own.camera(b));
+        Some(self.rotation.as_mut()?.process(t_s, img, own_cam.map(|o| (o.ned_from_cam, o.height_agl_m))))
     }
 
     /// Measurement fidelity: every camera's synthesised detections through its tracker.

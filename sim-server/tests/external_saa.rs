@@ -44,6 +44,26 @@ fn run(scenario: &Path, out: &Path, addr: &str) -> Output {
         .unwrap()
 }
 
+/// The default head-on cut to `duration_s`, with `extra` TOML appended.
+fn head_on(dir: &Path, duration_s: f64, extra: &str) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", &format!("duration_s = {duration_s:.1}"));
+    let path = dir.join(format!("head-on-{duration_s:.0}.toml"));
+    std::fs::write(&path, format!("{text}\n{extra}")).unwrap();
+    path
+}
+
+/// Flies `scenario` against the Python computer `script` with `args`; its summary
+/// (the run may fail its verdict: exit 3).
+fn fly_python(py: &Path, script: &Path, args: &[&str], scenario: &Path, out: &Path) -> serde_json::Value {
+    let (mut child, addr) = start(py, script, args);
+    let o = run(scenario, out, &addr);
+    child.wait().unwrap();
+    assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    summary(out)
+}
+
 fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary.json is written")).unwrap()
 }
@@ -79,9 +99,7 @@ fn the_python_threshold_detector_flies_the_head_on() {
 #[test]
 fn the_builtin_vision_through_the_protocol_gives_the_builtin_telemetry() {
     let dir = scratch("rust-client");
-    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
-    let scenario = dir.join("head-on-35.toml");
-    std::fs::write(&scenario, text.replace("duration_s = 60.0", "duration_s = 35.0")).unwrap();
+    let scenario = head_on(&dir, 35.0, "");
     let sock = dir.join("vision.sock");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_saa-sim"));
     cmd.args(["saa-computer", scenario.to_str().unwrap(), "--sessions", "1"])
@@ -303,16 +321,10 @@ fn shared_memory_carries_the_same_frames() {
 fn the_python_avoider_flies_its_guidance_from_our_estimates() {
     let Some(py) = python() else { return };
     let dir = scratch("avoider");
-    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml")).unwrap();
-    let scenario = dir.join("head-on-40.toml");
-    std::fs::write(&scenario, text.replace("duration_s = 60.0", "duration_s = 40.0")).unwrap();
+    let scenario = head_on(&dir, 40.0, "");
     let script = repo().join("clients/python/examples/estimate_avoider.py");
-    let (mut child, addr) = start(&py, &script, &["--listen", "127.0.0.1:0"]);
     let out = dir.join("out");
-    let o = run(&scenario, &out, &addr);
-    child.wait().unwrap();
-    assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = summary(&out);
+    let s = fly_python(&py, &script, &["--listen", "127.0.0.1:0"], &scenario, &out);
     let c = &s["saa_computer"];
     assert_eq!((c["name"].as_str(), c["returns"].as_str()), (Some("estimate-avoider"), Some("guidance")), "{c}");
     assert!(c["answers"] == c["captures_sent"] && c["malformed"] == 0, "{c}");
@@ -363,17 +375,9 @@ fn in_realtime_a_slow_external_computer_is_late_and_dropped_and_the_run_goes_on(
 fn estimates_from_an_external_computer_go_through_our_decision() {
     let Some(py) = python() else { return };
     let dir = scratch("estimates");
-    let text = std::fs::read_to_string(repo().join("scenarios/head-on.toml"))
-        .unwrap()
-        .replace("duration_s = 60.0", "duration_s = 12.0");
-    let scenario = dir.join("s.toml");
-    std::fs::write(&scenario, format!("{text}\n[camera]\npreset = \"cam752\"\n")).unwrap();
-    let (mut child, addr) = start(&py, &repo().join("tests/python/saa_misbehaving.py"), &["estimates"]);
+    let scenario = head_on(&dir, 12.0, "[camera]\npreset = \"cam752\"\n");
     let out = dir.join("out");
-    let o = run(&scenario, &out, &addr);
-    child.wait().unwrap();
-    assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = summary(&out);
+    let s = fly_python(&py, &repo().join("tests/python/saa_misbehaving.py"), &["estimates"], &scenario, &out);
     let c = &s["saa_computer"];
     assert_eq!(c["returns"], "estimates", "{c}");
     assert!(c["answers"] == c["captures_sent"] && c["malformed"].as_u64() > Some(50), "{c}");

@@ -22,7 +22,6 @@ its mission.
 import argparse
 import math
 import sys
-import threading
 from typing import Optional
 
 import numpy as np
@@ -110,16 +109,10 @@ def fly(session) -> None:
 
 
 def serve(listen: str, sessions: int, frames: str) -> None:
+    """`sessions` runs (0: until stopped), each on its own thread."""
     host, port = listen.rsplit(":", 1)
     with Server(host, int(port), name="estimate-avoider", frames=frames, returns="guidance") as server:
-        print(f"listening on {server.address}", flush=True)
-        threads = []
-        while sessions == 0 or len(threads) < sessions:
-            t = threading.Thread(target=fly, args=(server.accept(),))
-            t.start()
-            threads.append(t)
-        for t in threads:
-            t.join()
+        server.serve(fly, sessions)
 
 
 if __name__ == "__main__":

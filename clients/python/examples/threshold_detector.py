@@ -17,7 +17,6 @@ there. It proves the path, not a detector worth flying.
 import argparse
 import math
 import sys
-import threading
 
 import numpy as np
 
@@ -123,19 +122,11 @@ def fly(session) -> None:
     print(f"{session.run.get('scenario')} (seed {session.run.get('seed')}): {frames} frames", file=sys.stderr)
 
 
-def serve(listen: str, sessions: int, frames: str = "inline") -> None:
-    """`sessions` runs (0: until stopped), each on its own thread (a suite's
-    `--jobs` runs connect at once)."""
+def serve(listen: str, sessions: int, frames: str) -> None:
+    """`sessions` runs (0: until stopped), each on its own thread."""
     host, port = listen.rsplit(":", 1)
     with Server(host, int(port), name="threshold-detector", frames=frames) as server:
-        print(f"listening on {server.address}", flush=True)
-        threads = []
-        while sessions == 0 or len(threads) < sessions:
-            t = threading.Thread(target=fly, args=(server.accept(),))
-            t.start()
-            threads.append(t)
-        for t in threads:
-            t.join()
+        server.serve(fly, sessions)
 
 
 if __name__ == "__main__":

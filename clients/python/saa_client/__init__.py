@@ -23,6 +23,7 @@ import mmap
 import os
 import socket
 import struct
+import threading
 from dataclasses import dataclass, field
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
@@ -317,6 +318,19 @@ class Server:
             return f"unix:{self.unix_path}"
         host, port = self.sock.getsockname()[:2]
         return f"{host}:{port}"
+
+    def serve(self, fly, sessions: int = 1) -> None:
+        """Prints ``listening on ADDR``, then `sessions` runs (0: until stopped), each
+        session handed to ``fly(session)`` on its own thread (a suite's ``--jobs``
+        runs connect at once); returns when they are done."""
+        print(f"listening on {self.address}", flush=True)
+        threads = []
+        while sessions == 0 or len(threads) < sessions:
+            t = threading.Thread(target=fly, args=(self.accept(),))
+            t.start()
+            threads.append(t)
+        for t in threads:
+            t.join()
 
     def accept(self) -> Session:
         conn, _ = self.sock.accept()
