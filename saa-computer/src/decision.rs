@@ -68,11 +68,15 @@ pub struct FilterState {
     pub ekf: Option<IntruderEkf>,
 }
 
-/// An estimate's range σ over its range (the covariance's along the line of sight).
-fn range_sigma_rel(t: &Threat) -> f64 {
+/// An estimate's range σ: its position covariance along the line of sight, m.
+fn range_sigma_m(t: &Threat) -> f64 {
     let u = t.position_ned_m.normalize();
-    let var = (u.transpose() * t.covariance.fixed_view::<3, 3>(0, 0) * u)[0];
-    var.max(0.0).sqrt() / t.position_ned_m.norm().max(1.0)
+    (u.transpose() * t.covariance.fixed_view::<3, 3>(0, 0) * u)[0].max(0.0).sqrt()
+}
+
+/// An estimate's range σ over its range.
+fn range_sigma_rel(t: &Threat) -> f64 {
+    range_sigma_m(t) / t.position_ned_m.norm().max(1.0)
 }
 
 /// One filter's estimate, logged per vision frame (`/saa/estimates`).
@@ -355,21 +359,17 @@ impl DecisionStage {
         }
         let estimates = threats
             .iter()
-            .map(|th| {
-                let u = th.position_ned_m.normalize();
-                let range_var = (u.transpose() * th.covariance.fixed_view::<3, 3>(0, 0) * u)[0];
-                EstimateLog {
-                    id: th.id,
-                    position_ned_m: th.position_ned_m.into(),
-                    velocity_ned_mps: th.velocity_ned_mps.into(),
-                    wingspan_m: None,
-                    range_m: th.position_ned_m.norm(),
-                    range_sigma_m: range_var.max(0.0).sqrt(),
-                    updates: 0,
-                    rejected: 0,
-                    alpha_updates: 0,
-                    restarts: 0,
-                }
+            .map(|th| EstimateLog {
+                id: th.id,
+                position_ned_m: th.position_ned_m.into(),
+                velocity_ned_mps: th.velocity_ned_mps.into(),
+                wingspan_m: None,
+                range_m: th.position_ned_m.norm(),
+                range_sigma_m: range_sigma_m(th),
+                updates: 0,
+                rejected: 0,
+                alpha_updates: 0,
+                restarts: 0,
             })
             .collect();
         let first = |id: u32| self.external_first_t_s.get(&id).copied().unwrap_or(t_s);

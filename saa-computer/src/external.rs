@@ -446,30 +446,33 @@ impl FrameProcessor for ExternalVision {
         }
         let seq = self.next_seq;
         self.next_seq += 1;
-        let sent =
-            self.send(seq, t_s, &images, input).map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() });
-        // A computer that decides gets our estimates; our vision runs while it thinks.
-        let ours = match (&sent, self.returns) {
-            (Ok(()), Returns::Guidance) => Some(self.trackers.process_frames(t_s, images.clone(), &input.own)),
-            _ => None,
-        };
-        let result = sent.and_then(|()| {
-            self.report.captures_sent += 1;
-            self.answer(seq, t_s, &images)
-        });
+        let mut images = images;
+        let result = self
+            .send(seq, t_s, &images, input)
+            .map_err(|e| ExternalError::Lost { seq, t_s, reason: e.to_string() })
+            .and_then(|()| {
+                self.report.captures_sent += 1;
+                // A computer that decides gets our estimates; our vision runs
+                // (on the frames themselves, not a copy) while it thinks.
+                let ours = (self.returns == Returns::Guidance)
+                    .then(|| self.trackers.process_frames(t_s, std::mem::take(&mut images), &input.own));
+                let frames = ours.as_ref().map_or(&images, |o| &o.images);
+                let answer = self.answer(seq, t_s, frames);
+                answer.map(|a| (a, ours))
+            });
         match result {
-            Ok(Answer::Detections(detections)) => {
+            Ok((Answer::Detections(detections), _)) => {
                 self.report.answers += 1;
                 self.report.detections += detections.iter().map(|(d, _)| d.len() as u64).sum::<u64>();
                 Ok(self.trackers.process_detected(t_s, images, detections, &input.own))
             }
-            Ok(Answer::Guidance(g)) => {
+            Ok((Answer::Guidance(g), ours)) => {
                 self.report.answers += 1;
                 let mut out = ours.unwrap_or_default();
                 out.guidance = Some(g);
                 Ok(out)
             }
-            Ok(Answer::Estimates(threats)) => {
+            Ok((Answer::Estimates(threats), _)) => {
                 self.report.answers += 1;
                 let mut out = self.trackers.rotation_only(t_s, images, &input.own);
                 out.estimates = Some(threats);

@@ -106,8 +106,18 @@ class Detection:
         return d
 
 
+_JPEG_DECODER = None
+
+
 def _jpeg_decoder():
-    """A JPEG decoder: OpenCV's or Pillow's, whichever is installed."""
+    """A JPEG decoder: OpenCV's or Pillow's, whichever is installed (found once)."""
+    global _JPEG_DECODER
+    if _JPEG_DECODER is None:
+        _JPEG_DECODER = _find_jpeg_decoder()
+    return _JPEG_DECODER
+
+
+def _find_jpeg_decoder():
     try:
         import cv2
 
