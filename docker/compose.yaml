@@ -40,7 +40,8 @@ services:
     environment:
       SAA_SIM_TOKEN: ${SAA_SIM_TOKEN:?set SAA_SIM_TOKEN (16 characters or more)}
     ports:
-      - "127.0.0.1:8080:8080"
+      # SAA_SIM_PORT: the host port (127.0.0.1 only).
+      - "127.0.0.1:${SAA_SIM_PORT:-8080}:8080"
     volumes:
       - saa-data:/data
     # SIGTERM stops the server gracefully: queued jobs are cancelled, the

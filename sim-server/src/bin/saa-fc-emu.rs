@@ -65,22 +65,44 @@ fn main() -> Result<()> {
     }
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     runtime.block_on(async move {
-        let mut cli = cli;
-        let mut served = 0;
-        loop {
-            let link = open(&mut cli).await?;
-            let report = serve(link, cfg.clone()).await;
-            eprintln!("session ended: {}", serde_json::to_string(&report)?);
-            served += 1;
-            if cli.sessions != 0 && served >= cli.sessions {
-                return Ok(());
-            }
-            if cli.pty {
-                // A pty's path is gone with its master: one session per pty.
-                return Ok(());
+        tokio::select! {
+            served = serve_sessions(cli, cfg) => served,
+            signal = stop_signal() => {
+                // In a container we are PID 1: a signal without a handler would be ignored
+                // and `docker stop` would wait out its grace period.
+                eprintln!("stopped by {}", signal?);
+                Ok(())
             }
         }
     })
+}
+
+/// The first SIGTERM or SIGINT.
+async fn stop_signal() -> Result<&'static str> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = signal(SignalKind::terminate())?;
+    let mut int = signal(SignalKind::interrupt())?;
+    Ok(tokio::select! {
+        _ = term.recv() => "SIGTERM",
+        _ = int.recv() => "SIGINT",
+    })
+}
+
+async fn serve_sessions(mut cli: Cli, cfg: EmulatorConfig) -> Result<()> {
+    let mut served = 0;
+    loop {
+        let link = open(&mut cli).await?;
+        let report = serve(link, cfg.clone()).await;
+        eprintln!("session ended: {}", serde_json::to_string(&report)?);
+        served += 1;
+        if cli.sessions != 0 && served >= cli.sessions {
+            return Ok(());
+        }
+        if cli.pty {
+            // A pty's path is gone with its master: one session per pty.
+            return Ok(());
+        }
+    }
 }
 
 async fn open(cli: &mut Cli) -> Result<Link> {
