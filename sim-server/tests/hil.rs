@@ -284,3 +284,22 @@ fn hitting_the_ground_ends_the_run_failed_with_a_clear_line() {
     assert_eq!(sm["pass"]["passed"], false);
     assert!(sm["simulated_s"].as_f64().unwrap() < 60.0, "the run ends at the impact");
 }
+
+#[test]
+fn the_emulator_stops_on_sigterm_while_waiting_for_a_session() {
+    // As PID 1 of a container it gets `docker stop`'s SIGTERM: it must end at once, not be
+    // killed after the grace period.
+    let (mut child, _addr) = emulator(&["--udp", "127.0.0.1:0", "--sessions", "0"]);
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().unwrap() {
+            assert!(status.success(), "{status}");
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    panic!("saa-fc-emu did not stop on SIGTERM");
+}

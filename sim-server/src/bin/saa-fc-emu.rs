@@ -65,27 +65,39 @@ fn main() -> Result<()> {
     }
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     runtime.block_on(async move {
+        // Handlers first, before the address is printed: a SIGTERM right after it must find them.
+        let stop = StopSignals::install()?;
         tokio::select! {
             served = serve_sessions(cli, cfg) => served,
-            signal = stop_signal() => {
+            signal = stop.first() => {
                 // In a container we are PID 1: a signal without a handler would be ignored
                 // and `docker stop` would wait out its grace period.
-                eprintln!("stopped by {}", signal?);
+                eprintln!("stopped by {signal}");
                 Ok(())
             }
         }
     })
 }
 
-/// The first SIGTERM or SIGINT.
-async fn stop_signal() -> Result<&'static str> {
-    use tokio::signal::unix::{SignalKind, signal};
-    let mut term = signal(SignalKind::terminate())?;
-    let mut int = signal(SignalKind::interrupt())?;
-    Ok(tokio::select! {
-        _ = term.recv() => "SIGTERM",
-        _ = int.recv() => "SIGINT",
-    })
+/// SIGTERM and SIGINT, caught.
+struct StopSignals {
+    term: tokio::signal::unix::Signal,
+    int: tokio::signal::unix::Signal,
+}
+
+impl StopSignals {
+    fn install() -> Result<Self> {
+        use tokio::signal::unix::{SignalKind, signal};
+        Ok(Self { term: signal(SignalKind::terminate())?, int: signal(SignalKind::interrupt())? })
+    }
+
+    /// The name of the first one to arrive.
+    async fn first(mut self) -> &'static str {
+        tokio::select! {
+            _ = self.term.recv() => "SIGTERM",
+            _ = self.int.recv() => "SIGINT",
+        }
+    }
 }
 
 async fn serve_sessions(mut cli: Cli, cfg: EmulatorConfig) -> Result<()> {
