@@ -21,6 +21,9 @@ pub struct RunRecord {
     pub fidelity: String,
     /// Index in the generated encounter set, if it came from one.
     pub encounter: Option<usize>,
+    /// Its importance weight, where the encounter set has them (MIT LL sets).
+    #[serde(default)]
+    pub weight: Option<f64>,
     pub passed: bool,
     pub failures: Vec<String>,
     /// The run could not start or died (scenario error, FDM failure).
@@ -224,6 +227,122 @@ pub struct CampaignMetrics {
     pub min_separation_histogram_m: Histogram,
     /// Rendered reference runs against their measurement-fidelity twins.
     pub agreement: Option<Agreement>,
+    /// Importance-weighted estimates, where every paired encounter has a weight
+    /// (MIT LL encounter sets): those of the nominal airspace.
+    #[serde(default)]
+    pub weighted: Option<Weighted>,
+}
+
+/// A weighted rate (Σ w·x / Σ w) with its bootstrap 95 % interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WeightedRate {
+    pub p: f64,
+    pub ci95: [f64; 2],
+    /// Encounters where it happened (unweighted).
+    pub count: usize,
+}
+
+/// A weighted risk ratio (equipped / unequipped) with its bootstrap 95 % interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WeightedRatio {
+    pub ratio: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Weighted {
+    /// Paired encounters behind the estimates.
+    pub encounters: usize,
+    /// (Σ w)² / Σ w²: how many unweighted encounters the estimates are worth.
+    pub effective_encounters: f64,
+    pub nmac_equipped: WeightedRate,
+    pub nmac_unequipped: WeightedRate,
+    pub well_clear_loss_equipped: WeightedRate,
+    pub well_clear_loss_unequipped: WeightedRate,
+    pub risk_ratio_nmac: WeightedRatio,
+    pub risk_ratio_well_clear: WeightedRatio,
+    pub method: String,
+}
+
+const BOOTSTRAP_RESAMPLES: usize = 2000;
+
+/// Weighted estimates over paired encounters (equipped, unequipped), with
+/// percentile intervals from a paired bootstrap over encounters (a fixed
+/// seed: the same records give the same intervals, merged or not).
+fn weighted(pairs: &[(&RunRecord, &RunRecord)]) -> Option<Weighted> {
+    use rand::{RngExt, SeedableRng};
+    let rows: Vec<(f64, [bool; 4])> = pairs
+        .iter()
+        .map(|(e, u)| Some((e.weight?, [e.nmac, u.nmac, e.well_clear_lost, u.well_clear_lost])))
+        .collect::<Option<_>>()?;
+    if rows.is_empty() {
+        return None;
+    }
+    let estimate = |sample: &mut dyn Iterator<Item = usize>| {
+        let mut sums = [0.0; 5];
+        for i in sample {
+            let (w, x) = rows[i];
+            sums[0] += w;
+            for k in 0..4 {
+                sums[k + 1] += if x[k] { w } else { 0.0 };
+            }
+        }
+        [sums[1] / sums[0], sums[2] / sums[0], sums[3] / sums[0], sums[4] / sums[0]]
+    };
+    let point = estimate(&mut (0..rows.len()));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5aa_b007);
+    let n = rows.len();
+    let boots: Vec<[f64; 4]> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            let picks: Vec<usize> = (0..n).map(|_| rng.random_range(0..n)).collect();
+            estimate(&mut picks.into_iter())
+        })
+        .collect();
+    let interval = |values: Vec<f64>| -> Option<[f64; 2]> {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        if v.len() < BOOTSTRAP_RESAMPLES / 2 {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        Some([at(0.025), at(0.975)])
+    };
+    let (sw, sw2) = rows.iter().fold((0.0, 0.0), |(a, b), r| (a + r.0, b + r.0 * r.0));
+    let effective = sw * sw / sw2;
+    let count = |k: usize| rows.iter().filter(|r| r.1[k]).count();
+    let rate = |k: usize| WeightedRate {
+        p: point[k],
+        // No event at all: the bootstrap has nothing to resample; the upper bound
+        // is the exact (Clopper–Pearson) one for 0 of the effective number.
+        ci95: if count(k) == 0 {
+            [0.0, 1.0 - 0.025_f64.powf(1.0 / effective)]
+        } else {
+            interval(boots.iter().map(|b| b[k]).collect()).unwrap_or([point[k], point[k]])
+        },
+        count: count(k),
+    };
+    // A ratio with no events on either side has no bootstrap interval.
+    let ratio = |eq: usize, un: usize| WeightedRatio {
+        ratio: (point[un] > 0.0).then(|| point[eq] / point[un]),
+        ci95: (count(eq) > 0 && count(un) > 0)
+            .then(|| interval(boots.iter().filter(|b| b[un] > 0.0).map(|b| b[eq] / b[un]).collect()))
+            .flatten(),
+    };
+    Some(Weighted {
+        encounters: n,
+        effective_encounters: effective,
+        nmac_equipped: rate(0),
+        nmac_unequipped: rate(1),
+        well_clear_loss_equipped: rate(2),
+        well_clear_loss_unequipped: rate(3),
+        risk_ratio_nmac: ratio(0, 1),
+        risk_ratio_well_clear: ratio(2, 3),
+        method: format!(
+            "self-normalised importance weights (Σ w·x / Σ w) over paired encounters; percentile intervals from \
+             {BOOTSTRAP_RESAMPLES} paired bootstrap resamples of the encounters (fixed seed); a rate with no event: \
+             [0, Clopper–Pearson upper bound for 0 of the effective number]; a ratio with no event on a side: no interval"
+        ),
+    })
 }
 
 /// How measurement fidelity agrees with the rendered chain on the same encounters.
@@ -325,6 +444,7 @@ pub fn compute(all: &[RunRecord]) -> CampaignMetrics {
         detection_range_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.first_detection_range_m), 250.0),
         min_separation_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.min_separation_3d_m), 50.0),
         agreement: agreement(all),
+        weighted: weighted(&pairs),
     }
 }
 
@@ -369,6 +489,7 @@ mod tests {
             avoidance,
             fidelity: "measurement".into(),
             encounter: None,
+            weight: None,
             passed: !nmac,
             failures: vec![],
             error: None,
@@ -422,5 +543,39 @@ mod tests {
         assert!((s.p10.unwrap() - 1.4).abs() < 1e-12);
         let h = Histogram::new([10.0, 260.0, 240.0, 499.0], 250.0);
         assert_eq!(h.bins, vec![(0.0, 2), (250.0, 2)]);
+    }
+
+    #[test]
+    fn weighted_rates_and_ratios_are_the_weighted_sums() {
+        // Four encounters, each flown both ways: weights 1, 3, 0.5, 0.5.
+        let mut all = Vec::new();
+        let cases = [(1.0, false, true), (3.0, true, true), (0.5, false, false), (0.5, false, true)];
+        for (k, (w, nmac_eq, nmac_un)) in cases.into_iter().enumerate() {
+            let g = format!("e{k}");
+            let mut e = record(2 * k, &g, true, nmac_eq);
+            let mut u = record(2 * k + 1, &g, false, nmac_un);
+            e.weight = Some(w);
+            u.weight = Some(w);
+            u.well_clear_lost = true;
+            all.extend([e, u]);
+        }
+        let m = compute(&all);
+        let w = m.weighted.expect("every pair has a weight");
+        assert_eq!(w.encounters, 4);
+        // Σw = 5: unequipped NMAC weight 4.5, equipped 3.
+        assert!((w.nmac_unequipped.p - 0.9).abs() < 1e-12);
+        assert!((w.nmac_equipped.p - 0.6).abs() < 1e-12);
+        assert!((w.risk_ratio_nmac.ratio.unwrap() - 0.6 / 0.9).abs() < 1e-12);
+        assert_eq!(w.well_clear_loss_unequipped.p, 1.0);
+        // The helper loses well clear with every NMAC.
+        assert!((w.well_clear_loss_equipped.p - 0.6).abs() < 1e-12);
+        assert!((w.effective_encounters - 25.0 / 10.5).abs() < 1e-12);
+        let [lo, hi] = w.nmac_equipped.ci95;
+        assert!((0.0..=0.6).contains(&lo) && (0.6..=1.0).contains(&hi), "{lo} {hi}");
+        // The same records give the same intervals (the bootstrap's seed is fixed).
+        assert_eq!(compute(&all).weighted, Some(w));
+        // Without weights there is no weighted block.
+        let unweighted: Vec<RunRecord> = all.iter().cloned().map(|r| RunRecord { weight: None, ..r }).collect();
+        assert_eq!(compute(&unweighted).weighted, None);
     }
 }

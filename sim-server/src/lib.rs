@@ -8,6 +8,7 @@ pub mod builtin_computer;
 pub mod campaign;
 pub mod detect;
 pub mod encounters;
+pub mod mitll;
 pub mod replay;
 pub mod report;
 pub mod rotation_experiment;

@@ -10,6 +10,7 @@
 
 use crate::campaign::{self, CampaignMetrics, RunRecord};
 use crate::encounters::EncounterSet;
+use crate::mitll::MitllSet;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::summary::Summary;
 use crate::vision::Fidelity;
@@ -86,6 +87,39 @@ struct SuiteFile {
     suite: SuiteTable,
     #[serde(default)]
     encounters: Option<EncounterSet>,
+    /// Encounters from the MIT LL uncorrelated encounter model.
+    #[serde(default)]
+    encounter_model: Option<MitllSet>,
+}
+
+/// The importance-weighted block of the suite summary.
+fn weighted_lines(w: &crate::campaign::Weighted) -> String {
+    let num = |x: f64| if x == 0.0 { "0".to_owned() } else { format!("{x:.2e}") };
+    let rate = |r: &crate::campaign::WeightedRate| format!("{} [{}, {}]", num(r.p), num(r.ci95[0]), num(r.ci95[1]));
+    let ratio = |r: &crate::campaign::WeightedRatio| {
+        let ci = r.ci95.map_or(String::new(), |[a, b]| format!(" [{a:.3}, {b:.3}]"));
+        format!("{}{ci}", r.ratio.map_or("—".into(), |v| format!("{v:.3}")))
+    };
+    format!(
+        "weighted     {} encounters (worth {:.0} unweighted), 95 % bootstrap intervals:\n\
+         \x20            P(NMAC) equipped {}, unequipped {}; risk ratio {}\n\
+         \x20            P(LoWC) equipped {}, unequipped {}; risk ratio {}\n",
+        w.encounters,
+        w.effective_encounters,
+        rate(&w.nmac_equipped),
+        rate(&w.nmac_unequipped),
+        ratio(&w.risk_ratio_nmac),
+        rate(&w.well_clear_loss_equipped),
+        rate(&w.well_clear_loss_unequipped),
+        ratio(&w.risk_ratio_well_clear),
+    )
+}
+
+/// The generated encounter sets of a suite file.
+#[derive(Debug, Clone, Default)]
+struct Generated {
+    stress: Option<EncounterSet>,
+    mitll: Option<MitllSet>,
 }
 
 /// Options from the command line.
@@ -127,6 +161,8 @@ pub struct RunSpec {
     pub avoidance: Option<bool>,
     pub fidelity: Option<Fidelity>,
     pub encounter: Option<usize>,
+    /// The encounter's importance weight (MIT LL sets).
+    pub weight: Option<f64>,
     /// A rendered reference run (see `SuiteTable::rendered_sample`).
     pub reference: bool,
 }
@@ -212,7 +248,8 @@ pub fn glob_match(pattern: &str, name: &str) -> bool {
 }
 
 pub fn is_suite_text(text: &str) -> bool {
-    text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("suite") || t.contains_key("encounters"))
+    text.parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("suite") || t.contains_key("encounters") || t.contains_key("encounter_model"))
 }
 
 /// Sets `field` (dotted, with `name[i]` for arrays of tables) in a TOML document.
@@ -255,7 +292,7 @@ impl Suite {
         if path.is_dir() {
             let table = SuiteTable { scenarios: vec![PathBuf::from(".")], ..SuiteTable::default() };
             let name = path.file_name().map_or("suite".into(), |n| n.to_string_lossy().into_owned());
-            return Self::build(path, &path.join("."), name, table, None, opts);
+            return Self::build(path, &path.join("."), name, table, Generated::default(), opts);
         }
         let text = std::fs::read_to_string(path).map_err(io(path))?;
         if !is_suite_text(&text) {
@@ -263,7 +300,7 @@ impl Suite {
             Scenario::parse(&text, path)?;
             let table = SuiteTable { scenarios: vec![path.to_owned()], ..SuiteTable::default() };
             let name = path.file_stem().map_or("suite".into(), |n| n.to_string_lossy().into_owned());
-            return Self::build(path, Path::new(""), name, table, None, opts);
+            return Self::build(path, Path::new(""), name, table, Generated::default(), opts);
         }
         Self::from_text(path, &text, path.parent().unwrap_or(Path::new("")), opts)
     }
@@ -272,9 +309,9 @@ impl Suite {
     /// relative scenario paths start (`saa-sim serve` takes suites over HTTP).
     pub fn from_text(path: &Path, text: &str, base: &Path, opts: &SuiteOptions) -> Result<Self> {
         let table: toml::Table = toml::from_str(text).map_err(|e| Scenario::toml_error(text, path, &e))?;
-        if !table.contains_key("suite") && !table.contains_key("encounters") {
+        if !["suite", "encounters", "encounter_model"].iter().any(|k| table.contains_key(*k)) {
             return Err(SuiteError::Invalid(format!(
-                "{}: not a suite file (it needs a [suite] or an [encounters] table)",
+                "{}: not a suite file (it needs a [suite], [encounters] or [encounter_model] table)",
                 path.display()
             )));
         }
@@ -292,13 +329,27 @@ impl Suite {
                 return Err(located("encounters.count", format!("must be 1…1000000, got {}", e.count)));
             }
         }
+        if let Some(e) = &file.encounter_model {
+            if let Some((field, m)) = e.check() {
+                return Err(located(&field, m));
+            }
+            if let Some(m) = saa_types::names::file_name_error(&e.name) {
+                return Err(located("encounter_model.name", m));
+            }
+            if e.count == 0 || e.count > 1_000_000 {
+                return Err(located("encounter_model.count", format!("must be 1…1000000, got {}", e.count)));
+            }
+        }
         for (i, a) in file.suite.avoidance.iter().enumerate() {
             if a != "on" && a != "off" {
                 return Err(located(&format!("suite.avoidance[{i}]"), format!("`{a}`: must be \"on\" or \"off\"")));
             }
         }
-        if file.suite.scenarios.is_empty() && file.encounters.is_none() {
-            return Err(located("suite.scenarios", "a suite needs scenarios or an [encounters] set".into()));
+        if file.suite.scenarios.is_empty() && file.encounters.is_none() && file.encounter_model.is_none() {
+            return Err(located(
+                "suite.scenarios",
+                "a suite needs scenarios, an [encounters] set or an [encounter_model] set".into(),
+            ));
         }
         if let Some(m) = file.suite.name.as_deref().and_then(saa_types::names::file_name_error) {
             return Err(located("suite.name", m));
@@ -308,7 +359,8 @@ impl Suite {
             .name
             .clone()
             .unwrap_or_else(|| path.file_stem().map_or("suite".into(), |n| n.to_string_lossy().into_owned()));
-        Self::build(path, base, name, file.suite, file.encounters, opts).map_err(|e| match e {
+        let sets = Generated { stress: file.encounters, mitll: file.encounter_model };
+        Self::build(path, base, name, file.suite, sets, opts).map_err(|e| match e {
             SuiteError::Invalid(m) if m.starts_with("suite.") => {
                 let field = m.split(':').next().unwrap_or("suite").to_owned();
                 located(&field, m[field.len() + 1..].trim().to_owned())
@@ -322,11 +374,11 @@ impl Suite {
         base: &Path,
         name: String,
         table: SuiteTable,
-        encounters: Option<EncounterSet>,
+        sets: Generated,
         opts: &SuiteOptions,
     ) -> Result<Self> {
-        // (path, text, encounter index) of every base scenario, in order.
-        let mut bases: Vec<(PathBuf, String, Option<usize>)> = Vec::new();
+        // (path, text, encounter index, importance weight) of every base scenario, in order.
+        let mut bases: Vec<(PathBuf, String, Option<usize>, Option<f64>)> = Vec::new();
         for p in &table.scenarios {
             let p = if p.is_absolute() || base.as_os_str().is_empty() { p.clone() } else { base.join(p) };
             let mut files = if p.is_dir() { scenarios_in(&p)? } else { vec![p.clone()] };
@@ -340,21 +392,28 @@ impl Suite {
             for f in files {
                 let text = std::fs::read_to_string(&f).map_err(io(&f))?;
                 Scenario::parse(&text, &f)?;
-                bases.push((f, text, None));
+                bases.push((f, text, None, None));
             }
         }
-        if let Some(mut set) = encounters {
-            if let Some(n) = opts.count {
-                set.count = n;
-            }
-            let dir = source.parent().unwrap_or(Path::new("")).join(format!("{}-generated", set.name));
-            for i in 0..set.count {
+        // (set name, index, scenario name, text, weight) of every generated encounter.
+        let mut generated: Vec<(String, usize, String, String, Option<f64>)> = Vec::new();
+        if let Some(set) = sets.stress {
+            for i in 0..opts.count.unwrap_or(set.count) {
                 let e = set.sample(i);
-                let text = e.to_toml(set.seed);
-                let path = dir.join(format!("{}.toml", e.name));
-                Scenario::parse(&text, &path)?;
-                bases.push((path, text, Some(i)));
+                generated.push((set.name.clone(), i, e.name.clone(), e.to_toml(set.seed), None));
             }
+        }
+        if let Some(set) = sets.mitll {
+            for i in 0..opts.count.unwrap_or(set.count) {
+                let e = set.sample(i);
+                generated.push((set.name.clone(), i, e.name.clone(), e.to_toml(set.seed), Some(e.weight)));
+            }
+        }
+        for (set_name, i, name, text, weight) in generated {
+            let dir = source.parent().unwrap_or(Path::new("")).join(format!("{set_name}-generated"));
+            let path = dir.join(format!("{name}.toml"));
+            Scenario::parse(&text, &path)?;
+            bases.push((path, text, Some(i), weight));
         }
         // Sweeps: the cartesian product, first sweep slowest.
         let mut variants: Vec<(String, Vec<(String, toml::Value)>)> = vec![(String::new(), Vec::new())];
@@ -383,7 +442,7 @@ impl Suite {
         };
         let fidelity = opts.fidelity.or(table.fidelity);
         let mut runs = Vec::new();
-        for (path, text, enc) in &bases {
+        for (path, text, enc, weight) in &bases {
             for (k, (label, sets)) in variants.iter().enumerate() {
                 let mut text = text.clone();
                 for (field, value) in sets {
@@ -414,6 +473,7 @@ impl Suite {
                             avoidance: *avoid,
                             fidelity,
                             encounter: *enc,
+                            weight: *weight,
                             reference: false,
                         });
                     }
@@ -473,6 +533,7 @@ fn record_of(spec: &RunSpec, s: &Summary, scenario: &Scenario) -> RunRecord {
         avoidance: scenario.avoidance.enabled,
         fidelity: scenario.vision.fidelity.to_string(),
         encounter: spec.encounter,
+        weight: spec.weight,
         passed: s.pass.passed,
         failures: s.pass.failures.clone(),
         error: None,
@@ -505,6 +566,7 @@ fn error_record(spec: &RunSpec, message: String) -> RunRecord {
         avoidance: spec.avoidance.unwrap_or(true),
         fidelity: spec.fidelity.map_or("scenario".into(), |f| f.to_string()),
         encounter: spec.encounter,
+        weight: spec.weight,
         passed: false,
         failures: vec![format!("error: {message}")],
         error: Some(message),
@@ -866,6 +928,9 @@ pub fn human(report: &SuiteReport, records: &[RunRecord]) -> String {
             "risk ratio   {ratio}{ci}  ({} paired encounters: {} NMACs resolved, {} induced)\n",
             m.paired_encounters, m.nmac_resolved, m.nmac_induced
         ));
+    }
+    if let Some(w) = &m.weighted {
+        s.push_str(&weighted_lines(w));
     }
     let d = &m.equipped.detection_range_m;
     if let (Some(p10), Some(med), Some(p90)) = (d.p10, d.median, d.p90) {

@@ -246,3 +246,59 @@ fn list_filter_and_fail_fast() {
     assert_eq!(records(&out).len(), 1, "one run, then stop");
     assert_eq!(json(&out.join("suite.json"))["complete"], false);
 }
+
+#[test]
+fn an_mitll_encounter_set_flies_weighted_and_its_shards_merge_to_the_same_weighted_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let suite = write(
+        tmp.path(),
+        "ml.toml",
+        "[suite]\nname = \"ml-small\"\navoidance = [\"on\", \"off\"]\nfidelity = \"measurement\"\n\
+         [encounter_model]\nseed = 3\ncount = 4\n[encounter_model.pairing]\ncpa_s = 60.0\nafter_cpa_s = 5.0\n",
+    );
+    let dir = |n: &str| tmp.path().join(n);
+    let s = suite.to_str().unwrap();
+    let all = saa_sim(&["suite", s, "--jobs", "2", "--out", dir("all").to_str().unwrap()]);
+    assert!(matches!(all.status.code(), Some(0 | 3)), "{}", text(&all));
+    let recs = records(&dir("all"));
+    assert_eq!(recs.len(), 8);
+    for r in &recs {
+        assert!(r["weight"].as_f64().is_some_and(|w| w > 0.0 && w.is_finite()), "{r}");
+        assert!(r["error"].is_null(), "{r}");
+        // The generated scenario's intruder is one of the population's types, not always a C172.
+        assert!(r["scenario"].as_str().unwrap().starts_with("mitll-"), "{r}");
+    }
+    let m = json(&dir("all").join("suite.json"));
+    let w = &m["metrics"]["weighted"];
+    assert_eq!(w["encounters"], 4, "{w}");
+    assert!(text(&all).contains("weighted     4 encounters"), "{}", text(&all));
+    for (shard, name) in [("1/2", "s1"), ("2/2", "s2")] {
+        let o = saa_sim(&["suite", s, "--shard", shard, "--jobs", "2", "--out", dir(name).to_str().unwrap()]);
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));
+    }
+    let merged = saa_sim(&[
+        "merge",
+        dir("s1").to_str().unwrap(),
+        dir("s2").to_str().unwrap(),
+        "--out",
+        dir("m").to_str().unwrap(),
+    ]);
+    assert!(matches!(merged.status.code(), Some(0 | 3)), "{}", text(&merged));
+    assert_eq!(json(&dir("m").join("suite.json"))["metrics"]["weighted"], *w, "merged weighted metrics = unsharded");
+}
+
+#[test]
+fn a_bad_encounter_model_field_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let suite = write(
+        tmp.path(),
+        "bad.toml",
+        "[encounter_model]\nseed = 3\ncount = 4\n[[encounter_model.population.class]]\nname = \"jets\"\nshare = 1.0\n\
+         model = \"airliner\"\nmin_airspeed_kt = 100.0\n[[encounter_model.population.class.type]]\nname = \"A320\"\n\
+         share = 1.0\nwingspan_m = 35.8\nlength_m = 37.6\n",
+    );
+    let o = saa_sim(&["suite", suite.to_str().unwrap(), "--out", tmp.path().join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("encounter_model.population.class[0].model"), "{}", text(&o));
+    assert!(text(&o).contains("'airliner'"), "{}", text(&o));
+}
