@@ -740,10 +740,11 @@ impl<'a> Sim<'a> {
     async fn observe(&mut self, t: SimTime) -> Result<()> {
         let t_s = t.seconds();
         self.truth = self.own.truth()?;
-        let own_pos = Vector3::from(self.truth.pos_ned_m);
+        let own = (Vector3::from(self.truth.pos_ned_m), Vector3::from(self.truth.vel_ned_mps));
         self.intruder_truths.clear();
         for (k, intr) in self.intruders.iter().enumerate() {
-            self.seps[k] = self.separations[k].update(t_s, own_pos, intr.pos_ned_m(), &self.scenario.criteria);
+            let intruder = (intr.pos_ned_m(), intr.vel_ned_mps());
+            self.seps[k] = self.separations[k].update(t_s, own, intruder, &self.scenario.criteria);
             self.intruder_truths.push(intr.truth());
         }
         self.log.write("/own/truth", t, &self.truth)?;
@@ -981,6 +982,17 @@ impl<'a> Sim<'a> {
         let minv = overall(|s| (s.min_vertical.value_m, s.min_vertical.t_s));
         let nmac = separations.iter().any(|s| s.nmac);
         let well_clear_lost = separations.iter().any(|s| s.well_clear_lost);
+        let well_clear = crate::metrics::WellClearDefinition::ALL
+            .map(|definition| {
+                let first = separations
+                    .iter()
+                    .flat_map(|s| &s.well_clear)
+                    .filter(|w| w.definition == definition)
+                    .filter_map(|w| w.first_loss_t_s)
+                    .min_by(f64::total_cmp);
+                crate::metrics::WellClearLoss { definition, lost: first.is_some(), first_loss_t_s: first }
+            })
+            .to_vec();
         let verdict = Verdict { nmac, well_clear_lost, min_3d_m: min3d.map(|m| m.0), simulated_s };
         let failures = verdict.failures(scenario, self.interrupted, self.aborted.as_deref(), &link);
 
@@ -1012,6 +1024,7 @@ impl<'a> Sim<'a> {
             min_separation_vertical_t_s: minv.map(|m| m.1),
             nmac,
             well_clear_lost,
+            well_clear,
             first_detection_t_s: first_confirmed.map(|f| f.0),
             first_detection_range_m: first_confirmed.map(|f| f.1),
             vision,

@@ -85,6 +85,8 @@ pub struct Summary {
     pub min_separation_vertical_t_s: Option<f64>,
     pub nmac: bool,
     pub well_clear_lost: bool,
+    /// Loss of well clear under each definition (over all intruders: the first loss).
+    pub well_clear: Vec<crate::metrics::WellClearLoss>,
     /// Filled once vision runs in the loop (detection issue); null until then.
     pub first_detection_t_s: Option<f64>,
     pub first_detection_range_m: Option<f64>,

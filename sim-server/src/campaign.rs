@@ -29,7 +29,11 @@ pub struct RunRecord {
     /// The run could not start or died (scenario error, FDM failure).
     pub error: Option<String>,
     pub nmac: bool,
+    /// ASTM F3442's well clear (the scenario's `criteria.well_clear_*`).
     pub well_clear_lost: bool,
+    /// Every well-clear definition's loss (`astm_f3442`, `do365b_noncooperative`, `do365_phase1`).
+    #[serde(default)]
+    pub well_clear: Vec<WellClearRecord>,
     /// The SAA reached the traffic level (an alert), and began an avoidance manoeuvre.
     pub alerted: bool,
     pub avoided: bool,
@@ -50,6 +54,16 @@ pub struct RunRecord {
     /// at measurement fidelity: compared, not counted in the metrics.
     #[serde(default)]
     pub reference: bool,
+}
+
+/// Loss of well clear under one definition, in a run record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WellClearRecord {
+    pub definition: String,
+    pub lost: bool,
+    /// Where lost: how long before the loss the SAA first alerted (traffic), s
+    /// (negative: after it; null: no alert).
+    pub alert_lead_s: Option<f64>,
 }
 
 /// A proportion with its Wilson 95 % score interval.
@@ -261,7 +275,24 @@ pub struct Weighted {
     pub well_clear_loss_unequipped: WeightedRate,
     pub risk_ratio_nmac: WeightedRatio,
     pub risk_ratio_well_clear: WeightedRatio,
+    /// Each well-clear definition (ASTM F3442, DO-365B non-cooperative, DO-365 Phase I).
+    #[serde(default)]
+    pub well_clear: Vec<WeightedWellClear>,
     pub method: String,
+}
+
+/// One well-clear definition's weighted loss rates, and how early the SAA
+/// alerted before the unequipped losses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WeightedWellClear {
+    pub definition: String,
+    pub equipped: WeightedRate,
+    pub unequipped: WeightedRate,
+    pub risk_ratio: WeightedRatio,
+    /// Over the unequipped losses (unweighted): loss time − first alert time, s.
+    pub alert_lead_s: Sample,
+    /// Unequipped losses with no alert before the end of the run.
+    pub losses_without_alert: usize,
 }
 
 const BOOTSTRAP_RESAMPLES: usize = 2000;
@@ -271,28 +302,40 @@ const BOOTSTRAP_RESAMPLES: usize = 2000;
 /// seed: the same records give the same intervals, merged or not).
 fn weighted(pairs: &[(&RunRecord, &RunRecord)]) -> Option<Weighted> {
     use rand::{RngExt, SeedableRng};
-    let rows: Vec<(f64, [bool; 4])> = pairs
+    // The definitions every equipped record has, in its order (older records: none).
+    let definitions: Vec<String> =
+        pairs.first().map(|(e, _)| e.well_clear.iter().map(|w| w.definition.clone()).collect()).unwrap_or_default();
+    let lost = |r: &RunRecord, d: &str| r.well_clear.iter().any(|w| w.definition == d && w.lost);
+    // Per encounter: its weight and the indicators (NMAC eq/un, ASTM LoWC eq/un, then each definition eq/un).
+    let rows: Vec<(f64, Vec<bool>)> = pairs
         .iter()
-        .map(|(e, u)| Some((e.weight?, [e.nmac, u.nmac, e.well_clear_lost, u.well_clear_lost])))
+        .map(|(e, u)| {
+            let mut x = vec![e.nmac, u.nmac, e.well_clear_lost, u.well_clear_lost];
+            for d in &definitions {
+                x.extend([lost(e, d), lost(u, d)]);
+            }
+            Some((e.weight?, x))
+        })
         .collect::<Option<_>>()?;
     if rows.is_empty() {
         return None;
     }
+    let columns = rows[0].1.len();
     let estimate = |sample: &mut dyn Iterator<Item = usize>| {
-        let mut sums = [0.0; 5];
+        let mut sums = vec![0.0; columns + 1];
         for i in sample {
-            let (w, x) = rows[i];
+            let (w, x) = &rows[i];
             sums[0] += w;
-            for k in 0..4 {
-                sums[k + 1] += if x[k] { w } else { 0.0 };
+            for k in 0..columns {
+                sums[k + 1] += if x[k] { *w } else { 0.0 };
             }
         }
-        [sums[1] / sums[0], sums[2] / sums[0], sums[3] / sums[0], sums[4] / sums[0]]
+        sums[1..].iter().map(|v| v / sums[0]).collect::<Vec<f64>>()
     };
     let point = estimate(&mut (0..rows.len()));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5aa_b007);
     let n = rows.len();
-    let boots: Vec<[f64; 4]> = (0..BOOTSTRAP_RESAMPLES)
+    let boots: Vec<Vec<f64>> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
             let picks: Vec<usize> = (0..n).map(|_| rng.random_range(0..n)).collect();
             estimate(&mut picks.into_iter())
@@ -328,6 +371,28 @@ fn weighted(pairs: &[(&RunRecord, &RunRecord)]) -> Option<Weighted> {
             .then(|| interval(boots.iter().filter(|b| b[un] > 0.0).map(|b| b[eq] / b[un]).collect()))
             .flatten(),
     };
+    let well_clear = definitions
+        .iter()
+        .enumerate()
+        .map(|(j, d)| {
+            let (eq, un) = (4 + 2 * j, 5 + 2 * j);
+            // The unequipped run's SAA still alerts (it only does not fly): how
+            // long before the loss it saw the traffic.
+            let leads: Vec<Option<f64>> = pairs
+                .iter()
+                .filter_map(|(_, u)| u.well_clear.iter().find(|w| w.definition == *d && w.lost))
+                .map(|w| w.alert_lead_s)
+                .collect();
+            WeightedWellClear {
+                definition: d.clone(),
+                equipped: rate(eq),
+                unequipped: rate(un),
+                risk_ratio: ratio(eq, un),
+                alert_lead_s: Sample::new(leads.iter().flatten().copied()),
+                losses_without_alert: leads.iter().filter(|l| l.is_none()).count(),
+            }
+        })
+        .collect();
     Some(Weighted {
         encounters: n,
         effective_encounters: effective,
@@ -337,6 +402,7 @@ fn weighted(pairs: &[(&RunRecord, &RunRecord)]) -> Option<Weighted> {
         well_clear_loss_unequipped: rate(3),
         risk_ratio_nmac: ratio(0, 1),
         risk_ratio_well_clear: ratio(2, 3),
+        well_clear,
         method: format!(
             "self-normalised importance weights (Σ w·x / Σ w) over paired encounters; percentile intervals from \
              {BOOTSTRAP_RESAMPLES} paired bootstrap resamples of the encounters (fixed seed); a rate with no event: \
@@ -490,6 +556,7 @@ mod tests {
             fidelity: "measurement".into(),
             encounter: None,
             weight: None,
+            well_clear: Vec::new(),
             passed: !nmac,
             failures: vec![],
             error: None,
@@ -574,6 +641,22 @@ mod tests {
         assert!((0.0..=0.6).contains(&lo) && (0.6..=1.0).contains(&hi), "{lo} {hi}");
         // The same records give the same intervals (the bootstrap's seed is fixed).
         assert_eq!(compute(&all).weighted, Some(w));
+        // Per definition: the records' own losses and alert leads.
+        let mut with_defs = all.clone();
+        for r in &mut with_defs {
+            let lost = !r.avoidance;
+            r.well_clear = vec![
+                WellClearRecord { definition: "wide".into(), lost, alert_lead_s: lost.then_some(20.0) },
+                WellClearRecord { definition: "never".into(), lost: false, alert_lead_s: None },
+            ];
+        }
+        let w = compute(&with_defs).weighted.unwrap();
+        let names: Vec<&str> = w.well_clear.iter().map(|d| d.definition.as_str()).collect();
+        assert_eq!(names, ["wide", "never"]);
+        assert_eq!((w.well_clear[0].unequipped.p, w.well_clear[0].equipped.p), (1.0, 0.0));
+        assert_eq!(w.well_clear[0].risk_ratio.ratio, Some(0.0));
+        assert_eq!(w.well_clear[0].alert_lead_s.median, Some(20.0));
+        assert_eq!(w.well_clear[1].risk_ratio.ratio, None);
         // Without weights there is no weighted block.
         let unweighted: Vec<RunRecord> = all.iter().cloned().map(|r| RunRecord { weight: None, ..r }).collect();
         assert_eq!(compute(&unweighted).weighted, None);

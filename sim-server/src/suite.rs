@@ -100,19 +100,27 @@ fn weighted_lines(w: &crate::campaign::Weighted) -> String {
         let ci = r.ci95.map_or(String::new(), |[a, b]| format!(" [{a:.3}, {b:.3}]"));
         format!("{}{ci}", r.ratio.map_or("—".into(), |v| format!("{v:.3}")))
     };
-    format!(
+    let mut s = format!(
         "weighted     {} encounters (worth {:.0} unweighted), 95 % bootstrap intervals:\n\
-         \x20            P(NMAC) equipped {}, unequipped {}; risk ratio {}\n\
-         \x20            P(LoWC) equipped {}, unequipped {}; risk ratio {}\n",
+         \x20            P(NMAC) equipped {}, unequipped {}; risk ratio {}\n",
         w.encounters,
         w.effective_encounters,
         rate(&w.nmac_equipped),
         rate(&w.nmac_unequipped),
         ratio(&w.risk_ratio_nmac),
-        rate(&w.well_clear_loss_equipped),
-        rate(&w.well_clear_loss_unequipped),
-        ratio(&w.risk_ratio_well_clear),
-    )
+    );
+    for d in &w.well_clear {
+        let lead = d.alert_lead_s.median.map_or("—".into(), |m| format!("{m:.1} s"));
+        s += &format!(
+            "             LoWC {:<22} equipped {}, unequipped {}; risk ratio {}; alert before the unequipped loss: median {lead}, none in {}\n",
+            d.definition,
+            rate(&d.equipped),
+            rate(&d.unequipped),
+            ratio(&d.risk_ratio),
+            d.losses_without_alert,
+        );
+    }
+    s
 }
 
 /// The generated encounter sets of a suite file.
@@ -539,6 +547,18 @@ fn record_of(spec: &RunSpec, s: &Summary, scenario: &Scenario) -> RunRecord {
         error: None,
         nmac: s.nmac,
         well_clear_lost: s.well_clear_lost,
+        well_clear: s
+            .well_clear
+            .iter()
+            .map(|w| crate::campaign::WellClearRecord {
+                definition: w.definition.name().to_owned(),
+                lost: w.lost,
+                alert_lead_s: w
+                    .first_loss_t_s
+                    .zip(saa.and_then(|a| a.decision.first_traffic_t_s))
+                    .map(|(loss, alert)| loss - alert),
+            })
+            .collect(),
         alerted: saa.is_some_and(|a| a.decision.first_traffic_t_s.is_some()),
         avoided: saa.is_some_and(|a| a.decision.first_avoid_t_s.is_some()),
         min_separation_3d_m: s.min_separation_3d_m,
@@ -572,6 +592,7 @@ fn error_record(spec: &RunSpec, message: String) -> RunRecord {
         error: Some(message),
         nmac: false,
         well_clear_lost: false,
+        well_clear: Vec::new(),
         alerted: false,
         avoided: false,
         min_separation_3d_m: None,

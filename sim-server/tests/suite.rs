@@ -268,9 +268,17 @@ fn an_mitll_encounter_set_flies_weighted_and_its_shards_merge_to_the_same_weight
         // The generated scenario's intruder is one of the population's types, not always a C172.
         assert!(r["scenario"].as_str().unwrap().starts_with("mitll-"), "{r}");
     }
+    for r in &recs {
+        let defs: Vec<&str> =
+            r["well_clear"].as_array().unwrap().iter().map(|d| d["definition"].as_str().unwrap()).collect();
+        assert_eq!(defs, ["astm_f3442", "do365b_noncooperative", "do365_phase1"], "{r}");
+        // The ASTM entry is the record's own well-clear verdict.
+        assert_eq!(r["well_clear"][0]["lost"], r["well_clear_lost"], "{r}");
+    }
     let m = json(&dir("all").join("suite.json"));
     let w = &m["metrics"]["weighted"];
     assert_eq!(w["encounters"], 4, "{w}");
+    assert_eq!(w["well_clear"].as_array().unwrap().len(), 3, "{w}");
     assert!(text(&all).contains("weighted     4 encounters"), "{}", text(&all));
     for (shard, name) in [("1/2", "s1"), ("2/2", "s2")] {
         let o = saa_sim(&["suite", s, "--shard", shard, "--jobs", "2", "--out", dir(name).to_str().unwrap()]);

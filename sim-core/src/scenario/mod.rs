@@ -641,7 +641,11 @@ pub struct GuidanceWindow {
     pub airspeed_mps: Option<f64>,
 }
 
-/// Separation thresholds: NMAC 500 ft / 100 ft; small-UAS well clear 2000 ft / 250 ft.
+/// Separation thresholds: NMAC 500 ft / 100 ft; small-UAS well clear 2000 ft
+/// / 250 ft (ASTM F3442, the one pass criteria and `well_clear_lost` use);
+/// besides it, two more well-clear definitions are scored per run: RTCA
+/// DO-365B's for non-cooperative intruders (a 2200 ft / 450 ft cylinder) and
+/// DO-365's Phase I (DMOD 4000 ft, HMD* 4000 ft, τ*_mod 35 s, ZTHR 450 ft).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SeparationCriteria {
@@ -649,15 +653,28 @@ pub struct SeparationCriteria {
     pub nmac_vertical_m: f64,
     pub well_clear_horizontal_m: f64,
     pub well_clear_vertical_m: f64,
+    pub noncooperative_horizontal_m: f64,
+    pub noncooperative_vertical_m: f64,
+    pub phase1_dmod_m: f64,
+    pub phase1_hmd_m: f64,
+    pub phase1_tau_mod_s: f64,
+    pub phase1_zthr_m: f64,
 }
 
 impl Default for SeparationCriteria {
     fn default() -> Self {
+        const FT: f64 = 0.3048;
         Self {
-            nmac_horizontal_m: 500.0 * 0.3048,
-            nmac_vertical_m: 100.0 * 0.3048,
-            well_clear_horizontal_m: 2000.0 * 0.3048,
-            well_clear_vertical_m: 250.0 * 0.3048,
+            nmac_horizontal_m: 500.0 * FT,
+            nmac_vertical_m: 100.0 * FT,
+            well_clear_horizontal_m: 2000.0 * FT,
+            well_clear_vertical_m: 250.0 * FT,
+            noncooperative_horizontal_m: 2200.0 * FT,
+            noncooperative_vertical_m: 450.0 * FT,
+            phase1_dmod_m: 4000.0 * FT,
+            phase1_hmd_m: 4000.0 * FT,
+            phase1_tau_mod_s: 35.0,
+            phase1_zthr_m: 450.0 * FT,
         }
     }
 }
@@ -1010,6 +1027,12 @@ impl Scenario {
             ("criteria.nmac_vertical_m", c.nmac_vertical_m),
             ("criteria.well_clear_horizontal_m", c.well_clear_horizontal_m),
             ("criteria.well_clear_vertical_m", c.well_clear_vertical_m),
+            ("criteria.noncooperative_horizontal_m", c.noncooperative_horizontal_m),
+            ("criteria.noncooperative_vertical_m", c.noncooperative_vertical_m),
+            ("criteria.phase1_dmod_m", c.phase1_dmod_m),
+            ("criteria.phase1_hmd_m", c.phase1_hmd_m),
+            ("criteria.phase1_tau_mod_s", c.phase1_tau_mod_s),
+            ("criteria.phase1_zthr_m", c.phase1_zthr_m),
         ] {
             positive(field, v)?;
         }
