@@ -32,13 +32,6 @@ pub struct Track {
     pub steps: Vec<TrackStep>,
 }
 
-impl Track {
-    /// Airspeed at the start of second `k`, kt.
-    pub fn airspeed_at_kt(&self, k: usize) -> f64 {
-        self.airspeed_kt + self.steps[..k.min(self.steps.len())].iter().map(|s| s.acceleration_ktps).sum::<f64>()
-    }
-}
-
 impl EncounterModel {
     /// The initial network's bins.
     pub fn sample_initial(&self, conditions: &Conditions, rng: &mut impl Rng) -> Vec<usize> {
@@ -58,6 +51,23 @@ impl EncounterModel {
             }
         }
         state
+    }
+
+    /// P(v = each bin) of the initial network, exactly: `v` and its ancestors
+    /// enumerated (all zeros if the model lacks `v`).
+    pub fn marginal(&self, v: Variable) -> Vec<f64> {
+        let Some(var) = self.var(v) else { return Vec::new() };
+        let net = &self.initial;
+        let mut vars = ancestors(&net.parents, var);
+        vars.push(var);
+        let sizes: Vec<usize> = vars.iter().map(|&a| net.bins[a]).collect();
+        let mut state = vec![0; net.bins.len()];
+        let mut out = vec![0.0; net.bins[var]];
+        for config in 0..sizes.iter().product() {
+            decode(config, &vars, &sizes, &mut state);
+            out[state[var]] += vars.iter().map(|&a| net.distribution(a, &state)[state[a]]).product::<f64>();
+        }
+        out
     }
 
     /// Draws the ancestors of `var` (fixed in `state`) from their posterior:

@@ -95,6 +95,10 @@ fn sampled_initial_states_have_the_models_marginals() {
         let exact = exact_marginal(&m, var);
         let i = m.var(var).unwrap();
         assert!((exact.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        // The crate's own marginal (ancestors only) is the full enumeration's.
+        for (a, b) in m.marginal(var).iter().zip(&exact) {
+            assert!((a - b).abs() < 1e-12, "{var:?}: {a} vs {b}");
+        }
         for (bin, p) in exact.iter().enumerate() {
             let got = draws.iter().filter(|d| d[i] == bin).count() as f64 / n as f64;
             // 4.5 binomial σ per bin: over the 22 bins tested a false failure has odds ~1e-4.

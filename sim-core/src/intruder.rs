@@ -124,14 +124,7 @@ mod tests {
     use super::*;
 
     fn maneuver(start_s: f64, duration_s: f64) -> ManeuverConfig {
-        ManeuverConfig {
-            start_s,
-            duration_s,
-            turn_rate_dps: None,
-            vertical_accel_mps2: None,
-            along_track_accel_mps2: None,
-            accel_ned_mps2: None,
-        }
+        ManeuverConfig::segment(start_s, duration_s)
     }
 
     #[test]

@@ -394,7 +394,7 @@ impl VmdLaw {
     fn new(model: &EncounterModel, p: &Pairing) -> Self {
         let mut law = Self {
             edges: model.edges(Variable::AltitudeLayer).to_vec(),
-            layer_p: layer_marginal(model),
+            layer_p: model.marginal(Variable::AltitudeLayer),
             zp: 0.0,
             zq: 0.0,
         };
@@ -443,29 +443,6 @@ fn proposal_vmd(v: f64, p: &Pairing) -> f64 {
         + (1.0 - p.near_share) / (2.0 * p.vmd_max_ft)
 }
 
-/// P(L) of a model's initial network (L's parents enumerated: in the shipped
-/// models they have no parents outside themselves).
-fn layer_marginal(model: &EncounterModel) -> Vec<f64> {
-    let net = &model.initial;
-    let l = model.var(Variable::AltitudeLayer).unwrap_or(0);
-    let ancestors = net.parents[l].clone();
-    let total: usize = ancestors.iter().map(|&a| net.bins[a]).product();
-    let mut out = vec![0.0; net.bins[l]];
-    let mut state = vec![0; net.bins.len()];
-    for config in 0..total {
-        let mut c = config;
-        for &a in &ancestors {
-            state[a] = c % net.bins[a];
-            c /= net.bins[a];
-        }
-        let prior: f64 = ancestors.iter().map(|&a| net.distribution(a, &state)[state[a]]).product();
-        for (bin, p) in net.distribution(l, &state).iter().enumerate() {
-            out[bin] += prior * p;
-        }
-    }
-    out
-}
-
 fn layer_of(model: &EncounterModel, h_ft: f64) -> usize {
     let edges = model.edges(Variable::AltitudeLayer);
     let last = edges.len().saturating_sub(2);
@@ -487,7 +464,7 @@ fn draw_track(
         if let Some(r) = class.airspeed_kt {
             track.airspeed_kt = uniform(r, rng);
         }
-        if (0..=seconds).all(|k| track.airspeed_at_kt(k) >= class.min_airspeed_kt) {
+        if slowest_kt(&track) >= class.min_airspeed_kt {
             return track;
         }
         track = model.sample_track(&conditions, seconds, rng);
@@ -503,18 +480,22 @@ fn draw_track(
     track
 }
 
+/// The track's lowest airspeed, kt.
+fn slowest_kt(track: &Track) -> f64 {
+    let mut v = track.airspeed_kt;
+    let mut min = v;
+    for s in &track.steps {
+        v += s.acceleration_ktps;
+        min = min.min(v);
+    }
+    min
+}
+
 /// The track as the intruder's manoeuvre schedule: runs of equal turn rate
 /// and acceleration merged; each vertical-rate change a 1 s ramp centred on
 /// the second boundary.
 fn maneuvers_of(track: &Track) -> Vec<ManeuverConfig> {
-    let seg = |start_s: f64, duration_s: f64| ManeuverConfig {
-        start_s,
-        duration_s,
-        turn_rate_dps: None,
-        vertical_accel_mps2: None,
-        along_track_accel_mps2: None,
-        accel_ned_mps2: None,
-    };
+    let seg = ManeuverConfig::segment;
     let mut out = Vec::new();
     let steps = &track.steps;
     let mut k = 0;

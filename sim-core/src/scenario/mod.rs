@@ -409,6 +409,20 @@ pub struct ManeuverConfig {
     pub accel_ned_mps2: Option<[f64; 3]>,
 }
 
+impl ManeuverConfig {
+    /// A segment from `start_s` lasting `duration_s` with no acceleration yet.
+    pub fn segment(start_s: f64, duration_s: f64) -> Self {
+        Self {
+            start_s,
+            duration_s,
+            turn_rate_dps: None,
+            vertical_accel_mps2: None,
+            along_track_accel_mps2: None,
+            accel_ned_mps2: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorsConfig {
