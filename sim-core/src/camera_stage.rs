@@ -49,6 +49,11 @@ pub struct StageOptions {
 /// The stage's counts in `summary.json` (`saa_pipeline`).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct StageReport {
+    /// The graphics adapter that rendered the frames (none at measurement
+    /// fidelity). The telemetry hash holds per adapter: another rasteriser's
+    /// pixels can move a detection, so compare hashes only where this agrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<String>,
     pub latency_s: f64,
     pub vision_threads: usize,
     /// Captures taken (rendered or synthesised).
@@ -276,8 +281,12 @@ impl CameraStage {
         let period_s = schedule.min_period_s().unwrap_or(f64::INFINITY);
         let behind = (opts.latency_s / period_s - 1e-9).ceil().max(0.0);
         let max_in_flight = 1 + if behind.is_finite() { behind as usize } else { 0 };
-        let report =
-            StageReport { latency_s: opts.latency_s, vision_threads: opts.vision_threads, ..Default::default() };
+        let report = StageReport {
+            adapter: adapter.clone(),
+            latency_s: opts.latency_s,
+            vision_threads: opts.vision_threads,
+            ..Default::default()
+        };
         Self { schedule, workers, opts, max_in_flight, in_flight: VecDeque::new(), next_seq: 0, report, adapter }
     }
 

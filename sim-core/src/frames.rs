@@ -4,7 +4,6 @@
 
 use crate::error::{Result, SimError};
 use crate::scenario::{FramesTo, Scenario};
-use base64::Engine;
 use render::{BodyPose, Camera, Frame, IntruderPose, Mesh, Renderer};
 use serde::Serialize;
 use std::io::Write;
@@ -59,20 +58,8 @@ pub struct FramesReport {
     pub written_to: Vec<String>,
 }
 
-/// A camera image for the telemetry (Foxglove's CompressedImage).
-#[derive(Debug, Serialize)]
-pub struct CompressedImage {
-    timestamp: Stamp,
-    frame_id: String,
-    format: &'static str,
-    data: String,
-}
-
-#[derive(Debug, Serialize)]
-struct Stamp {
-    sec: u64,
-    nsec: u32,
-}
+/// A camera image for the telemetry (Foxglove's CompressedImage, PNG).
+pub type CompressedImage = foxglove::messages::CompressedImage;
 
 pub struct FrameRecorder {
     renderer: Renderer,
@@ -254,10 +241,10 @@ impl FrameRecorder {
                 for (f, topic) in frames.iter().zip(&self.topics) {
                     let png = f.png_bytes().map_err(|e| SimError::Setup(e.to_string()))?;
                     let msg = CompressedImage {
-                        timestamp: Stamp { sec: t.nanos() / 1_000_000_000, nsec: (t.nanos() % 1_000_000_000) as u32 },
+                        timestamp: Some(crate::foxglove_views::timestamp(t)),
                         frame_id: f.truth.camera.clone(),
-                        format: "png",
-                        data: base64::engine::general_purpose::STANDARD.encode(png),
+                        format: "png".into(),
+                        data: png.into(),
                     };
                     images.push((topic.clone(), msg));
                 }

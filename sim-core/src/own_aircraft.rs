@@ -290,6 +290,11 @@ impl OwnAircraft {
         Ok(self.fdm.get_by_name("inertia/mass-slugs")? * 14.593_902_937_206_4)
     }
 
+    /// The wing span, m (JSBSim's `metrics/bw-ft`).
+    pub fn wingspan_m(&mut self) -> Result<f64> {
+        Ok(self.fdm.get_by_name("metrics/bw-ft")? * 0.3048)
+    }
+
     /// Advances one FDM step.
     pub fn step(&mut self) -> Result<()> {
         if self.fdm.run()? {

@@ -66,6 +66,8 @@ pub struct RunOptions {
     pub no_vision: bool,
     /// The live stream: a few topics of the log while the run goes (see `live`).
     pub live: Option<crate::live::LiveSender>,
+    /// The Foxglove live view: everything logged goes to it too (see `foxglove_live`).
+    pub view: Option<std::sync::Arc<crate::foxglove_live::LiveServer>>,
     /// Threads the vision's cameras may use; default: the machine's cores.
     /// The telemetry does not depend on it.
     pub vision_threads: Option<usize>,
@@ -152,7 +154,7 @@ fn log_frames(log: &mut Telemetry, c: &Completed) -> Result<()> {
         for (topic, image) in &c.images {
             // Pixels depend on the adapter (GPU vs CPU rasteriser); the
             // fingerprint covers the analytic truth, not the image bytes.
-            log.write_foxglove(topic, crate::foxglove::COMPRESSED_IMAGE, c.t, image)?;
+            log.write_foxglove(topic, c.t, image)?;
         }
     }
     Ok(())
@@ -327,7 +329,8 @@ pub struct Sim<'a> {
     saa: SaaSide,
     sensors: SensorSuite,
     samples: Vec<SensorSample>,
-    foxglove_every: u64,
+    /// Foxglove's views of the truth (transforms, fixes, the 3D scene).
+    views: crate::foxglove_views::Views,
     end_tick: u64,
     airborne: bool,
     ground_impact: Option<GroundImpact>,
@@ -429,6 +432,9 @@ impl<'a> Sim<'a> {
 
         std::fs::create_dir_all(&opts.out_dir).map_err(|source| SimError::Io { path: opts.out_dir.clone(), source })?;
         let mut log = Telemetry::create(&opts.out_dir.join("telemetry.mcap"))?;
+        if let Some(view) = &opts.view {
+            log.view(std::sync::Arc::clone(view));
+        }
         if let Some(live) = &opts.live {
             log.tap(live.clone());
         }
@@ -610,7 +616,8 @@ impl<'a> Sim<'a> {
         let samples: Vec<SensorSample> = Vec::with_capacity(6);
 
         // Foxglove's views of the truth at 10 Hz.
-        let foxglove_every = u64::from((fdm_group.hz / 10).max(1));
+        let views =
+            foxglove_views(scenario, scenario_path, &intruders, &mut own, u64::from((fdm_group.hz / 10).max(1)))?;
         // A ground start's encounter clock starts when the climb-out ends; until
         // then the run may last the climb-out's limit.
         let climb_s = scenario.own.climb_out.filter(|_| launch.is_some()).map_or(0.0, |c| c.max_s);
@@ -653,7 +660,7 @@ impl<'a> Sim<'a> {
             saa,
             sensors: sensor_suite,
             samples,
-            foxglove_every,
+            views,
             end_tick,
             airborne,
             ground_impact: None,
@@ -757,9 +764,20 @@ impl<'a> Sim<'a> {
             self.log.write("/intruders/truth", t, &Intruders { intruders: &self.intruder_truths })?;
             self.log.write("/separation", t, &Separations { intruders: &self.seps })?;
         }
-        if self.fdm_step.is_multiple_of(self.foxglove_every) {
-            write_foxglove(&mut self.log, t, &self.frame, &self.truth, &self.intruder_truths)?;
-        }
+        let c = &self.scenario.criteria;
+        let well_clear_lost = self
+            .seps
+            .iter()
+            .any(|s| s.horizontal_m < c.well_clear_horizontal_m && s.vertical_m < c.well_clear_vertical_m);
+        let now = crate::foxglove_views::Instant {
+            t,
+            fdm_step: self.fdm_step,
+            frame: &self.frame,
+            own: &self.truth,
+            intruders: &self.intruder_truths,
+            well_clear_lost,
+        };
+        self.views.write(&mut self.log, &now)?;
         let last = self.tick >= self.end_tick;
         for stage in &mut self.stages {
             stage.capture(t, last, &self.truth, &self.intruder_truths, self.saa.computer.as_mut())?;
@@ -889,6 +907,8 @@ impl<'a> Sim<'a> {
                 self.separations = intruders.iter().map(|i| Separation::new(i.name.clone())).collect();
                 self.seps =
                     vec![SeparationSample { range_3d_m: 0.0, horizontal_m: 0.0, vertical_m: 0.0 }; intruders.len()];
+                let every = u64::from((self.fdm_group.hz / 10).max(1));
+                self.views = foxglove_views(self.scenario, self.scenario_path, &intruders, &mut self.own, every)?;
                 self.intruders = intruders;
                 self.end_tick = self.tick + end_after(&self.clock, self.fdm_group, self.scenario.duration_s);
                 tracing::info!(t_s, "the encounter starts: intruders placed");
@@ -1107,62 +1127,38 @@ fn write_summary(out_dir: &Path, summary: &Summary) -> Result<()> {
     std::fs::write(&path, text + "\n").map_err(|source| SimError::Io { path, source })
 }
 
-/// The own and intruder poses, every aircraft's position fix and the
-/// transform tree in Foxglove's schemas (unhashed: views of the hashed truth).
-fn write_foxglove(
-    log: &mut Telemetry,
-    t: saa_types::SimTime,
-    frame: &LocalFrame,
-    own: &OwnTruth,
-    intruders: &[crate::intruder::IntruderTruth],
-) -> Result<()> {
-    use crate::foxglove::{self as fg, Time};
-    let timestamp = Time::from_nanos(t.nanos());
-    let pose = fg::pose_enu(own.pos_ned_m, own.euler_rad);
-    log.write_foxglove(
-        "/foxglove/own/pose",
-        fg::POSE_IN_FRAME,
-        t,
-        &fg::PoseInFrame { timestamp, frame_id: "world", pose },
-    )?;
-    let tf = fg::FrameTransform {
-        timestamp,
-        parent_frame_id: "world",
-        child_frame_id: "own",
-        translation: pose.position,
-        rotation: pose.orientation,
-    };
-    log.write_foxglove("/foxglove/tf", fg::FRAME_TRANSFORM, t, &tf)?;
-    let fix = fg::LocationFix {
-        timestamp,
-        frame_id: "own",
-        latitude: own.lat_deg,
-        longitude: own.lon_deg,
-        altitude: own.alt_m,
-        position_covariance: [0.0; 9],
-        position_covariance_type: 0,
-    };
-    log.write_foxglove("/foxglove/own/location", fg::LOCATION_FIX, t, &fix)?;
-    if !intruders.is_empty() {
-        let poses = intruders.iter().map(|i| fg::pose_enu(i.pos_ned_m, i.euler_rad)).collect();
-        let msg = fg::PosesInFrame { timestamp, frame_id: "world", poses };
-        log.write_foxglove("/foxglove/intruders/poses", fg::POSES_IN_FRAME, t, &msg)?;
+/// The 3D scene's aircraft: ours (the built-in model at our JSBSim span) and
+/// the intruders (the mesh the renderer draws, at each one's span).
+fn foxglove_views(
+    scenario: &Scenario,
+    scenario_path: &Path,
+    intruders: &[Intruder],
+    own: &mut OwnAircraft,
+    every_fdm: u64,
+) -> Result<crate::foxglove_views::Views> {
+    use crate::foxglove_views::{SceneAircraft, intruder_frame, stl};
+    let own_span_m = own.wingspan_m()?;
+    let own_model = stl(&render::Mesh::cessna172(own_span_m, 0.75 * own_span_m));
+    let mut aircraft =
+        vec![(SceneAircraft { id: "own".into(), frame_id: "own".into(), scale: 1.0, rgb: [0.2, 0.5, 1.0] }, own_model)];
+    if let Some(first) = intruders.first() {
+        // A model the renderer could not load fails the run elsewhere; here the built-in one stands in.
+        let mesh = crate::frames::intruder_mesh(scenario, scenario_path)
+            .unwrap_or_else(|_| render::Mesh::cessna172(first.wingspan_m, first.length_m));
+        let model = stl(&mesh);
+        for i in intruders {
+            let a = SceneAircraft {
+                id: intruder_frame(&i.name),
+                frame_id: intruder_frame(&i.name),
+                scale: i.wingspan_m / mesh.span_m,
+                rgb: [1.0, 0.45, 0.1],
+            };
+            aircraft.push((a, model.clone()));
+        }
     }
-    // Every aircraft on the Map panel, not only ours.
-    for i in intruders {
-        let g = frame.to_geodetic(Vector3::from(i.pos_ned_m));
-        let fix = fg::LocationFix {
-            timestamp,
-            frame_id: &i.name,
-            latitude: g.lat_rad.to_degrees(),
-            longitude: g.lon_rad.to_degrees(),
-            altitude: g.alt_m,
-            position_covariance: [0.0; 9],
-            position_covariance_type: 0,
-        };
-        log.write_foxglove(&format!("/foxglove/intruders/{}/location", i.name), fg::LOCATION_FIX, t, &fix)?;
-    }
-    Ok(())
+    let c = &scenario.criteria;
+    let scene = crate::foxglove_views::Scene::new(aircraft, c.well_clear_horizontal_m, c.well_clear_vertical_m);
+    Ok(crate::foxglove_views::Views::new(every_fdm, scene))
 }
 
 fn progress_bar(visible: bool, end_tick: u64, base_hz: u32) -> indicatif::ProgressBar {

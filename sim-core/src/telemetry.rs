@@ -1,6 +1,7 @@
 //! The telemetry log: an MCAP file (the robotics log container; readable by
-//! Foxglove, the `mcap` CLI and the Python `mcap` package) with JSON messages,
-//! zstd-compressed chunks, and simulation time as the log time.
+//! Foxglove, the `mcap` CLI and the Python `mcap` package) with JSON messages
+//! (ours) and protobuf ones (Foxglove's types, from its SDK), zstd-compressed
+//! chunks, and simulation time as the log time.
 //!
 //! A chunk closes after [`CHUNK_SPAN_NS`] of simulation time and goes to the
 //! file at once: a run killed hard (SIGKILL, the OOM killer, a power cut on
@@ -35,7 +36,7 @@ pub struct Telemetry {
     writer: mcap::Writer<BufWriter<File>>,
     /// Log time of the first message in the open chunk.
     chunk_start_ns: Option<u64>,
-    channels: HashMap<String, u16>,
+    channels: HashMap<String, Channel>,
     sequence: HashMap<u16, u32>,
     hasher: Sha256,
     messages: u64,
@@ -43,6 +44,15 @@ pub struct Telemetry {
     scratch: Vec<u8>,
     /// The live stream's tap (`saa-sim serve`), if anyone may listen.
     live: Option<crate::live::LiveTap>,
+    /// The Foxglove live view's tap (`run --live`, `serve --foxglove`).
+    view: Option<crate::foxglove_live::LiveTap>,
+}
+
+/// A topic's MCAP channel, and what the live view needs to advertise it.
+struct Channel {
+    id: u16,
+    schema: Option<foxglove::Schema>,
+    encoding: String,
 }
 
 impl std::fmt::Debug for Telemetry {
@@ -71,12 +81,18 @@ impl Telemetry {
             path: path.to_owned(),
             scratch: Vec::with_capacity(1024),
             live: None,
+            view: None,
         })
     }
 
     /// Forwards the live topics of what is logged from now on to `sender`.
     pub fn tap(&mut self, sender: crate::live::LiveSender) {
         self.live = Some(crate::live::LiveTap::new(sender));
+    }
+
+    /// Sends everything logged from now on to a Foxglove live view too.
+    pub fn view(&mut self, server: std::sync::Arc<crate::foxglove_live::LiveServer>) {
+        self.view = Some(crate::foxglove_live::LiveTap::new(server));
     }
 
     /// A metadata record (run description); part of the hash.
@@ -102,68 +118,67 @@ impl Telemetry {
             .map_err(mcap_err)
     }
 
-    /// The channel of a topic, made on first use (schemaless JSON).
-    fn channel(&mut self, topic: &str) -> Result<u16> {
-        self.channel_with_schema(topic, None)
-    }
-
-    /// The channel of a topic, with a named JSON schema (Foxglove's well-known schemas).
-    fn channel_with_schema(&mut self, topic: &str, schema: Option<&str>) -> Result<u16> {
-        if let Some(id) = self.channels.get(topic) {
-            return Ok(*id);
+    /// The channel of a topic, made on first use: schemaless JSON, or a
+    /// Foxglove message type's schema and encoding.
+    fn channel(&mut self, topic: &str, schema: Option<foxglove::Schema>, encoding: &str) -> Result<u16> {
+        if let Some(c) = self.channels.get(topic) {
+            return Ok(c.id);
         }
-        let schema_id = match schema.and_then(|n| Some((n, crate::foxglove::schema(n)?))) {
-            Some((name, text)) => self.writer.add_schema(name, "jsonschema", text.as_bytes()).map_err(mcap_err)?,
+        let schema_id = match &schema {
+            Some(s) => self.writer.add_schema(&s.name, &s.encoding, &s.data).map_err(mcap_err)?,
             None => 0,
         };
-        let id = self.writer.add_channel(schema_id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
-        self.channels.insert(topic.to_owned(), id);
+        let id = self.writer.add_channel(schema_id, topic, encoding, &BTreeMap::new()).map_err(mcap_err)?;
+        self.channels.insert(topic.to_owned(), Channel { id, schema, encoding: encoding.to_owned() });
         Ok(id)
     }
 
-    /// An unhashed message on a channel with a Foxglove schema.
-    pub fn write_foxglove<T: Serialize>(&mut self, topic: &str, schema: &str, t: SimTime, message: &T) -> Result<()> {
-        self.channel_with_schema(topic, Some(schema))?;
-        self.write_unhashed(topic, t, message)
+    /// An unhashed message of one of Foxglove's types (the SDK's schema and encoding).
+    pub fn write_foxglove<T: foxglove::Encode>(&mut self, topic: &str, t: SimTime, message: &T) -> Result<()> {
+        let channel_id = self.channel(topic, T::get_schema(), &T::get_message_encoding())?;
+        let mut bytes = Vec::with_capacity(message.encoded_len().unwrap_or(256));
+        message.encode(&mut bytes).map_err(|e| SimError::Telemetry(format!("{topic}: {e}")))?;
+        self.put(topic, channel_id, t.nanos(), &bytes)
     }
 
     /// Writes one JSON message on `topic` stamped with simulation time `t`.
     pub fn write<T: Serialize>(&mut self, topic: &str, t: SimTime, message: &T) -> Result<()> {
-        let channel_id = self.channel(topic)?;
-        self.scratch.clear();
-        serde_json::to_writer(&mut self.scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
+        let channel_id = self.channel(topic, None, "json")?;
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.clear();
+        serde_json::to_writer(&mut scratch, message).map_err(|e| SimError::Telemetry(e.to_string()))?;
         let log_time = t.nanos();
         self.hasher.update(topic.as_bytes());
         self.hasher.update([0]);
         self.hasher.update(log_time.to_le_bytes());
-        self.hasher.update((self.scratch.len() as u64).to_le_bytes());
-        self.hasher.update(&self.scratch);
-        let seq = self.sequence.entry(channel_id).or_insert(0);
-        *seq += 1;
-        let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
-        self.bound_chunk(log_time)?;
-        self.writer.write_to_known_channel(&header, &self.scratch).map_err(mcap_err)?;
-        self.messages += 1;
-        if let Some(live) = &mut self.live {
-            live.offer(topic, log_time, &self.scratch);
-        }
-        Ok(())
+        self.hasher.update((scratch.len() as u64).to_le_bytes());
+        self.hasher.update(&scratch);
+        let written = self.put(topic, channel_id, log_time, &scratch);
+        self.scratch = scratch;
+        written
     }
 
-    /// Writes a JSON message that is not part of the fingerprint (camera
-    /// images: their pixels depend on the graphics adapter).
+    /// Writes a JSON message that is not part of the fingerprint (what
+    /// depends on the graphics adapter).
     pub fn write_unhashed<T: Serialize>(&mut self, topic: &str, t: SimTime, message: &T) -> Result<()> {
-        let channel_id = self.channel(topic)?;
+        let channel_id = self.channel(topic, None, "json")?;
         let bytes = serde_json::to_vec(message).map_err(|e| SimError::Telemetry(e.to_string()))?;
+        self.put(topic, channel_id, t.nanos(), &bytes)
+    }
+
+    /// One message into the file, and to the live stream and view.
+    fn put(&mut self, topic: &str, channel_id: u16, log_time: u64, bytes: &[u8]) -> Result<()> {
         let seq = self.sequence.entry(channel_id).or_insert(0);
         *seq += 1;
-        let log_time = t.nanos();
         let header = mcap::records::MessageHeader { channel_id, sequence: *seq, log_time, publish_time: log_time };
         self.bound_chunk(log_time)?;
-        self.writer.write_to_known_channel(&header, &bytes).map_err(mcap_err)?;
+        self.writer.write_to_known_channel(&header, bytes).map_err(mcap_err)?;
         self.messages += 1;
         if let Some(live) = &mut self.live {
-            live.offer(topic, log_time, &bytes);
+            live.offer(topic, log_time, bytes);
+        }
+        if let (Some(view), Some(c)) = (&mut self.view, self.channels.get(topic)) {
+            view.offer(topic, c.schema.as_ref(), &c.encoding, log_time, bytes);
         }
         Ok(())
     }

@@ -184,6 +184,8 @@ pub struct VisionRun {
     tracks: std::collections::BTreeMap<(usize, u32), (bool, bool)>,
     times_ms: Vec<f64>,
     topics: Vec<String>,
+    /// `/camera/<name>/annotations`: the results drawn on the images.
+    annotation_topics: Vec<String>,
     rotation: Option<crate::camera_rotation::CameraRotation>,
     snapshots: Option<Snapshots>,
 }
@@ -314,6 +316,7 @@ impl VisionRun {
             tracks: Default::default(),
             times_ms: Vec::new(),
             topics: cameras.iter().map(|c| format!("/vision/{}", c.name)).collect(),
+            annotation_topics: cameras.iter().map(|c| format!("/camera/{}/annotations", c.name)).collect(),
             snapshots: None,
             rotation: match cfg.fidelity {
                 Fidelity::Rendered => crate::camera_rotation::CameraRotation::new(&cfg.rotation, cameras),
@@ -448,6 +451,8 @@ impl VisionRun {
         // Image bytes depend on the adapter, and so does what is seen in
         // them: like the images, the results stay out of the fingerprint.
         log.write_unhashed(&self.topics[k], t, &VisionLog { camera: name, result })?;
+        let annotations = crate::foxglove_views::image_annotations(t, result, truth);
+        log.write_foxglove(&self.annotation_topics[k], t, &annotations)?;
         self.report.frames += 1;
         self.report.detections += result.detections.len() as u64;
         score(&mut self.report, &mut self.scoring, &mut self.tracks, k, name, truth, result, intruders);

@@ -234,9 +234,11 @@ pub struct CampaignMetrics {
     pub paired_encounters: usize,
     pub risk_ratio: RiskRatio,
     /// Of the paired encounters: NMAC unequipped and avoided equipped, and
-    /// the other way round (induced).
+    /// the other way round (induced); NMAC both ways (unresolved).
     pub nmac_resolved: usize,
     pub nmac_induced: usize,
+    #[serde(default)]
+    pub nmac_unresolved: usize,
     pub detection_range_histogram_m: Histogram,
     pub min_separation_histogram_m: Histogram,
     /// Rendered reference runs against their measurement-fidelity twins.
@@ -293,6 +295,15 @@ pub struct WeightedWellClear {
     pub alert_lead_s: Sample,
     /// Unequipped losses with no alert before the end of the run.
     pub losses_without_alert: usize,
+    /// Of the paired encounters (unweighted): lost unequipped and kept
+    /// equipped (resolved), lost both ways (unresolved), kept unequipped and
+    /// lost equipped (induced: the manoeuvre caused it).
+    #[serde(default)]
+    pub resolved: usize,
+    #[serde(default)]
+    pub unresolved: usize,
+    #[serde(default)]
+    pub induced: usize,
 }
 
 const BOOTSTRAP_RESAMPLES: usize = 2000;
@@ -390,6 +401,9 @@ fn weighted(pairs: &[(&RunRecord, &RunRecord)]) -> Option<Weighted> {
                 risk_ratio: ratio(eq, un),
                 alert_lead_s: Sample::new(leads.iter().flatten().copied()),
                 losses_without_alert: leads.iter().filter(|l| l.is_none()).count(),
+                resolved: rows.iter().filter(|r| r.1[un] && !r.1[eq]).count(),
+                unresolved: rows.iter().filter(|r| r.1[un] && r.1[eq]).count(),
+                induced: rows.iter().filter(|r| !r.1[un] && r.1[eq]).count(),
             }
         })
         .collect();
@@ -507,6 +521,7 @@ pub fn compute(all: &[RunRecord]) -> CampaignMetrics {
         paired_encounters: pairs.len(),
         nmac_resolved: pairs.iter().filter(|(e, u)| u.nmac && !e.nmac).count(),
         nmac_induced: pairs.iter().filter(|(e, u)| e.nmac && !u.nmac).count(),
+        nmac_unresolved: pairs.iter().filter(|(e, u)| e.nmac && u.nmac).count(),
         detection_range_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.first_detection_range_m), 250.0),
         min_separation_histogram_m: Histogram::new(ok.iter().filter_map(|r| r.min_separation_3d_m), 50.0),
         agreement: agreement(all),
@@ -657,6 +672,21 @@ mod tests {
         assert_eq!(w.well_clear[0].risk_ratio.ratio, Some(0.0));
         assert_eq!(w.well_clear[0].alert_lead_s.median, Some(20.0));
         assert_eq!(w.well_clear[1].risk_ratio.ratio, None);
+        let counts = |d: &WeightedWellClear| (d.resolved, d.unresolved, d.induced);
+        assert_eq!(counts(&w.well_clear[0]), (4, 0, 0));
+        assert_eq!(counts(&w.well_clear[1]), (0, 0, 0));
+        // Lost both ways in one encounter, lost only equipped in another.
+        let mut mixed = with_defs.clone();
+        for (k, r) in mixed.iter_mut().enumerate() {
+            if k < 2 || (k / 2 == 1 && r.avoidance) {
+                r.well_clear[0].lost = true;
+            }
+            if k / 2 == 1 && !r.avoidance {
+                r.well_clear[0].lost = false;
+            }
+        }
+        let w = compute(&mixed).weighted.unwrap();
+        assert_eq!(counts(&w.well_clear[0]), (2, 1, 1));
         // Without weights there is no weighted block.
         let unweighted: Vec<RunRecord> = all.iter().cloned().map(|r| RunRecord { weight: None, ..r }).collect();
         assert_eq!(compute(&unweighted).weighted, None);

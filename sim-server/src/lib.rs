@@ -18,9 +18,9 @@ pub mod svg_plot;
 
 pub use sim_core::{ComputerSpec, RunOptions, Sim, Tick};
 pub use sim_core::{
-    Result, Scenario, SimError, camera_rotation, camera_stage, clock, error, foxglove, frames, intruder, launch, live,
-    measured, metrics, own_aircraft, progress, px4_flight, recover, runner, saa, scenario, sensors, summary, telemetry,
-    vision,
+    Result, Scenario, SimError, camera_rotation, camera_stage, clock, error, foxglove_live, foxglove_views, frames,
+    intruder, launch, live, measured, metrics, own_aircraft, progress, px4_flight, recover, recovered_summary, runner,
+    saa, scenario, sensors, summary, telemetry, vision,
 };
 
 use std::path::Path;

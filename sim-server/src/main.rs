@@ -49,6 +49,11 @@ enum Command {
         /// Pace the simulation to the wall clock.
         #[arg(long)]
         realtime: bool,
+        /// Watch the run in Foxglove as it happens: a Foxglove WebSocket
+        /// server on HOST:PORT [default: 127.0.0.1:8765; port 0: a free one,
+        /// printed] carrying everything the telemetry gets. Implies --realtime.
+        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        live: Option<String>,
         /// Exit 0 even when a pass criterion of the scenario fails (without
         /// it a failed verdict exits 3).
         #[arg(long)]
@@ -128,6 +133,11 @@ enum Command {
         /// (as `saa-sim run --fc`), e.g. `udp:fc-emu:14600` for an emulator container.
         #[arg(long)]
         fc: Option<String>,
+        /// Give each run job a Foxglove live view (as `run --live`) on HOST
+        /// and a free port; `GET /runs/{id}` says its `foxglove_url` while it
+        /// runs. It has no token: bind it where only trusted clients reach.
+        #[arg(long, value_name = "HOST")]
+        foxglove: Option<String>,
     },
     /// The vision chain on image files.
     Vision {
@@ -253,7 +263,9 @@ enum Command {
     },
     /// Rewrite the telemetry of a run killed hard (it ends inside a chunk and
     /// lacks its index) into a complete, indexed MCAP: every whole chunk, at
-    /// most the last second of simulation time lost.
+    /// most the last second of simulation time lost; and rebuild what its
+    /// summary can still say (separations, NMAC, well clear) as
+    /// summary.recovered.json beside it.
     Recover {
         /// The damaged telemetry.mcap.
         telemetry: PathBuf,
@@ -360,6 +372,15 @@ enum VisionCommand {
 }
 
 /// A random access token for a server started without one, kept in DATA/token (owner-only).
+/// `HOST:PORT`, `[V6]:PORT` → (host, port).
+fn host_port(text: &str) -> Result<(String, u16)> {
+    let (host, port) = text.rsplit_once(':').context("expected HOST:PORT")?;
+    let port = port.parse::<u16>().with_context(|| format!("port {port:?}"))?;
+    let host = host.strip_prefix('[').and_then(|h| h.strip_suffix(']')).unwrap_or(host);
+    anyhow::ensure!(!host.is_empty(), "expected HOST:PORT");
+    Ok((host.to_owned(), port))
+}
+
 fn new_token(data: &std::path::Path) -> Result<String> {
     use rand::RngExt;
     use std::io::Write;
@@ -705,6 +726,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             seed,
             fc,
             realtime,
+            live,
             allow_fail,
             strict: _,
             json,
@@ -757,11 +779,21 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))?;
                 signal_hook::flag::register(signal, Arc::clone(&stop))?;
             }
+            let view = match &live {
+                Some(addr) => {
+                    let (host, port) = host_port(addr).with_context(|| format!("--live {addr}"))?;
+                    let server = sim_server::foxglove_live::LiveServer::start(&host, port)?;
+                    eprintln!("live view    {} (Foxglove: Open connection → Foxglove WebSocket)", server.url());
+                    Some(Arc::new(server))
+                }
+                None => None,
+            };
             let opts = RunOptions {
                 out_dir,
                 seed,
                 fc,
-                realtime,
+                realtime: realtime || view.is_some(),
+                view,
                 progress: std::io::stderr().is_terminal() && !json,
                 jsbsim_root: None,
                 stop: Some(stop),
@@ -875,9 +907,30 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 None => println!("input        ended between records"),
             }
             println!("wrote        {}", r.path.display());
+            // The run's figures that the telemetry still holds, beside the recovered file.
+            let dir = r.path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+            match sim_server::recovered_summary::rebuild(&r.path)? {
+                Some(summary) => {
+                    let path = sim_server::recovered_summary::write(&summary, dir)?;
+                    println!("summary      {} (verdict FAIL: the run did not finish)", path.display());
+                }
+                None => println!("summary      none: the file has no run metadata"),
+            }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Serve { listen, data, root, token, token_file, workers, queue, suite_jobs, no_vision, fc } => {
+        Command::Serve {
+            listen,
+            data,
+            root,
+            token,
+            token_file,
+            workers,
+            queue,
+            suite_jobs,
+            no_vision,
+            fc,
+            foxglove,
+        } => {
             if let Some(spec) = &fc {
                 hil_bridge::FcSpec::parse(spec).with_context(|| format!("--fc {spec}"))?;
             }
@@ -899,6 +952,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 suite_jobs,
                 no_vision,
                 fc,
+                foxglove_host: foxglove,
             };
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             runtime.block_on(async {

@@ -690,14 +690,18 @@ pub fn suite_report(name: &str, description: &str, m: &CampaignMetrics, records:
         let _ = write!(
             h,
             "<p><b>Risk ratio</b> P(NMAC | equipped) / P(NMAC | unequipped) = {} {} over {} paired encounters \
-             ({} NMACs resolved, {} induced; {}).</p>",
+             ({} NMACs resolved, {} unresolved, {} induced; {}).</p>",
             rr.ratio.map_or("—".into(), |r| format!("{r:.3}")),
             rr.ci95.map_or(String::new(), |[a, b]| format!("[{a:.3}, {b:.3}] 95 %")),
             m.paired_encounters,
             m.nmac_resolved,
+            m.nmac_unresolved,
             m.nmac_induced,
             esc(&rr.method)
         );
+    }
+    if let Some(w) = &m.weighted {
+        weighted_table(&mut h, w);
     }
     if let Some(a) = &m.agreement {
         let _ = write!(
@@ -774,6 +778,51 @@ fn sample(s: &crate::campaign::Sample) -> String {
         (Some(m), Some(a), Some(b)) => format!("{m:.0} ({a:.0}…{b:.0}), n = {}", s.n),
         _ => "—".into(),
     }
+}
+
+/// The importance-weighted estimates (encounter-model sets): the rates of the
+/// nominal airspace, per event and well-clear definition.
+fn weighted_table(h: &mut String, w: &crate::campaign::Weighted) {
+    let num = |x: f64| if x == 0.0 { "0".to_owned() } else { format!("{x:.2e}") };
+    let rate = |r: &crate::campaign::WeightedRate| {
+        format!("{} <small>[{}, {}] · {} enc.</small>", num(r.p), num(r.ci95[0]), num(r.ci95[1]), r.count)
+    };
+    let ratio = |r: &crate::campaign::WeightedRatio| {
+        let ci = r.ci95.map_or(String::new(), |[a, b]| format!(" <small>[{a:.2}, {b:.2}]</small>"));
+        format!("{}{ci}", r.ratio.map_or("—".into(), |v| format!("{v:.2}")))
+    };
+    let _ = write!(
+        h,
+        "<h2>Weighted: the nominal airspace</h2><p>{} encounters, importance weights worth {:.0} unweighted \
+         ones; 95 % intervals from a paired bootstrap.</p><table><tr><th>event</th><th>equipped</th>\
+         <th>unequipped</th><th>risk ratio</th><th>alert before the unequipped loss (median)</th>\
+         <th>resolved / unresolved / induced</th></tr>",
+        w.encounters, w.effective_encounters
+    );
+    let _ = write!(
+        h,
+        "<tr><th>NMAC</th><td>{}</td><td>{}</td><td>{}</td><td>—</td><td>—</td></tr>",
+        rate(&w.nmac_equipped),
+        rate(&w.nmac_unequipped),
+        ratio(&w.risk_ratio_nmac)
+    );
+    for d in &w.well_clear {
+        let lead = d.alert_lead_s.median.map_or("—".into(), |m| format!("{m:.1} s"));
+        let _ = write!(
+            h,
+            "<tr><th>loss of well clear, {}</th><td>{}</td><td>{}</td><td>{}</td><td>{lead} \
+             <small>(no alert in {})</small></td><td>{} / {} / {}</td></tr>",
+            esc(&d.definition),
+            rate(&d.equipped),
+            rate(&d.unequipped),
+            ratio(&d.risk_ratio),
+            d.losses_without_alert,
+            d.resolved,
+            d.unresolved,
+            d.induced
+        );
+    }
+    h.push_str("</table>");
 }
 
 /// Writes `report.html` beside a run's summary, from its telemetry.

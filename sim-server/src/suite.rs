@@ -112,12 +112,15 @@ fn weighted_lines(w: &crate::campaign::Weighted) -> String {
     for d in &w.well_clear {
         let lead = d.alert_lead_s.median.map_or("—".into(), |m| format!("{m:.1} s"));
         s += &format!(
-            "             LoWC {:<22} equipped {}, unequipped {}; risk ratio {}; alert before the unequipped loss: median {lead}, none in {}\n",
+            "             LoWC {:<22} equipped {}, unequipped {}; risk ratio {}; alert before the unequipped loss: median {lead}, none in {}; {} resolved, {} unresolved, {} induced\n",
             d.definition,
             rate(&d.equipped),
             rate(&d.unequipped),
             ratio(&d.risk_ratio),
             d.losses_without_alert,
+            d.resolved,
+            d.unresolved,
+            d.induced,
         );
     }
     s
@@ -946,8 +949,8 @@ pub fn human(report: &SuiteReport, records: &[RunRecord]) -> String {
         let ratio = rr.ratio.map_or("—".into(), |r| format!("{r:.3}"));
         let ci = rr.ci95.map_or(String::new(), |[a, b]| format!(" [{a:.3}, {b:.3}] 95 %"));
         s.push_str(&format!(
-            "risk ratio   {ratio}{ci}  ({} paired encounters: {} NMACs resolved, {} induced)\n",
-            m.paired_encounters, m.nmac_resolved, m.nmac_induced
+            "risk ratio   {ratio}{ci}  ({} paired encounters: {} NMACs resolved, {} unresolved, {} induced)\n",
+            m.paired_encounters, m.nmac_resolved, m.nmac_unresolved, m.nmac_induced
         ));
     }
     if let Some(w) = &m.weighted {

@@ -337,6 +337,21 @@ fn a_paced_run_killed_hard_keeps_its_telemetry_and_recover_makes_it_whole() {
         assert!(span_s(&v) >= 8.0, "{v}");
         assert_eq!(v["messages"].as_u64().unwrap() as usize, log.messages.len());
     }
+    // The summary rebuilt from it: a FAIL that says why, and the separation
+    // the run itself logged on /separation while it flew.
+    assert!(stdout.contains("summary.recovered.json"), "{stdout}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.recovered.json")).unwrap()).unwrap();
+    assert_eq!((s["recovered"].as_bool(), s["passed"].as_bool()), (Some(true), Some(false)), "{s}");
+    assert!(s["failures"][0].as_str().unwrap().contains("did not finish"), "{s}");
+    let simulated_s = s["simulated_s"].as_f64().unwrap();
+    assert!((8.0..60.0).contains(&simulated_s), "{s}");
+    let logged_min_h = log
+        .topic::<serde_json::Value>("/separation")
+        .map(|r| r.unwrap().1["intruders"][0]["horizontal_m"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(s["min_separation_horizontal_m"].as_f64(), Some(logged_min_h), "{s}");
+    assert!(!out.join("summary.json").exists(), "a killed run wrote no summary of its own");
 }
 
 #[test]

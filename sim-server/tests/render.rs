@@ -90,9 +90,10 @@ fn frames_during_run_go_to_png_sequences_or_the_telemetry() {
     let log = sim_server::telemetry::read_log(&mcap_out.join("telemetry.mcap")).unwrap();
     let images: Vec<_> = log.messages.iter().filter(|m| m.topic == "/camera/front/image").collect();
     assert_eq!(images.len(), 3);
-    let msg: serde_json::Value = serde_json::from_slice(&images[1].data).unwrap();
-    assert_eq!(msg["format"], "png");
-    assert_eq!(msg["timestamp"]["sec"], 1);
+    let msg = <foxglove::messages::CompressedImage as foxglove::Decode>::decode(images[1].data.as_slice()).unwrap();
+    assert_eq!(msg.format, "png");
+    assert_eq!(msg.timestamp.map(|t| (t.sec(), t.nsec())), Some((1, 0)));
+    assert_eq!(msg.frame_id, "front");
     assert!(log.messages.iter().filter(|m| m.topic == "/camera/truth").count() == 3);
 }
 

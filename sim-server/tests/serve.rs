@@ -510,3 +510,29 @@ fn growth_without_one_step(points: &[(f64, f64)]) -> f64 {
     let (jobs, kb) = steps.iter().fold((0.0, 0.0), |(j, k), s| (j + s.0, k + s.1));
     kb / jobs.max(1.0)
 }
+
+#[test]
+fn a_run_job_has_a_foxglove_live_view_while_it_runs() {
+    let Some(py) = python() else { return };
+    let data = tempfile::tempdir().unwrap();
+    let server = Server::start(data.path(), &["--foxglove", "127.0.0.1", "--no-vision"]);
+    let scenario = head_on().replace("duration_s = 60.0", "duration_s = 12.0");
+    let id = submit(&server, "?realtime=true", &scenario);
+    let t0 = Instant::now();
+    let url = loop {
+        let j = get_json(&server.url(&format!("/runs/{id}")));
+        if let Some(u) = j["foxglove_url"].as_str() {
+            assert_eq!(j["state"], "running", "{j}");
+            break u.to_owned();
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no live view: {j}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
+    let received = data.path().join("live.json");
+    common::foxglove_check(&py, &["live", &url, received.to_str().unwrap(), "30"]);
+    let j = wait_state(&server, &id, "passed");
+    assert!(j.get("foxglove_url").is_none(), "the view outlived its run: {j}");
+    let mcap = data.path().join("jobs").join(&id).join("telemetry.mcap");
+    common::assert_live_matches_file(&received, &mcap, true);
+}

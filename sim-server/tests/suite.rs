@@ -280,6 +280,14 @@ fn an_mitll_encounter_set_flies_weighted_and_its_shards_merge_to_the_same_weight
     assert_eq!(w["encounters"], 4, "{w}");
     assert_eq!(w["well_clear"].as_array().unwrap().len(), 3, "{w}");
     assert!(text(&all).contains("weighted     4 encounters"), "{}", text(&all));
+    // Every paired encounter that lost well clear is resolved, unresolved or induced.
+    for d in w["well_clear"].as_array().unwrap() {
+        let n = |k: &str| d[k].as_u64().unwrap();
+        assert_eq!(n("resolved") + n("unresolved"), d["unequipped"]["count"].as_u64().unwrap(), "{d}");
+        assert_eq!(n("unresolved") + n("induced"), d["equipped"]["count"].as_u64().unwrap(), "{d}");
+    }
+    let index = std::fs::read_to_string(dir("all").join("index.html")).unwrap();
+    assert!(index.contains("Weighted: the nominal airspace") && index.contains("do365_phase1"), "no weighted table");
     for (shard, name) in [("1/2", "s1"), ("2/2", "s2")] {
         let o = saa_sim(&["suite", s, "--shard", shard, "--jobs", "2", "--out", dir(name).to_str().unwrap()]);
         assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));

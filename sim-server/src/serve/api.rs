@@ -663,7 +663,7 @@ mod tests {
 
     #[test]
     fn token_comparison() {
-        let m = Manager::start(&tempdir(), 1, 1).unwrap();
+        let m = Manager::start(&tempdir(), 1, 1, None).unwrap();
         let opts = ServeOptions {
             listen: "127.0.0.1:0".parse().unwrap(),
             data_dir: PathBuf::new(),
@@ -674,6 +674,7 @@ mod tests {
             suite_jobs: 1,
             no_vision: true,
             fc: None,
+            foxglove_host: None,
         };
         let st = AppState::new(Arc::clone(&m), &opts);
         assert!(st.token_matches("0123456789abcdef"));

@@ -92,6 +92,9 @@ pub struct JobInfo {
     pub seed: Option<u64>,
     pub telemetry_sha256: Option<String>,
     pub simulated_s: Option<f64>,
+    /// While a run job runs under `serve --foxglove HOST`: its Foxglove live view (`ws://HOST:PORT`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foxglove_url: Option<String>,
 }
 
 /// What a worker runs.
@@ -190,6 +193,8 @@ pub struct Manager {
     capacity: usize,
     workers: usize,
     handles: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    /// Where run jobs' Foxglove live views listen (`serve --foxglove`).
+    live_view_host: Option<String>,
     /// DATA/serve.lock, locked while this manager lives: a second server on
     /// the same folder would take the first's running jobs for abandoned.
     _data_lock: std::fs::File,
@@ -233,7 +238,13 @@ fn write_info(dir: &Path, info: &JobInfo) {
 impl Manager {
     /// Opens the jobs folder (listing earlier jobs; those a stopped server
     /// left queued or running are marked cancelled) and starts `workers` threads.
-    pub fn start(data_dir: &Path, workers: usize, capacity: usize) -> Result<Arc<Self>> {
+    /// `live_view_host`: where each run job's Foxglove live view listens (a free port), if anywhere.
+    pub fn start(
+        data_dir: &Path,
+        workers: usize,
+        capacity: usize,
+        live_view_host: Option<String>,
+    ) -> Result<Arc<Self>> {
         let jobs_dir = data_dir.join("jobs");
         std::fs::create_dir_all(&jobs_dir).map_err(|source| ServeError::Io { path: jobs_dir.clone(), source })?;
         let data_lock = lock_data_dir(data_dir)?;
@@ -268,6 +279,7 @@ impl Manager {
             capacity,
             workers: workers.max(1),
             handles: Mutex::new(Vec::new()),
+            live_view_host,
             _data_lock: data_lock,
         });
         let mut handles = Vec::new();
@@ -335,6 +347,7 @@ impl Manager {
             seed,
             telemetry_sha256: None,
             simulated_s: None,
+            foxglove_url: None,
         };
         let prepared = std::fs::create_dir_all(&dir).and_then(|()| prepare(&dir));
         let mut job = Job {
@@ -494,10 +507,30 @@ impl Manager {
         }
     }
 
+    /// A run job's Foxglove live view, when the server offers them (its URL
+    /// goes into the job's info while it runs). One that cannot start costs
+    /// the job nothing but the view.
+    fn live_view(&self, job: &mut Job) -> Option<Arc<crate::foxglove_live::LiveServer>> {
+        let host = self.live_view_host.as_deref()?;
+        if !matches!(job.request, Some(Request::Run { .. })) {
+            return None;
+        }
+        match crate::foxglove_live::LiveServer::start(host, 0) {
+            Ok(server) => {
+                job.info.foxglove_url = Some(server.url());
+                Some(Arc::new(server))
+            }
+            Err(e) => {
+                tracing::warn!(job = %job.info.id, error = %e, "no live view for the job");
+                None
+            }
+        }
+    }
+
     /// A worker: takes the oldest queued job until the server shuts down.
     fn work(&self) {
         loop {
-            let (n, request, dir, stop, live, done) = {
+            let (n, request, dir, stop, live, view, done) = {
                 let mut inner = self.lock();
                 let n = loop {
                     if inner.shutting_down {
@@ -511,15 +544,16 @@ impl Manager {
                 let Some(job) = inner.jobs.get_mut(&n) else { continue };
                 job.info.state = JobState::Running;
                 job.info.started_unix_s = Some(unix_now_s());
+                let view = self.live_view(job);
                 write_info(&job.dir, &job.info);
                 job.announce(status_event(&job.info));
                 let live = job.live.get_or_insert_with(crate::live::channel).clone();
-                let taken = (n, job.request.take(), job.dir.clone(), job.stop.clone(), live, job.done.clone());
+                let taken = (n, job.request.take(), job.dir.clone(), job.stop.clone(), live, view, job.done.clone());
                 inner.running += 1;
                 taken
             };
             let outcome = match request {
-                Some(r) => execute(r, &dir, &stop, &live, &done),
+                Some(r) => execute(r, &dir, &stop, &live, view.clone(), &done),
                 None => Outcome::error("the job lost its request".into()),
             };
             let mut inner = self.lock();
@@ -527,7 +561,9 @@ impl Manager {
             inner.counters.simulated_s += outcome.simulated_s.unwrap_or(0.0);
             inner.counters.run_wall_s += outcome.wall_s;
             let inner = &mut *inner;
+            drop(view);
             if let Some(job) = inner.jobs.get_mut(&n) {
+                job.info.foxglove_url = None;
                 job.info.telemetry_sha256 = outcome.sha256.clone();
                 job.info.simulated_s = outcome.simulated_s;
                 let state = if outcome.interrupted && stop.load(Ordering::Relaxed) {
@@ -578,6 +614,7 @@ fn execute(
     dir: &Path,
     stop: &Arc<AtomicBool>,
     live: &LiveSender,
+    view: Option<Arc<crate::foxglove_live::LiveServer>>,
     done: &Arc<AtomicUsize>,
 ) -> Outcome {
     match request {
@@ -590,6 +627,7 @@ fn execute(
                 stop: Some(Arc::clone(stop)),
                 no_vision,
                 live: Some(live.clone()),
+                view,
                 ..RunOptions::default()
             };
             let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {

@@ -51,6 +51,8 @@ pub struct ServeOptions {
     pub no_vision: bool,
     /// The flight controller of every run whose request names none (as `saa-sim run --fc`).
     pub fc: Option<String>,
+    /// Where each run job's Foxglove live view listens (a free port, its URL in the job's info).
+    pub foxglove_host: Option<String>,
 }
 
 /// Serves until `shutdown` resolves, then shuts down gracefully; `ready`
@@ -63,7 +65,7 @@ pub async fn serve(
     if opts.token.len() < 16 {
         return Err(ServeError::WeakToken(opts.token.len()));
     }
-    let manager = jobs::Manager::start(&opts.data_dir, opts.workers, opts.queue)?;
+    let manager = jobs::Manager::start(&opts.data_dir, opts.workers, opts.queue, opts.foxglove_host.clone())?;
     let listener = tokio::net::TcpListener::bind(opts.listen)
         .await
         .map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
