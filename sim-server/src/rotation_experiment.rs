@@ -16,6 +16,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use vision::PinholeCamera;
+use vision::pose::bound::{TwoViews, rotation_bound};
 use vision::pose::{
     Algorithm, Correspondence, RobustConfig, attitude_change_body, camera_from_body, estimate_rotation, euler_321_rad,
 };
@@ -75,6 +76,18 @@ impl Precision {
             Precision::Subpixel => "subpixel",
             Precision::Pixelized => "pixelized",
             Precision::PixelizedNoise => "pixelized_noise",
+        }
+    }
+
+    /// The pixel error's standard deviation per coordinate (rounding: uniform
+    /// over a pixel, 1/√12 px); none for exact points.
+    pub fn noise_sd_px(self) -> Option<f64> {
+        let rounding_var: f64 = 1.0 / 12.0;
+        match self {
+            Precision::Absolute => None,
+            Precision::Subpixel => Some(NOISE_SD_PX),
+            Precision::Pixelized => Some(rounding_var.sqrt()),
+            Precision::PixelizedNoise => Some((rounding_var + NOISE_SD_PX * NOISE_SD_PX).sqrt()),
         }
     }
 }
@@ -141,32 +154,64 @@ pub struct ErrorRow {
     pub failures: usize,
     /// Mean number of correspondences per pair (points visible in both frames).
     pub mean_points: f64,
+    /// The least mean absolute error any unbiased estimator can reach on
+    /// these pairs' correspondences at this precision's pixel noise (the
+    /// two-view Cramér–Rao bound, `vision::pose::bound`), averaged over the
+    /// pairs, deg; none without noise (absolute precision).
+    #[serde(default)]
+    pub bound_mean_deg: Option<f64>,
+    /// Per pair (error / the bound's σ)², averaged over the pairs the
+    /// estimator solved: the bound is on the variance, so this is ≥ 1 for
+    /// any unbiased estimator (1: efficient); below 1 only for a biased one
+    /// or one that knows more than the images (the corrected homography knows
+    /// speed and height). A mean |error| below `bound_mean_deg` is possible
+    /// for heavy-tailed errors of the same variance; this is not.
+    #[serde(default)]
+    pub mse_over_bound: Option<f64>,
 }
 
 /// The translation correction of 5.2.3: f(τ) at the experiment's altitude
 /// and speed, scaled as `f·(v/v_ref)·(h_ref/h)` elsewhere (the ground flow a
-/// translation causes grows with v·τ/h).
+/// translation causes grows with v·τ/h). The thesis uses one f for pitch
+/// (eq 5.19) and yaw (eq 5.20); as printed, eq 5.20 adds it to the yaw at
+/// zero roll and doubles the yaw error, so the yaw's f is fitted on its own
+/// (the same (cos φ − sin φ)/cos φ shape, its own magnitude and sign).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HomographyCorrection {
     pub altitude_agl_m: f64,
     pub speed_mps: f64,
-    /// (sample time s, f rad), increasing τ.
+    /// (sample time s, f rad) of the pitch term, increasing τ.
     pub table: Vec<(f64, f64)>,
+    /// (sample time s, f rad) of the yaw term, increasing τ.
+    #[serde(default)]
+    pub yaw_table: Vec<(f64, f64)>,
+}
+
+/// A table's value at τ: linear between its points, clamped at its ends.
+fn interpolate(t: &[(f64, f64)], tau_s: f64) -> f64 {
+    match t.iter().position(|p| p.0 >= tau_s) {
+        None => t.last().map_or(0.0, |p| p.1),
+        Some(0) => t[0].1 * tau_s / t[0].0.max(1e-9),
+        Some(i) => {
+            let (a, b) = (t[i - 1], t[i]);
+            a.1 + (b.1 - a.1) * (tau_s - a.0) / (b.0 - a.0)
+        }
+    }
 }
 
 impl HomographyCorrection {
-    /// f(τ, alt, v), rad: linear in τ between the table's points, clamped at its ends.
+    /// The pitch term's f(τ, alt, v), rad.
     pub fn f_rad(&self, tau_s: f64, altitude_agl_m: f64, speed_mps: f64) -> f64 {
-        let t = &self.table;
-        let base = match t.iter().position(|p| p.0 >= tau_s) {
-            None => t.last().map_or(0.0, |p| p.1),
-            Some(0) => t[0].1 * tau_s / t[0].0.max(1e-9),
-            Some(i) => {
-                let (a, b) = (t[i - 1], t[i]);
-                a.1 + (b.1 - a.1) * (tau_s - a.0) / (b.0 - a.0)
-            }
-        };
-        base * (speed_mps / self.speed_mps.max(1e-9)) * (self.altitude_agl_m / altitude_agl_m.max(1.0))
+        interpolate(&self.table, tau_s) * self.scale(altitude_agl_m, speed_mps)
+    }
+
+    /// The yaw term's f(τ, alt, v), rad.
+    pub fn f_yaw_rad(&self, tau_s: f64, altitude_agl_m: f64, speed_mps: f64) -> f64 {
+        interpolate(&self.yaw_table, tau_s) * self.scale(altitude_agl_m, speed_mps)
+    }
+
+    fn scale(&self, altitude_agl_m: f64, speed_mps: f64) -> f64 {
+        (speed_mps / self.speed_mps.max(1e-9)) * (self.altitude_agl_m / altitude_agl_m.max(1.0))
     }
 
     /// Eq 5.19–5.20: the terms added to the homography's pitch and yaw, rad.
@@ -382,6 +427,8 @@ struct CellResult {
     cell: Cell,
     /// Per pair: t, truth (deg), roll_true at t (rad), per algorithm signed error (deg).
     pairs: Vec<(f64, [f64; 3], f64, SignedErrors)>,
+    /// Per pair: the Cramér–Rao bound's σ of roll, pitch, yaw (deg).
+    bounds: Vec<Option<[f64; 3]>>,
     points_sum: usize,
     time_us: BTreeMap<Algorithm, (f64, usize)>,
 }
@@ -397,7 +444,13 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
     let noise = Normal::new(0.0, NOISE_SD_PX).expect("valid σ");
     let t_end = 90.0 - 0.2;
     let n_pairs = ((t_end - 10.0) / opts.pair_step_s).floor() as usize + 1;
-    let mut out = CellResult { cell, pairs: Vec::with_capacity(n_pairs), points_sum: 0, time_us: BTreeMap::new() };
+    let mut out = CellResult {
+        cell,
+        pairs: Vec::with_capacity(n_pairs),
+        bounds: Vec::with_capacity(n_pairs),
+        points_sum: 0,
+        time_us: BTreeMap::new(),
+    };
     for k in 0..n_pairs {
         let t1 = 10.0 + k as f64 * opts.pair_step_s;
         let (Some((p1, q1)), Some((p2, q2))) = (path.at(t1), path.at(t1 + cell.tau_s)) else { continue };
@@ -412,6 +465,7 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
             ^ k as u64;
         let mut rng = ChaCha8Rng::seed_from_u64(pair_seed);
         let mut corr = Vec::new();
+        let mut seen_cam1 = Vec::new();
         for p in points {
             let (x1, x2) = (c * be1 * (p - p1), c * be2 * (p - p2));
             if (p - p1).norm() > VISIBILITY_M || (p - p2).norm() > VISIBILITY_M {
@@ -436,8 +490,19 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
                 }
             };
             corr.push(Correspondence { first_px: apply(a), second_px: apply(b) });
+            seen_cam1.push(x1);
         }
         out.points_sum += corr.len();
+        // The bound at the truth of this pair: x₂ = R·x₁ + t in camera axes.
+        let views = TwoViews {
+            cam: &cam,
+            points_cam1_m: &seen_cam1,
+            rotation_cam: c * be2 * be1.inverse() * c.inverse(),
+            translation_cam_m: c * be2 * (p1 - p2),
+            cam_from_body: c,
+        };
+        let bound = cell.precision.noise_sd_px().and_then(|sd| rotation_bound(&views, sd));
+        out.bounds.push(bound.map(|b| b.sd_rad.map(f64::to_degrees)));
         let truth_delta = be2 * be1.inverse();
         let truth = euler_321_rad(&truth_delta);
         let truth_deg = truth.map(f64::to_degrees);
@@ -462,6 +527,23 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
     out
 }
 
+/// The mean over a cell's pairs of the least mean |error| on one angle
+/// (σ·√(2/π) of the bound's σ, deg); none when no pair has one.
+fn mean_bound(bounds: &[Option<[f64; 3]>], angle: usize) -> Option<f64> {
+    let v: Vec<f64> = bounds.iter().flatten().map(|b| b[angle] * (2.0 / std::f64::consts::PI).sqrt()).collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The mean over pairs of (error / bound σ)² for one angle; none without bounds.
+fn mse_over_bound(errs: &[Option<[f64; 3]>], bounds: &[Option<[f64; 3]>], angle: usize) -> Option<f64> {
+    let v: Vec<f64> = errs
+        .iter()
+        .zip(bounds)
+        .filter_map(|(e, b)| Some((e.as_ref()?[angle] / b.as_ref().filter(|b| b[angle] > 0.0)?[angle]).powi(2)))
+        .collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
 /// Mean, median and corrected standard deviation of |values|.
 pub fn abs_stats(values: &[f64]) -> (f64, f64, f64) {
     if values.is_empty() {
@@ -476,24 +558,30 @@ pub fn abs_stats(values: &[f64]) -> (f64, f64, f64) {
     (mean, median, sd)
 }
 
-/// Least-squares f per sample time from the homography's signed pitch/yaw
-/// errors (absolute precision, the 752×480 camera) of one or more paths.
+/// Least-squares f per sample time, for pitch and for yaw separately, from
+/// the homography's signed errors (absolute precision, the 752×480 camera)
+/// of one or more paths.
 fn fit_correction(results: &[&CellResult], speed_mps: f64) -> HomographyCorrection {
-    let mut by_tau: BTreeMap<usize, (f64, f64, f64)> = BTreeMap::new();
+    // Per τ: (τ, pitch numerator, pitch denominator, yaw numerator, yaw denominator).
+    let mut by_tau: BTreeMap<usize, (f64, [f64; 4])> = BTreeMap::new();
     for r in results {
-        let e = by_tau.entry(r.cell.tau_idx).or_insert((r.cell.tau_s, 0.0, 0.0));
+        let e = by_tau.entry(r.cell.tau_idx).or_insert((r.cell.tau_s, [0.0; 4]));
         for (_, _, roll, errs) in &r.pairs {
             let Some(Some(err)) = errs.get(&Algorithm::Homography) else { continue };
             let (cp, cy) = HomographyCorrection::corrections_rad(1.0, *roll);
             // Correction added to the estimate: f ≈ −error / coefficient.
-            e.1 -= cp * err[1].to_radians() + cy * err[2].to_radians();
-            e.2 += cp * cp + cy * cy;
+            e.1[0] -= cp * err[1].to_radians();
+            e.1[1] += cp * cp;
+            e.1[2] -= cy * err[2].to_radians();
+            e.1[3] += cy * cy;
         }
     }
+    let ratio = |num: f64, den: f64| if den > 0.0 { num / den } else { 0.0 };
     HomographyCorrection {
         altitude_agl_m: ALTITUDE_AGL_M,
         speed_mps,
-        table: by_tau.values().map(|&(tau, num, den)| (tau, if den > 0.0 { num / den } else { 0.0 })).collect(),
+        table: by_tau.values().map(|&(tau, s)| (tau, ratio(s[0], s[1]))).collect(),
+        yaw_table: by_tau.values().map(|&(tau, s)| (tau, ratio(s[2], s[3]))).collect(),
     }
 }
 
@@ -569,12 +657,14 @@ pub fn run_experiment(opts: &ExperimentOptions, progress: bool) -> anyhow::Resul
         let other = paths.iter().find(|p| p.kind != path.kind).unwrap_or(path);
         let corr_table = correction_by_path.get(other.kind.name()).unwrap_or(&correction);
         let f = corr_table.f_rad(r.cell.tau_s, ALTITUDE_AGL_M, path.mean_speed_mps);
+        let f_yaw = corr_table.f_yaw_rad(r.cell.tau_s, ALTITUDE_AGL_M, path.mean_speed_mps);
         let corrected: Vec<Option<[f64; 3]>> = r
             .pairs
             .iter()
             .map(|(_, _, roll, errs)| {
                 errs.get(&Algorithm::Homography).copied().flatten().map(|e| {
-                    let (cp, cy) = HomographyCorrection::corrections_rad(f, *roll);
+                    let (cp, _) = HomographyCorrection::corrections_rad(f, *roll);
+                    let (_, cy) = HomographyCorrection::corrections_rad(f_yaw, *roll);
                     [e[0], e[1] + cp.to_degrees(), e[2] + cy.to_degrees()]
                 })
             })
@@ -599,6 +689,8 @@ pub fn run_experiment(opts: &ExperimentOptions, progress: bool) -> anyhow::Resul
                     pairs: errs.len(),
                     failures: errs.len() - ok.len(),
                     mean_points: r.points_sum as f64 / r.pairs.len().max(1) as f64,
+                    bound_mean_deg: mean_bound(&r.bounds, ai),
+                    mse_over_bound: mse_over_bound(&errs, &r.bounds, ai),
                 });
             }
         };
@@ -657,6 +749,24 @@ impl ExperimentReport {
             .map(|r| r.mean_points)
             .collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
+    }
+
+    /// The Cramér–Rao bound of one cell (mean absolute error, deg), pooled
+    /// over the paths; it does not depend on the algorithm.
+    pub fn pooled_bound(&self, prec: &str, angle: &str, res: (u32, u32), tau: f64) -> Option<f64> {
+        let v: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|r| {
+                r.algorithm == "homography"
+                    && r.precision == prec
+                    && r.angle == angle
+                    && r.resolution == [res.0, res.1]
+                    && (r.sample_time_s - tau).abs() < 1e-9
+            })
+            .filter_map(|r| r.bound_mean_deg)
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     }
 
     /// Rows of one cell, pooled over the paths (mean of the paths' values).
@@ -720,13 +830,35 @@ impl ExperimentReport {
                 let _ = writeln!(s, "{alg:<22}{:<17}{:>11}{:>11}{:>11}", prec.name(), v[0], v[1], v[2]);
             }
         }
+        for prec in Precision::ALL.iter().filter(|p| p.noise_sd_px().is_some()) {
+            let v: Vec<String> = ANGLES
+                .iter()
+                .map(|a| {
+                    self.pooled_bound(prec.name(), a, (752, 480), tau).map_or("—".into(), |x| format!("{x:.3e}"))
+                })
+                .collect();
+            let label = if *prec == Precision::Subpixel { "Cramér–Rao bound" } else { "(Gaussian, same σ)" };
+            let _ = writeln!(s, "{label:<22}{:<17}{:>11}{:>11}{:>11}", prec.name(), v[0], v[1], v[2]);
+        }
         let _ = writeln!(s, "\nTable 3 — roll mean |error|, deg, CPAR 0.093, τ = 40 ms: ours / thesis (ratio)");
+        // Only the subpixel noise is Gaussian; for rounding the same-variance
+        // Gaussian bound is shown for scale but bounds nothing.
+        let bounds = [None, self.pooled_bound("subpixel", "roll", (752, 480), tau), None];
+        let _ = writeln!(
+            s,
+            "{:<13}  subpixel {} (Cramér–Rao: an efficient unbiased estimator's mean |error|; thesis<bound: the thesis is below it)",
+            "bound",
+            bounds[1].map_or("—".into(), |b| format!("{b:.2e}")),
+        );
         for (alg, thesis) in TABLE3_ROLL_MEAN {
             let _ = write!(s, "{alg:<13}");
             for (k, prec) in ["absolute", "subpixel", "pixelized"].iter().enumerate() {
                 match self.pooled(alg, prec, "roll", (752, 480), tau) {
                     Some(x) => {
-                        let _ = write!(s, "  {prec} {:.2e}/{:.2e} ({:.2})", x.0, thesis[k], x.0 / thesis[k]);
+                        // A thesis cell under the bound is flagged: no estimator reaches it on this data.
+                        let below = bounds[k].is_some_and(|b| thesis[k] < b);
+                        let flag = if below { " thesis<bound" } else { "" };
+                        let _ = write!(s, "  {prec} {:.2e}/{:.2e} ({:.2}){flag}", x.0, thesis[k], x.0 / thesis[k]);
                     }
                     None => {
                         let _ = write!(s, "  {prec} —");
@@ -1014,9 +1146,14 @@ mod tests {
 
     #[test]
     fn correction_follows_eq_5_19_and_interpolates() {
-        let c =
-            HomographyCorrection { altitude_agl_m: 100.0, speed_mps: 30.0, table: vec![(0.02, 1e-4), (0.04, 3e-4)] };
+        let c = HomographyCorrection {
+            altitude_agl_m: 100.0,
+            speed_mps: 30.0,
+            table: vec![(0.02, 1e-4), (0.04, 3e-4)],
+            yaw_table: vec![(0.02, -1e-4), (0.04, -2e-4)],
+        };
         assert!((c.f_rad(0.03, 100.0, 30.0) - 2e-4).abs() < 1e-15);
+        assert!((c.f_yaw_rad(0.03, 200.0, 60.0) + 1.5e-4).abs() < 1e-15);
         assert!((c.f_rad(0.03, 200.0, 60.0) - 2e-4).abs() < 1e-15);
         assert!((c.f_rad(0.5, 100.0, 30.0) - 3e-4).abs() < 1e-15);
         let (p, y) = HomographyCorrection::corrections_rad(1.0, 0.0);

@@ -55,6 +55,36 @@ fn the_quick_experiment_writes_the_table_the_json_and_the_figures() {
             .unwrap()
     };
     assert!(pitch(0.2) > 2.0 * pitch(0.02), "{} vs {}", pitch(0.2), pitch(0.02));
+    // The two-view Cramér–Rao bound: given for every noisy cell, none without
+    // noise. It bounds the variance under Gaussian pixel noise (subpixel; for
+    // rounding the Gaussian of the same variance is not a lower bound), so no
+    // unbiased estimator's mean of (error / bound σ)² is below 1: at the
+    // bound, that mean over ~80 pairs scatters by ±0.16, so each cell must
+    // stay above 0.5 and each estimator's mean over its cells above 0.9. The
+    // corrected homography knows the speed and height, which the bound
+    // (images only) does not.
+    let mut per_algorithm: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
+    for r in &rows {
+        let bound = r["bound_mean_deg"].as_f64();
+        match r["precision"].as_str().unwrap() {
+            "absolute" => assert!(bound.is_none(), "{r}"),
+            prec => {
+                let b = bound.unwrap_or_else(|| panic!("no bound: {r}"));
+                assert!(b > 0.0 && b < 1.0, "{r}");
+                if prec == "subpixel" && r["algorithm"] != "homography_corrected" {
+                    let ratio = r["mse_over_bound"].as_f64().unwrap();
+                    assert!(ratio >= 0.5, "below the bound: {r}");
+                    per_algorithm.entry(r["algorithm"].as_str().unwrap().to_owned()).or_default().push(ratio);
+                }
+            }
+        }
+    }
+    assert_eq!(per_algorithm.len(), 4, "{per_algorithm:?}");
+    for (alg, v) in &per_algorithm {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        assert!(mean >= 0.9, "{alg}: mean (error / bound)² {mean} over {} cells", v.len());
+    }
+    assert!(stdout.contains("Cramér–Rao bound"), "{stdout}");
     // Noise costs accuracy.
     for r in cell("mlesac", "pixelized_noise") {
         assert!(r["mean_deg"].as_f64().unwrap() > 1e-4);

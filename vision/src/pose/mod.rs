@@ -9,6 +9,7 @@
 //! coordinates into the second frame's; `t` is known up to scale only.
 
 pub mod attitude;
+pub mod bound;
 pub mod essential;
 pub mod five_point;
 pub mod fundamental;
