@@ -768,11 +768,22 @@ fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
         peak_contrast: m.peak,
         noise_sigma: m.noise_sigma,
         sharpness: m.sharpness,
+        // The background's structure is not measured here: the noise stands for it.
+        clutter_sigma: m.noise_sigma,
+        score: 0.0,
         polarity: m.polarity,
         roi,
         at_image_border,
     };
-    with_reported(d, measured, img)
+    let mut det = with_reported(d, measured, img)?;
+    det.score = vision::ScoreConfig::default().score(
+        det.peak_contrast,
+        det.noise_sigma,
+        det.clutter_sigma,
+        det.sharpness,
+        det.at_image_border,
+    );
+    Ok(det)
 }
 
 /// The optional fields a detector may report of its own segmentation in

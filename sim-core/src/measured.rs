@@ -272,6 +272,8 @@ fn synthesise(
         peak_contrast: contrast,
         noise_sigma: 2.0,
         sharpness: 1.0,
+        clutter_sigma: 2.0,
+        score: 1.0,
         polarity: Polarity::Dark,
         roi,
         at_image_border,

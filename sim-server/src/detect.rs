@@ -58,8 +58,23 @@ struct Line<'a> {
     alpha_unobservable: Option<vision::Unobservable>,
     span_px: f64,
     contrast: f64,
+    peak_contrast: f64,
+    noise_sigma: f64,
+    clutter_sigma: f64,
+    sharpness: f64,
+    at_image_border: bool,
+    score: f64,
     polarity: vision::Polarity,
     u_cam: [f64; 3],
+}
+
+/// Which detections `detect_files` lists.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Listing {
+    /// Those scoring at least this (aircraft-like), best first.
+    AtLeast(f64),
+    /// Every segmented object, best first.
+    All,
 }
 
 /// The largest image side the vision chain takes (the renderer's own limit):
@@ -85,15 +100,40 @@ pub fn load_gray(path: &Path) -> Result<GrayImage> {
         .ok_or_else(|| SimError::Setup(format!("{}: unexpected pixel buffer", path.display())))
 }
 
-/// Runs the detector on each image and writes one JSON line per detection.
-pub fn detect_files(images: &[PathBuf], intrinsics: &Intrinsics, out: &mut impl Write) -> Result<()> {
+/// Runs the detector on each image and writes one JSON line per listed
+/// detection, best score first; per image, a line on stderr with the counts
+/// and the detector's time.
+pub fn detect_files(
+    images: &[PathBuf],
+    intrinsics: &Intrinsics,
+    listing: Listing,
+    max_objects: Option<usize>,
+    out: &mut impl Write,
+) -> Result<()> {
+    if let Listing::AtLeast(s) = listing
+        && !(0.0..=1.0).contains(&s)
+    {
+        return Err(SimError::Setup(format!("--min-score {s}: must be in [0, 1]")));
+    }
     let mut detector = Detector::default();
+    if let Some(n) = max_objects {
+        detector.config.max_candidates = n;
+    }
     for path in images {
         let img = load_gray(path)?;
         let cam = intrinsics.camera(img.width as u32, img.height as u32)?;
         let name = path.display().to_string();
-        for d in detector.detect(&img, &SearchPlan::default(), |_| true) {
-            let m = vision::measure(&d, &cam, None, 1.0);
+        #[allow(clippy::disallowed_methods)] // the detector's wall time, printed, never fed back
+        let started = std::time::Instant::now();
+        let found = detector.detect(&img, &SearchPlan::default(), |_| true);
+        let took_ms = started.elapsed().as_secs_f64() * 1e3;
+        let listed: Vec<_> = match listing {
+            Listing::All => found.iter().collect(),
+            Listing::AtLeast(s) => found.iter().filter(|d| d.score >= s).collect(),
+        };
+        eprintln!("{name}: {} listed of {} objects, {took_ms:.1} ms", listed.len(), found.len());
+        for d in listed {
+            let m = vision::measure(d, &cam, None, 1.0);
             let line = Line {
                 file: &name,
                 centroid_px: d.centroid_px,
@@ -105,6 +145,12 @@ pub fn detect_files(images: &[PathBuf], intrinsics: &Intrinsics, out: &mut impl 
                 alpha_unobservable: m.alpha_unobservable,
                 span_px: d.span_px,
                 contrast: d.contrast,
+                peak_contrast: d.peak_contrast,
+                noise_sigma: d.noise_sigma,
+                clutter_sigma: d.clutter_sigma,
+                sharpness: d.sharpness,
+                at_image_border: d.at_image_border,
+                score: d.score,
                 polarity: d.polarity,
                 u_cam: m.u_cam,
             };

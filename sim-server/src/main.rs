@@ -365,6 +365,16 @@ enum VisionCommand {
         cx: Option<f64>,
         #[arg(long)]
         cy: Option<f64>,
+        /// List every segmented object, not only the aircraft-like ones.
+        #[arg(long, conflicts_with = "min_score")]
+        all: bool,
+        /// List detections scoring at least this, 0–1 (default: the detector's threshold, 0.5).
+        #[arg(long)]
+        min_score: Option<f64>,
+        /// Segment at most this many objects per image, those that stand out
+        /// most first (default 32; 0: every object the threshold finds).
+        #[arg(long)]
+        max_objects: Option<usize>,
         /// Images to process.
         #[arg(required = true)]
         images: Vec<PathBuf>,
@@ -533,7 +543,9 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Vision { command: VisionCommand::Detect { hfov_deg, preset, fx, fy, cx, cy, images } } => {
+        Command::Vision {
+            command: VisionCommand::Detect { hfov_deg, preset, fx, fy, cx, cy, all, min_score, max_objects, images },
+        } => {
             use sim_server::detect::Intrinsics;
             let intrinsics = match (hfov_deg, preset, fx, fy, cx, cy) {
                 (_, _, Some(fx), Some(fy), Some(cx), Some(cy)) => Intrinsics::Given { fx, fy, cx, cy },
@@ -542,7 +554,13 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                 _ => Intrinsics::Hfov(60.0),
             };
             let mut out = std::io::stdout().lock();
-            sim_server::detect::detect_files(&images, &intrinsics, &mut out)?;
+            let listing = match (all, min_score) {
+                (true, _) => sim_server::detect::Listing::All,
+                (false, s) => {
+                    sim_server::detect::Listing::AtLeast(s.unwrap_or(vision::DetectorConfig::default().score.min_score))
+                }
+            };
+            sim_server::detect::detect_files(&images, &intrinsics, listing, max_objects, &mut out)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Suite {

@@ -180,9 +180,17 @@ fn vision_detect_prints_one_json_line_per_detection_and_names_unreadable_files()
             (p[0].as_f64().unwrap() - c[0]).hypot(p[1].as_f64().unwrap() - c[1]) < 1.0
         })
         .expect("the intruder is among the detections");
-    for key in ["file", "bbox_px", "pixels", "subtended_angle_rad", "wingtips_px", "alpha_deg"] {
+    for key in ["file", "bbox_px", "pixels", "subtended_angle_rad", "wingtips_px", "alpha_deg", "score", "sharpness"] {
         assert!(hit.get(key).is_some(), "{key} missing in {hit}");
     }
+    // Listed by default: aircraft-like, best first.
+    assert!(hit["score"].as_f64().unwrap() >= 0.5, "{hit}");
+    let scores: Vec<f64> = lines.iter().map(|l| l["score"].as_f64().unwrap()).collect();
+    assert!(scores.windows(2).all(|p| p[0] >= p[1]) && scores.iter().all(|s| *s >= 0.5), "{scores:?}");
+    let all = run(&["vision", "detect", "--preset", "fg2200", "--all", png.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&all.stdout).lines().count() >= lines.len());
+    let bad_score = run(&["vision", "detect", "--min-score", "2", png.to_str().unwrap()]);
+    assert!(!bad_score.status.success() && String::from_utf8_lossy(&bad_score.stderr).contains("--min-score"));
     // A plain sky: nothing printed for it.
     let o = run(&["vision", "detect", "--hfov-deg", "60", sky.to_str().unwrap()]);
     assert!(o.status.success());

@@ -16,7 +16,7 @@ pub mod segment;
 pub use alpha::{AlphaAverage, Unobservable, relative_direction_angle};
 pub use filter::Polarity;
 pub use image::{GrayImage, Rect};
-pub use segment::{Detection, Detector, DetectorConfig, SearchPlan};
+pub use segment::{Detection, Detector, DetectorConfig, ScoreConfig, SearchPlan};
 pub mod measure;
 pub mod tracker;
 pub use measure::{Measurement, PinholeCamera, measure};

@@ -26,12 +26,61 @@ pub struct DetectorConfig {
     pub roi_margin_px: usize,
     /// Objects larger than this (either side, px) are background structure.
     pub max_size_px: u32,
-    /// At most this many objects per frame are segmented (largest first).
+    /// At most this many objects per frame are segmented, those that stand
+    /// out most first (`standout`); 0: all of them.
     pub max_candidates: usize,
     /// Eq 4.10 refinement radius, px.
     pub refine_radius_px: usize,
     /// Silhouettes softer than this are background structure (see `Detection::sharpness`).
     pub min_sharpness: f64,
+    /// How a detection's aircraft score is formed (`Detection::score`).
+    pub score: ScoreConfig,
+}
+
+/// The aircraft score of a detection: the product of ramps (0 below `lo`, 1
+/// above `hi`, linear between) on what a single image tells an aircraft from
+/// clutter by — its peak contrast against the sensor noise, the hardness of
+/// its edges, and its peak contrast against the background's own structure
+/// around it (cloud texture, gradients) — halved when it reaches the image's
+/// border (ground objects and cloud reaching in from the edge).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScoreConfig {
+    /// Peak contrast over the noise σ.
+    pub snr: [f64; 2],
+    /// `Detection::sharpness`.
+    pub sharpness: [f64; 2],
+    /// Peak contrast over the background structure's σ.
+    pub over_clutter: [f64; 2],
+    /// What `vision detect` lists by default (everything with `--all`).
+    pub min_score: f64,
+}
+
+impl Default for ScoreConfig {
+    fn default() -> Self {
+        Self { snr: [4.0, 10.0], sharpness: [0.2, 0.5], over_clutter: [2.0, 5.0], min_score: 0.5 }
+    }
+}
+
+impl ScoreConfig {
+    /// The score of a detection's measures, 0–1.
+    pub fn score(
+        &self,
+        peak_contrast: f64,
+        noise_sigma: f64,
+        clutter_sigma: f64,
+        sharpness: f64,
+        at_border: bool,
+    ) -> f64 {
+        let ramp = |x: f64, [lo, hi]: [f64; 2]| {
+            if hi > lo { ((x - lo) / (hi - lo)).clamp(0.0, 1.0) } else { f64::from(u8::from(x >= lo)) }
+        };
+        let border = if at_border { 0.5 } else { 1.0 };
+        ramp(peak_contrast / noise_sigma.max(1e-6), self.snr)
+            * ramp(sharpness, self.sharpness)
+            * ramp(peak_contrast / clutter_sigma.max(1e-6), self.over_clutter)
+            * border
+    }
 }
 
 impl Default for DetectorConfig {
@@ -44,9 +93,10 @@ impl Default for DetectorConfig {
             roi_offset: 3,
             roi_margin_px: 20,
             max_size_px: 400,
-            max_candidates: 100000,
+            max_candidates: 32,
             refine_radius_px: 1,
             min_sharpness: 0.0,
+            score: ScoreConfig::default(),
         }
     }
 }
@@ -76,6 +126,12 @@ pub struct Detection {
     /// contrast: ≈ 1 for an aircraft's hard edges, well below for soft cloud
     /// structure and for thin filaments that are sharp only across.
     pub sharpness: f64,
+    /// The background's structure around it: robust σ of the ROI's background
+    /// pixels about their least-squares plane (a sky gradient is not
+    /// structure, cloud texture is), grey levels.
+    pub clutter_sigma: f64,
+    /// How aircraft-like it is, 0–1 (`ScoreConfig`); detections come out best first.
+    pub score: f64,
     /// Darker or brighter than the background, by the summed contrast.
     pub polarity: Polarity,
     /// The ROI window it was segmented in.
@@ -152,6 +208,7 @@ impl Detector {
                 }
             }
         }
+        sort_best_first(&mut out);
         out
     }
 
@@ -178,8 +235,17 @@ impl Detector {
                 candidates.push((c, runs));
             }
         }
-        candidates.sort_by(|a, b| b.0.pixels.cmp(&a.0.pixels).then(a.0.y_min.cmp(&b.0.y_min)));
-        candidates.truncate(self.config.max_candidates);
+        // A bounded cost in clutter: the objects that stand out most from
+        // what surrounds them are segmented first, and at most `max_candidates`.
+        let mut ranked: Vec<(f64, (Component, Vec<Run>))> =
+            candidates.into_iter().map(|c| (standout(&self.filtered, &c.0, &c.1), c)).collect();
+        ranked.sort_by(|a, b| {
+            b.0.total_cmp(&a.0).then(a.1.0.y_min.cmp(&b.1.0.y_min)).then(a.1.0.x_min.cmp(&b.1.0.x_min))
+        });
+        if self.config.max_candidates > 0 {
+            ranked.truncate(self.config.max_candidates);
+        }
+        let candidates: Vec<(Component, Vec<Run>)> = ranked.into_iter().map(|(_, c)| c).collect();
         let mut out: Vec<Detection> = Vec::new();
         for (c, runs) in &candidates {
             let span_hint = plan
@@ -198,8 +264,63 @@ impl Detector {
             }
             out.push(d);
         }
+        sort_best_first(&mut out);
         out
     }
+}
+
+/// How far an object of the first threshold stands out, cheaply: its largest
+/// difference from the mean of a one-pixel frame two pixels outside its box
+/// (the background it interrupts), discounted by that frame's spread σ as
+/// 1 / (1 + σ/3) (a piece of a cloud's edge has bright cloud on one side of
+/// its frame and sky on the other; an aircraft interrupts an even sky), and
+/// over the square root of its box's longer
+/// side (large structure — cloud edges, terrain — is rarely an aircraft and
+/// costs most to segment); specks of one or two pixels come last.
+fn standout(filtered: &GrayImage, c: &Component, runs: &[Run]) -> f64 {
+    let (w, h) = (filtered.width as i64, filtered.height as i64);
+    let (x0, y0) = (i64::from(c.x_min) - 2, i64::from(c.y_min) - 2);
+    let (x1, y1) = (i64::from(c.x_max) + 2, i64::from(c.y_max) + 2);
+    let (mut sum, mut sum_sq, mut n) = (0u64, 0u64, 0u64);
+    let mut add = |x: i64, y: i64| {
+        if (0..w).contains(&x) && (0..h).contains(&y) {
+            let v = u64::from(filtered.get(x as usize, y as usize));
+            sum += v;
+            sum_sq += v * v;
+            n += 1;
+        }
+    };
+    for x in x0..=x1 {
+        add(x, y0);
+        add(x, y1);
+    }
+    for y in y0 + 1..y1 {
+        add(x0, y);
+        add(x1, y);
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    let mean = sum as f64 / n as f64;
+    let ring_sd = (sum_sq as f64 / n as f64 - mean * mean).max(0.0).sqrt();
+    let peak = runs
+        .iter()
+        .flat_map(|r| (r.x0..r.x1).map(move |x| (x as usize, r.y as usize)))
+        .map(|(x, y)| (f64::from(filtered.get(x, y)) - mean).abs())
+        .fold(0.0, f64::max);
+    // One or two pixels over the threshold are mostly sensor noise: ranked after the rest.
+    let speck = if c.pixels < 3 { 1e-3 } else { 1.0 };
+    speck * peak / (1.0 + ring_sd / 3.0) / f64::from(c.width().max(c.height())).sqrt()
+}
+
+/// Best score first; equal scores by position (a stable, thread-independent order).
+fn sort_best_first(out: &mut [Detection]) {
+    out.sort_by(|a, b| {
+        b.score
+            .total_cmp(&a.score)
+            .then(a.centroid_px[1].total_cmp(&b.centroid_px[1]))
+            .then(a.centroid_px[0].total_cmp(&b.centroid_px[0]))
+    });
 }
 
 impl Detection {
@@ -386,6 +507,7 @@ fn segment_roi(
     // A smooth rendered sky has a MAD of zero; 8-bit quantisation and
     // rendering still leave ~half a grey level.
     .max(0.6);
+    let clutter_sigma = plane_residual_sigma(&near, w, h, &px).max(noise_sigma);
     let background = |x: usize, y: usize| bg_map[y * w + x];
     let contrast: Vec<f64> = (0..w * h).map(|i| (px(i % w, i / w) - bg_map[i]).abs()).collect();
     // Centroid weights: the silhouette and its one-pixel ring (partial coverage).
@@ -435,6 +557,10 @@ fn segment_roi(
     if sharpness < cfg.min_sharpness {
         return None;
     }
+    let at_image_border = (roi.x0 + x_min == 0)
+        || (roi.y0 + y_min == 0)
+        || (roi.x0 + x_max + 1 >= raw.width)
+        || (roi.y0 + y_max + 1 >= raw.height);
     let n = f64::from(pixels);
     let binary_centroid = [roi.x0 as f64 + bx / n, roi.y0 as f64 + by / n];
     let centroid = if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
@@ -452,13 +578,45 @@ fn segment_roi(
         peak_contrast,
         noise_sigma,
         sharpness,
+        clutter_sigma,
+        score: cfg.score.score(peak_contrast, noise_sigma, clutter_sigma, sharpness, at_image_border),
         polarity: if signed < 0.0 { Polarity::Dark } else { Polarity::Bright },
         roi,
-        at_image_border: (roi.x0 + x_min == 0)
-            || (roi.y0 + y_min == 0)
-            || (roi.x0 + x_max + 1 >= raw.width)
-            || (roi.y0 + y_max + 1 >= raw.height),
+        at_image_border,
     })
+}
+
+/// Robust σ (1.4826 × median absolute residual) of the pixels outside `exclude`
+/// about their least-squares plane a + b·x + c·y; 0 with fewer than 8 pixels.
+fn plane_residual_sigma(exclude: &[bool], w: usize, h: usize, px: &dyn Fn(usize, usize) -> f64) -> f64 {
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut rhs = nalgebra::Vector3::<f64>::zeros();
+    let mut n = 0usize;
+    for y in 0..h {
+        for x in 0..w {
+            if !exclude[y * w + x] {
+                let a = nalgebra::Vector3::new(1.0, x as f64, y as f64);
+                m += a * a.transpose();
+                rhs += a * px(x, y);
+                n += 1;
+            }
+        }
+    }
+    if n < 8 {
+        return 0.0;
+    }
+    // A degenerate layout (one row or column of background) fits a constant.
+    let coef = m.try_inverse().map_or(nalgebra::Vector3::new(rhs[0] / n as f64, 0.0, 0.0), |inv| inv * rhs);
+    let mut residuals: Vec<f64> = Vec::with_capacity(n);
+    for y in 0..h {
+        for x in 0..w {
+            if !exclude[y * w + x] {
+                residuals.push((px(x, y) - coef[0] - coef[1] * x as f64 - coef[2] * y as f64).abs());
+            }
+        }
+    }
+    let mid = residuals.len() / 2;
+    1.4826 * *residuals.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// Binary reconstruction by dilation of `marker` under `mask` (8-connected):

@@ -276,6 +276,8 @@ mod tests {
             peak_contrast: 30.0,
             noise_sigma: 1.0,
             sharpness: 1.0,
+            clutter_sigma: 1.0,
+            score: 1.0,
             polarity: Polarity::Dark,
             roi: Rect::default(),
             at_image_border: false,

@@ -64,6 +64,50 @@ fn a_speck_is_segmented_with_its_centroid_box_and_wingtips() {
     assert!((fov[0].centroid_px[0] - d.centroid_px[0]).abs() < 1e-9 && fov[0].bbox_px == d.bbox_px);
 }
 
+/// A cloud texture: a sum of smooth bumps at pseudo-random places (a fixed
+/// LCG), ±30 grey levels, with the speck drawn over it.
+fn cloudy(speck_at: (usize, usize)) -> GrayImage {
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 33) as f64 / (1u64 << 31) as f64
+    };
+    let bumps: Vec<(f64, f64, f64, f64)> =
+        (0..160).map(|_| (next() * W as f64, next() * H as f64, 3.0 + 8.0 * next(), 60.0 * (next() - 0.5))).collect();
+    let sp = speck(speck_at.0, speck_at.1);
+    frame(|x, y| {
+        sp(x, y).or_else(|| {
+            let sky = 150.0 + 40.0 * y as f64 / H as f64;
+            let tex: f64 = bumps
+                .iter()
+                .map(|&(bx, by, r, a)| a * (-((x as f64 - bx).powi(2) + (y as f64 - by).powi(2)) / (2.0 * r * r)).exp())
+                .sum();
+            Some(sky + tex)
+        })
+    })
+}
+
+#[test]
+fn in_clutter_the_aircraft_scores_first_and_the_segmented_objects_are_capped() {
+    let img = cloudy((200, 120));
+    let mut uncapped = Detector::default();
+    uncapped.config.max_candidates = 0;
+    let all = uncapped.detect(&img, &SearchPlan::default(), |_| true);
+    assert!(all.len() > 8, "the texture must make clutter: {}", all.len());
+    // Best first, and the aircraft is the best.
+    assert!(all.windows(2).all(|p| p[0].score >= p[1].score));
+    let near = |d: &vision::Detection| (d.centroid_px[0] - 200.0).abs() < 2.0 && (d.centroid_px[1] - 120.6).abs() < 2.0;
+    assert!(near(&all[0]), "{:?}", &all[0]);
+    assert!(all[0].score >= vision::ScoreConfig::default().min_score);
+    let above = all.iter().filter(|d| d.score >= vision::ScoreConfig::default().min_score).count();
+    assert!(above <= 3, "{above} of {} above the threshold", all.len());
+    // A cap of 4 segments four objects at most and still finds it (it stands out most).
+    let mut capped = Detector::default();
+    capped.config.max_candidates = 4;
+    let few = capped.detect(&img, &SearchPlan::default(), |_| true);
+    assert!(few.len() <= 4 && near(&few[0]), "{few:?}");
+}
+
 #[test]
 fn soft_blobs_never_confirm_and_the_speck_does() {
     let blob = |x: usize, y: usize| {
