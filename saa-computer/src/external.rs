@@ -768,7 +768,8 @@ fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
         peak_contrast: m.peak,
         noise_sigma: m.noise_sigma,
         sharpness: m.sharpness,
-        // The background's structure is not measured here: the noise stands for it.
+        // The background's structure is not measured here: the noise stands
+        // for it unless the detector reports its own (`with_reported`).
         clutter_sigma: m.noise_sigma,
         score: 0.0,
         polarity: m.polarity,
@@ -808,6 +809,7 @@ fn with_reported(d: &Value, mut det: Detection, img: &GrayImage) -> Result<Detec
     det.contrast = level("contrast")?.unwrap_or(det.contrast);
     det.peak_contrast = level("peak_contrast")?.unwrap_or(det.peak_contrast);
     det.noise_sigma = level("noise_sigma")?.unwrap_or(det.noise_sigma);
+    det.clutter_sigma = level("clutter_sigma")?.unwrap_or(det.noise_sigma);
     det.sharpness = level("sharpness")?.unwrap_or(det.sharpness);
     if let Some(v) = present("polarity") {
         det.polarity = match v.as_str() {

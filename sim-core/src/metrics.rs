@@ -42,6 +42,46 @@ pub struct Separation {
     pub well_clear: Vec<WellClearLoss>,
 }
 
+/// A run's separations over all its intruders: what the summaries report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OverallSeparation {
+    /// The closest approaches (value m, t s), over every intruder.
+    pub min_3d: Option<(f64, f64)>,
+    pub min_horizontal: Option<(f64, f64)>,
+    pub min_vertical: Option<(f64, f64)>,
+    pub nmac: bool,
+    pub well_clear_lost: bool,
+    /// Per definition, the first loss with any intruder.
+    pub well_clear: Vec<WellClearLoss>,
+}
+
+impl OverallSeparation {
+    pub fn of(separations: &[Separation]) -> Self {
+        let overall = |f: fn(&Separation) -> (f64, f64)| {
+            separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
+        };
+        let well_clear = WellClearDefinition::ALL
+            .map(|definition| {
+                let first = separations
+                    .iter()
+                    .flat_map(|s| &s.well_clear)
+                    .filter(|w| w.definition == definition)
+                    .filter_map(|w| w.first_loss_t_s)
+                    .min_by(f64::total_cmp);
+                WellClearLoss { definition, lost: first.is_some(), first_loss_t_s: first }
+            })
+            .to_vec();
+        Self {
+            min_3d: overall(|s| (s.min_3d.value_m, s.min_3d.t_s)),
+            min_horizontal: overall(|s| (s.min_horizontal.value_m, s.min_horizontal.t_s)),
+            min_vertical: overall(|s| (s.min_vertical.value_m, s.min_vertical.t_s)),
+            nmac: separations.iter().any(|s| s.nmac),
+            well_clear_lost: separations.iter().any(|s| s.well_clear_lost),
+            well_clear,
+        }
+    }
+}
+
 /// Loss of well clear under one definition.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct WellClearLoss {

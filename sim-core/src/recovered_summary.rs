@@ -9,7 +9,7 @@
 //! Written as `summary.recovered.json`, never over a `summary.json`.
 
 use crate::error::{Result, SimError};
-use crate::metrics::{Separation, WellClearDefinition, WellClearLoss};
+use crate::metrics::{OverallSeparation, Separation, WellClearLoss};
 use crate::scenario::Scenario;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -101,25 +101,14 @@ fn summarise(
     separations: Vec<Separation>,
     telemetry: &Path,
 ) -> RecoveredSummary {
-    let overall = |f: fn(&Separation) -> (f64, f64)| {
-        separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
-    };
-    let min3d = overall(|s| (s.min_3d.value_m, s.min_3d.t_s));
-    let minh = overall(|s| (s.min_horizontal.value_m, s.min_horizontal.t_s));
-    let minv = overall(|s| (s.min_vertical.value_m, s.min_vertical.t_s));
-    let nmac = separations.iter().any(|s| s.nmac);
-    let well_clear_lost = separations.iter().any(|s| s.well_clear_lost);
-    let well_clear = WellClearDefinition::ALL
-        .map(|definition| {
-            let first = separations
-                .iter()
-                .flat_map(|s| &s.well_clear)
-                .filter(|w| w.definition == definition)
-                .filter_map(|w| w.first_loss_t_s)
-                .min_by(f64::total_cmp);
-            WellClearLoss { definition, lost: first.is_some(), first_loss_t_s: first }
-        })
-        .to_vec();
+    let OverallSeparation {
+        min_3d: min3d,
+        min_horizontal: minh,
+        min_vertical: minv,
+        nmac,
+        well_clear_lost,
+        well_clear,
+    } = OverallSeparation::of(&separations);
     let pass = &scenario.pass;
     let mut failures = vec![format!(
         "the run did not finish: its telemetry ends at t = {simulated_s:.2} s of {} s",

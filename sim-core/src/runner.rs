@@ -994,25 +994,14 @@ impl<'a> Sim<'a> {
                 .min_by(|a, b| a.0.total_cmp(&b.0))
         });
         let separations = self.separations;
-        let overall = |f: fn(&Separation) -> (f64, f64)| {
-            separations.iter().map(f).filter(|(v, _)| v.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0))
-        };
-        let min3d = overall(|s| (s.min_3d.value_m, s.min_3d.t_s));
-        let minh = overall(|s| (s.min_horizontal.value_m, s.min_horizontal.t_s));
-        let minv = overall(|s| (s.min_vertical.value_m, s.min_vertical.t_s));
-        let nmac = separations.iter().any(|s| s.nmac);
-        let well_clear_lost = separations.iter().any(|s| s.well_clear_lost);
-        let well_clear = crate::metrics::WellClearDefinition::ALL
-            .map(|definition| {
-                let first = separations
-                    .iter()
-                    .flat_map(|s| &s.well_clear)
-                    .filter(|w| w.definition == definition)
-                    .filter_map(|w| w.first_loss_t_s)
-                    .min_by(f64::total_cmp);
-                crate::metrics::WellClearLoss { definition, lost: first.is_some(), first_loss_t_s: first }
-            })
-            .to_vec();
+        let crate::metrics::OverallSeparation {
+            min_3d: min3d,
+            min_horizontal: minh,
+            min_vertical: minv,
+            nmac,
+            well_clear_lost,
+            well_clear,
+        } = crate::metrics::OverallSeparation::of(&separations);
         let verdict = Verdict { nmac, well_clear_lost, min_3d_m: min3d.map(|m| m.0), simulated_s };
         let failures = verdict.failures(scenario, self.interrupted, self.aborted.as_deref(), &link);
 

@@ -101,6 +101,9 @@ pub struct Detection {
     pub peak_contrast: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub noise_sigma: Option<f64>,
+    /// The background's structure around it: robust σ about a fitted plane, grey levels.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clutter_sigma: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sharpness: Option<f64>,
     /// `dark` or `bright`.
