@@ -772,6 +772,8 @@ fn detection(d: &Value, img: &GrayImage) -> Result<Detection, String> {
         // for it unless the detector reports its own (`with_reported`).
         clutter_sigma: m.noise_sigma,
         score: 0.0,
+        // Unknown unless reported: α is then taken as observable, as before.
+        thickness_px: 0.0,
         polarity: m.polarity,
         roi,
         at_image_border,
@@ -810,6 +812,7 @@ fn with_reported(d: &Value, mut det: Detection, img: &GrayImage) -> Result<Detec
     det.peak_contrast = level("peak_contrast")?.unwrap_or(det.peak_contrast);
     det.noise_sigma = level("noise_sigma")?.unwrap_or(det.noise_sigma);
     det.clutter_sigma = level("clutter_sigma")?.unwrap_or(det.noise_sigma);
+    det.thickness_px = level("thickness_px")?.unwrap_or(det.thickness_px);
     det.sharpness = level("sharpness")?.unwrap_or(det.sharpness);
     if let Some(v) = present("polarity") {
         det.polarity = match v.as_str() {

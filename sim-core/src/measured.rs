@@ -274,6 +274,8 @@ fn synthesise(
         sharpness: 1.0,
         clutter_sigma: 2.0,
         score: 1.0,
+        // A wing seen broadside: α stays observable in the measured model.
+        thickness_px: 0.0,
         polarity: Polarity::Dark,
         roi,
         at_image_border,

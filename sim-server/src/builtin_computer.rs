@@ -125,6 +125,7 @@ fn wire(d: &Detection) -> saa_client::Detection {
         peak_contrast: Some(d.peak_contrast),
         noise_sigma: Some(d.noise_sigma),
         clutter_sigma: Some(d.clutter_sigma),
+        thickness_px: Some(d.thickness_px),
         sharpness: Some(d.sharpness),
         // A silhouette is one or the other; `Both` (never made) is left to the simulator.
         polarity: match d.polarity {

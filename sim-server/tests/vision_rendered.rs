@@ -86,34 +86,49 @@ fn centroid_and_subtended_angle_on_rendered_frames() {
 #[test]
 fn alpha_from_automatic_wingtips_on_rendered_frames() {
     // Chapter 4's set-up: 1920×1080, 50° HFOV, intruder at 24° azimuth and
-    // 14° elevation, 500 m along the axis; rotated by α in the horizontal plane.
+    // 14° elevation, 500 m and 1 km along the axis; rotated by α in the
+    // horizontal plane over the full ±90° sweep.
     let mut r = renderer();
     let cam = Preset::Hd1080.cameras(ColorMode::Gray).remove(0);
     let pin = pinhole(&cam);
-    let d = 500.0;
-    let pos = [d, d * 24f64.to_radians().tan(), -d * 14f64.to_radians().tan()];
-    println!("{:>8} {:>10} {:>10}", "alpha", "estimate", "error");
-    let mut worst_mid: f64 = 0.0;
-    for deg in [-80.0f64, -40.0, -10.0, -5.0, 0.0, 5.0, 10.0, 40.0, 80.0] {
-        // α is the wing's angle from the image horizontal towards depth;
-        // an intruder heading ψ relative to our boresight shows α ≡ −ψ + 180°.
-        let heading = std::f64::consts::PI - deg.to_radians();
-        let s = shoot(&mut r, &cam, pos, heading);
-        let det = s.det.expect("detected");
-        let m = vision::measure(&det, &pin, None, 1.0);
-        let est = m.alpha_rad.expect("observable at 14° elevation").to_degrees();
-        let err = (est - deg + 90.0).rem_euclid(180.0) - 90.0;
-        println!("{deg:>8.0} {est:>10.2} {err:>10.2}");
-        if deg.abs() <= 10.0 {
-            worst_mid = worst_mid.max(err.abs());
+    println!("{:>6} {:>8} {:>10} {:>10} {:>10}", "range", "alpha", "thick/span", "estimate", "error");
+    let (mut worst_mid, mut worst_any): (f64, f64) = (0.0, 0.0);
+    let mut unobservable = Vec::new();
+    for d in [500.0, 700.0, 1000.0, 1400.0] {
+        let pos = [d, d * 24f64.to_radians().tan(), -d * 14f64.to_radians().tan()];
+        for step in -9..=9 {
+            let deg = f64::from(step) * 10.0;
+            // α is the wing's angle from the image horizontal towards depth;
+            // an intruder heading ψ relative to our boresight shows α ≡ −ψ + 180°.
+            let heading = std::f64::consts::PI - deg.to_radians();
+            let s = shoot(&mut r, &cam, pos, heading);
+            let det = s.det.expect("detected");
+            let m = vision::measure(&det, &pin, None, 1.0);
+            let ratio = det.thickness_px / det.span_px;
+            let Some(est) = m.alpha_rad.map(f64::to_degrees) else {
+                println!("{d:>6.0} {deg:>8.0} {ratio:>10.2} {:>10}", format!("{:?}", m.alpha_unobservable.unwrap()));
+                unobservable.push((d, deg));
+                continue;
+            };
+            let err = (est - deg + 90.0).rem_euclid(180.0) - 90.0;
+            println!("{d:>6.0} {deg:>8.0} {ratio:>10.2} {est:>10.2} {err:>10.2}");
+            worst_any = worst_any.max(err.abs());
+            if deg.abs() <= 10.0 {
+                worst_mid = worst_mid.max(err.abs());
+            }
         }
     }
     // Thesis Fig 4.11: the automatic wingtips are close to the hand-picked
     // accuracy (±6° at 1 km, less at 500 m) except near ±80° (the tail).
-    // Ours holds that for |α| ≤ 10° (and −40°); at +40° (seen 64° off the
-    // line of sight the fuselage and tail outspan the foreshortened wing, and
-    // the tail is taken for a tip) and ±80° it does not (README).
+    // Ours: where the wing no longer stands out (the tail taken for a tip,
+    // the wing seen end-on) α is reported unobservable — never a confident
+    // wrong angle, at any of the four ranges (the thickness limit was set on
+    // the 500 m and 1 km sweeps; 700 m and 1.4 km are held out) — and every
+    // |α| ≤ 10° is observable and within 8° up to 1 km (at 1.4 km the blur
+    // thickens the 15 px silhouette and +10° is withheld).
+    assert!(unobservable.iter().all(|(d, a)| a.abs() > 10.0 || *d > 1000.0), "{unobservable:?}");
     assert!(worst_mid < 8.0, "α error {worst_mid:.1}° for |α| ≤ 10°");
+    assert!(worst_any < 15.0, "α error {worst_any:.1}° where α was given");
 }
 
 #[test]

@@ -26,6 +26,10 @@ pub enum Unobservable {
     OnHorizontalPlane,
     /// The two wingtips coincide.
     NoWing,
+    /// The silhouette is nearly as thick across the wingtip chord as the
+    /// chord is long: the wing, foreshortened, no longer stands out from the
+    /// fuselage and tail, and the chord may join a tail to a wingtip.
+    WingNotDistinct,
 }
 
 /// α in radians from two wingtip points on the image plane of a levelled

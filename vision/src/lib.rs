@@ -19,7 +19,7 @@ pub use image::{GrayImage, Rect};
 pub use segment::{Detection, Detector, DetectorConfig, ScoreConfig, SearchPlan};
 pub mod measure;
 pub mod tracker;
-pub use measure::{Measurement, PinholeCamera, measure};
+pub use measure::{MAX_THICKNESS_OVER_SPAN, Measurement, PinholeCamera, measure};
 pub use tracker::{Track, Tracker, TrackerConfig};
 pub mod pipeline;
 pub mod pose;

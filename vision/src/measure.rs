@@ -69,6 +69,12 @@ pub fn level_from_cam(ned_from_cam: Option<&Matrix3<f64>>) -> Option<Matrix3<f64
     Some(level_from_ned * r)
 }
 
+/// α needs a wing that stands out: a silhouette thicker across the wingtip
+/// chord than this share of its span is not trusted to show one (a C172
+/// seen broadside: ~0.25 with the fin; the ±80° views of chapter 4's sweep
+/// and its +40° view, where the tail is taken for a tip: 0.6 and more).
+pub const MAX_THICKNESS_OVER_SPAN: f64 = 0.45;
+
 /// Measures one detection. `min_height_px`: the smallest wingtip offset from
 /// the camera's horizontal plane (image px) at which α is computed.
 pub fn measure(
@@ -82,7 +88,9 @@ pub fn measure(
     let (ra, rb) = (cam.ray_cam(a), cam.ray_cam(b));
     let phi = ra.dot(&rb).clamp(-1.0, 1.0).acos();
     let mut alpha = Err(Unobservable::NoWing);
-    if let Some(l) = level_from_cam(ned_from_cam) {
+    if det.thickness_px > MAX_THICKNESS_OVER_SPAN * det.span_px {
+        alpha = Err(Unobservable::WingNotDistinct);
+    } else if let Some(l) = level_from_cam(ned_from_cam) {
         let (la, lb) = (l * ra, l * rb);
         if la.x > 1e-6 && lb.x > 1e-6 {
             let plane = |d: Vector3<f64>| [d.y / d.x, d.z / d.x];

@@ -132,6 +132,10 @@ pub struct Detection {
     pub clutter_sigma: f64,
     /// How aircraft-like it is, 0–1 (`ScoreConfig`); detections come out best first.
     pub score: f64,
+    /// The silhouette's extent across the wingtip chord, px (pixel centres,
+    /// +1 for the pixel's own size): a wing seen broadside is far longer than
+    /// this; a wing foreshortened below the fuselage and tail is not.
+    pub thickness_px: f64,
     /// Darker or brighter than the background, by the summed contrast.
     pub polarity: Polarity,
     /// The ROI window it was segmented in.
@@ -566,6 +570,7 @@ fn segment_roi(
     let centroid = if sw > 0.0 { [roi.x0 as f64 + swx / sw, roi.y0 as f64 + swy / sw] } else { binary_centroid };
     let tip_px = wing_tips(&silhouette, &ring, w);
     let (tips, span) = wingtips(&silhouette, &contrast, w, tip_px, noise_sigma, cfg.refine_radius_px);
+    let thickness_px = thickness_across(&silhouette, w, tips);
     let shift = |p: [f64; 2]| [p[0] + roi.x0 as f64, p[1] + roi.y0 as f64];
     Some(Detection {
         centroid_px: centroid,
@@ -579,11 +584,26 @@ fn segment_roi(
         noise_sigma,
         sharpness,
         clutter_sigma,
+        thickness_px,
         score: cfg.score.score(peak_contrast, noise_sigma, clutter_sigma, sharpness, at_image_border),
         polarity: if signed < 0.0 { Polarity::Dark } else { Polarity::Bright },
         roi,
         at_image_border,
     })
+}
+
+/// The extent of the silhouette across the chord between the tips, px.
+fn thickness_across(silhouette: &[bool], w: usize, tips: [[f64; 2]; 2]) -> f64 {
+    let (dx, dy) = (tips[1][0] - tips[0][0], tips[1][1] - tips[0][1]);
+    let len = dx.hypot(dy);
+    let (nx, ny) = if len > 1e-9 { (-dy / len, dx / len) } else { (0.0, 1.0) };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (i, _) in silhouette.iter().enumerate().filter(|(_, s)| **s) {
+        let d = (i % w) as f64 * nx + (i / w) as f64 * ny;
+        lo = lo.min(d);
+        hi = hi.max(d);
+    }
+    if hi >= lo { hi - lo + 1.0 } else { 0.0 }
 }
 
 /// Robust σ (1.4826 × median absolute residual) of the pixels outside `exclude`

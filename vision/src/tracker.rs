@@ -278,6 +278,7 @@ mod tests {
             sharpness: 1.0,
             clutter_sigma: 1.0,
             score: 1.0,
+            thickness_px: 2.0,
             polarity: Polarity::Dark,
             roi: Rect::default(),
             at_image_border: false,

@@ -104,6 +104,9 @@ pub struct Detection {
     /// The background's structure around it: robust σ about a fitted plane, grey levels.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub clutter_sigma: Option<f64>,
+    /// The silhouette's extent across the wingtip chord, px.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness_px: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sharpness: Option<f64>,
     /// `dark` or `bright`.
