@@ -119,6 +119,10 @@ pub fn detect_files(
     let mut detector = Detector::default();
     if let Some(n) = max_objects {
         detector.config.max_candidates = n;
+        // Every object means every object: no area budget either.
+        if n == 0 {
+            detector.config.max_roi_area_px = 0;
+        }
     }
     for path in images {
         let img = load_gray(path)?;

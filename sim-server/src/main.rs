@@ -372,7 +372,8 @@ enum VisionCommand {
         #[arg(long)]
         min_score: Option<f64>,
         /// Segment at most this many objects per image, those that stand out
-        /// most first (default 32; 0: every object the threshold finds).
+        /// most first, within the detector's ROI area budget (default 32; 0:
+        /// every object the threshold finds, no budget).
         #[arg(long)]
         max_objects: Option<usize>,
         /// Images to process.

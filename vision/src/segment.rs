@@ -29,6 +29,10 @@ pub struct DetectorConfig {
     /// At most this many objects per frame are segmented, those that stand
     /// out most first (`standout`); 0: all of them.
     pub max_candidates: usize,
+    /// The ROIs segmented per frame cover at most this many pixels together
+    /// (in standout order, skipping those that no longer fit; objects where a
+    /// track is expected are always segmented); 0: no limit.
+    pub max_roi_area_px: usize,
     /// Eq 4.10 refinement radius, px.
     pub refine_radius_px: usize,
     /// Silhouettes softer than this are background structure (see `Detection::sharpness`).
@@ -94,6 +98,7 @@ impl Default for DetectorConfig {
             roi_margin_px: 20,
             max_size_px: 400,
             max_candidates: 32,
+            max_roi_area_px: 120_000,
             refine_radius_px: 1,
             min_sharpness: 0.0,
             score: ScoreConfig::default(),
@@ -251,6 +256,7 @@ impl Detector {
         }
         let candidates: Vec<(Component, Vec<Run>)> = ranked.into_iter().map(|(_, c)| c).collect();
         let mut out: Vec<Detection> = Vec::new();
+        let mut roi_area_px = 0usize;
         for (c, runs) in &candidates {
             let span_hint = plan
                 .span_hints
@@ -261,6 +267,16 @@ impl Detector {
             let size = f64::from(c.width().max(c.height())).max(span_hint);
             let half = size / 2.0 + self.config.roi_margin_px as f64;
             let roi = Rect::around(c.centroid_px[0], c.centroid_px[1], half, half, img.width, img.height);
+            // The ROI chain costs in proportion to its area: past the frame's
+            // budget, objects are segmented only while they fit in it — except
+            // where a track is expected (a near intruder is large, and the
+            // one that matters most).
+            let area = roi.width() * roi.height();
+            let tracked = span_hint > 0.0;
+            if !tracked && self.config.max_roi_area_px > 0 && roi_area_px + area > self.config.max_roi_area_px {
+                continue;
+            }
+            roi_area_px += area;
             let Some(d) = segment_roi(img, &self.filtered, roi, runs, &self.config) else { continue };
             // Two objects of the first threshold may reconstruct to one silhouette.
             if out.iter().any(|o| same_object(o, &d)) {
