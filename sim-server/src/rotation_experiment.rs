@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use vision::PinholeCamera;
-use vision::pose::bound::{TwoViews, rotation_bound};
+use vision::pose::bound::{RotationBound, TwoViews, rotation_bound};
 use vision::pose::{
     Algorithm, Correspondence, RobustConfig, attitude_change_body, camera_from_body, estimate_rotation, euler_321_rad,
 };
@@ -427,8 +427,8 @@ struct CellResult {
     cell: Cell,
     /// Per pair: t, truth (deg), roll_true at t (rad), per algorithm signed error (deg).
     pairs: Vec<(f64, [f64; 3], f64, SignedErrors)>,
-    /// Per pair: the Cramér–Rao bound's σ of roll, pitch, yaw (deg).
-    bounds: Vec<Option<[f64; 3]>>,
+    /// Per pair: the Cramér–Rao bound on roll, pitch, yaw.
+    bounds: Vec<Option<RotationBound>>,
     points_sum: usize,
     time_us: BTreeMap<Algorithm, (f64, usize)>,
 }
@@ -502,7 +502,7 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
             cam_from_body: c,
         };
         let bound = cell.precision.noise_sd_px().and_then(|sd| rotation_bound(&views, sd));
-        out.bounds.push(bound.map(|b| b.sd_rad.map(f64::to_degrees)));
+        out.bounds.push(bound);
         let truth_delta = be2 * be1.inverse();
         let truth = euler_321_rad(&truth_delta);
         let truth_deg = truth.map(f64::to_degrees);
@@ -529,17 +529,20 @@ fn run_cell(cell: Cell, path: &FlownPath, points: &[Vector3<f64>], opts: &Experi
 
 /// The mean over a cell's pairs of the least mean |error| on one angle
 /// (σ·√(2/π) of the bound's σ, deg); none when no pair has one.
-fn mean_bound(bounds: &[Option<[f64; 3]>], angle: usize) -> Option<f64> {
-    let v: Vec<f64> = bounds.iter().flatten().map(|b| b[angle] * (2.0 / std::f64::consts::PI).sqrt()).collect();
+fn mean_bound(bounds: &[Option<RotationBound>], angle: usize) -> Option<f64> {
+    let v: Vec<f64> = bounds.iter().flatten().map(|b| b.mean_abs_rad()[angle].to_degrees()).collect();
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 /// The mean over pairs of (error / bound σ)² for one angle; none without bounds.
-fn mse_over_bound(errs: &[Option<[f64; 3]>], bounds: &[Option<[f64; 3]>], angle: usize) -> Option<f64> {
+fn mse_over_bound(errs: &[Option<[f64; 3]>], bounds: &[Option<RotationBound>], angle: usize) -> Option<f64> {
     let v: Vec<f64> = errs
         .iter()
         .zip(bounds)
-        .filter_map(|(e, b)| Some((e.as_ref()?[angle] / b.as_ref().filter(|b| b[angle] > 0.0)?[angle]).powi(2)))
+        .filter_map(|(e, b)| {
+            let sd_deg = b.as_ref()?.sd_rad[angle].to_degrees();
+            (sd_deg > 0.0).then_some((e.as_ref()?[angle] / sd_deg).powi(2))
+        })
         .collect();
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
@@ -754,34 +757,32 @@ impl ExperimentReport {
     /// The Cramér–Rao bound of one cell (mean absolute error, deg), pooled
     /// over the paths; it does not depend on the algorithm.
     pub fn pooled_bound(&self, prec: &str, angle: &str, res: (u32, u32), tau: f64) -> Option<f64> {
-        let v: Vec<f64> = self
-            .rows
-            .iter()
-            .filter(|r| {
-                r.algorithm == "homography"
-                    && r.precision == prec
-                    && r.angle == angle
-                    && r.resolution == [res.0, res.1]
-                    && (r.sample_time_s - tau).abs() < 1e-9
-            })
-            .filter_map(|r| r.bound_mean_deg)
-            .collect();
+        let v: Vec<f64> =
+            self.cell_rows("homography", prec, angle, res, tau).filter_map(|r| r.bound_mean_deg).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     }
 
     /// Rows of one cell, pooled over the paths (mean of the paths' values).
+    /// One cell's rows, one per path.
+    fn cell_rows<'a>(
+        &'a self,
+        alg: &'a str,
+        prec: &'a str,
+        angle: &'a str,
+        res: (u32, u32),
+        tau: f64,
+    ) -> impl Iterator<Item = &'a ErrorRow> + 'a {
+        self.rows.iter().filter(move |r| {
+            r.algorithm == alg
+                && r.precision == prec
+                && r.angle == angle
+                && r.resolution == [res.0, res.1]
+                && (r.sample_time_s - tau).abs() < 1e-9
+        })
+    }
+
     fn pooled(&self, alg: &str, prec: &str, angle: &str, res: (u32, u32), tau: f64) -> Option<(f64, f64, f64)> {
-        let v: Vec<&ErrorRow> = self
-            .rows
-            .iter()
-            .filter(|r| {
-                r.algorithm == alg
-                    && r.precision == prec
-                    && r.angle == angle
-                    && r.resolution == [res.0, res.1]
-                    && (r.sample_time_s - tau).abs() < 1e-9
-            })
-            .collect();
+        let v: Vec<&ErrorRow> = self.cell_rows(alg, prec, angle, res, tau).collect();
         if v.is_empty() {
             return None;
         }

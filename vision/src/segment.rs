@@ -183,7 +183,9 @@ impl Detector {
     /// threshold box's reach, are processed at all.
     pub fn detect(&mut self, img: &GrayImage, plan: &SearchPlan, keep: impl Fn([f64; 2]) -> bool) -> Vec<Detection> {
         if plan.areas.is_empty() {
-            return self.detect_full(img, plan, &keep);
+            let mut out = self.detect_full(img, plan, &keep);
+            sort_best_first(&mut out);
+            return out;
         }
         // The windows already hold the ROI margin; the crop adds the threshold box's reach.
         let grow = self.config.window_px / 2 + 1;
@@ -223,38 +225,38 @@ impl Detector {
 
     fn detect_full(&mut self, img: &GrayImage, plan: &SearchPlan, keep: &dyn Fn([f64; 2]) -> bool) -> Vec<Detection> {
         gaussian3(img, self.config.sigma_px, &mut self.filtered);
-        let mut candidates: Vec<(Component, Vec<Run>)> = Vec::new();
-        {
-            let area = img.rect();
-            self.runs.clear();
-            adaptive_threshold_runs(
-                &self.filtered,
-                area,
-                self.config.window_px,
-                self.config.offset,
-                self.config.polarity,
-                &mut self.scratch,
-                &mut self.runs,
-            );
-            for c in label_runs(&self.runs) {
-                if c.width() > self.config.max_size_px || c.height() > self.config.max_size_px || !keep(c.centroid_px) {
-                    continue;
-                }
-                let runs = c.runs.iter().map(|&i| self.runs[i as usize]).collect();
-                candidates.push((c, runs));
-            }
-        }
+        let area = img.rect();
+        self.runs.clear();
+        adaptive_threshold_runs(
+            &self.filtered,
+            area,
+            self.config.window_px,
+            self.config.offset,
+            self.config.polarity,
+            &mut self.scratch,
+            &mut self.runs,
+        );
         // A bounded cost in clutter: the objects that stand out most from
-        // what surrounds them are segmented first, and at most `max_candidates`.
-        let mut ranked: Vec<(f64, (Component, Vec<Run>))> =
-            candidates.into_iter().map(|c| (standout(&self.filtered, &c.0, &c.1), c)).collect();
-        ranked.sort_by(|a, b| {
-            b.0.total_cmp(&a.0).then(a.1.0.y_min.cmp(&b.1.0.y_min)).then(a.1.0.x_min.cmp(&b.1.0.x_min))
-        });
+        // what surrounds them are segmented first, and at most
+        // `max_candidates`; only those get their runs copied out.
+        let mut ranked: Vec<(f64, Component)> = label_runs(&self.runs)
+            .into_iter()
+            .filter(|c| {
+                c.width() <= self.config.max_size_px && c.height() <= self.config.max_size_px && keep(c.centroid_px)
+            })
+            .map(|c| (standout(&self.filtered, &c, &self.runs), c))
+            .collect();
+        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.y_min.cmp(&b.1.y_min)).then(a.1.x_min.cmp(&b.1.x_min)));
         if self.config.max_candidates > 0 {
             ranked.truncate(self.config.max_candidates);
         }
-        let candidates: Vec<(Component, Vec<Run>)> = ranked.into_iter().map(|(_, c)| c).collect();
+        let candidates: Vec<(Component, Vec<Run>)> = ranked
+            .into_iter()
+            .map(|(_, c)| {
+                let runs = c.runs.iter().map(|&i| self.runs[i as usize]).collect();
+                (c, runs)
+            })
+            .collect();
         let mut out: Vec<Detection> = Vec::new();
         let mut roi_area_px = 0usize;
         for (c, runs) in &candidates {
@@ -284,7 +286,6 @@ impl Detector {
             }
             out.push(d);
         }
-        sort_best_first(&mut out);
         out
     }
 }
@@ -297,7 +298,7 @@ impl Detector {
 /// over the square root of its box's longer
 /// side (large structure — cloud edges, terrain — is rarely an aircraft and
 /// costs most to segment); specks of one or two pixels come last.
-fn standout(filtered: &GrayImage, c: &Component, runs: &[Run]) -> f64 {
+fn standout(filtered: &GrayImage, c: &Component, all_runs: &[Run]) -> f64 {
     let (w, h) = (filtered.width as i64, filtered.height as i64);
     let (x0, y0) = (i64::from(c.x_min) - 2, i64::from(c.y_min) - 2);
     let (x1, y1) = (i64::from(c.x_max) + 2, i64::from(c.y_max) + 2);
@@ -323,8 +324,10 @@ fn standout(filtered: &GrayImage, c: &Component, runs: &[Run]) -> f64 {
     }
     let mean = sum as f64 / n as f64;
     let ring_sd = (sum_sq as f64 / n as f64 - mean * mean).max(0.0).sqrt();
-    let peak = runs
+    let peak = c
+        .runs
         .iter()
+        .map(|&i| all_runs[i as usize])
         .flat_map(|r| (r.x0..r.x1).map(move |x| (x as usize, r.y as usize)))
         .map(|(x, y)| (f64::from(filtered.get(x, y)) - mean).abs())
         .fold(0.0, f64::max);
