@@ -1,6 +1,7 @@
 //! Subtended-angle relative state estimation (thesis 3.3, Fig 3.4): an EKF
 //! per intruder on its position and velocity relative to the own aircraft
-//! (NED) and its unknown wingspan b.
+//! (NED) and its unknown wingspan b, run in log-polar coordinates
+//! ([`LogPolar`]) and reported in Cartesian ones ([`State`]).
 //!
 //! Process: the intruder is a double integrator driven by white acceleration;
 //! the own aircraft's velocity change over a step (from the own-state
@@ -24,6 +25,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 /// State dimension: relative position (3), relative velocity (3), wingspan.
 pub const STATE_DIM: usize = 7;
+/// The Cartesian relative state: position (NED, m), velocity (NED, m/s),
+/// wingspan (m) — the truth's form and the filter's outputs.
 pub type State = SVector<f64, STATE_DIM>;
 pub type Covariance = SMatrix<f64, STATE_DIM, STATE_DIM>;
 
@@ -93,10 +96,10 @@ impl Default for IntruderEkfConfig {
             direction_floor_rad: 0.0,
             subtended_sigma_px: 0.7,
             // The rendered chain scatters more (σ ln 0.4–0.57 over all frames
-            // and encounters); 0.35 is as far as the Cartesian EKF stays
-            // consistent in the Monte Carlo (0.45: mean NEES 12), and with 0.25
-            // it over-fitted φ's noise into a head-on's range rate (+80 m/s
-            // for −100 at measurement fidelity) and ended the turn.
+            // and encounters, much of it a per-encounter bias, not white). 0.35
+            // was as far as the Cartesian EKF before this one stayed consistent
+            // (0.45: mean NEES 12), and with 0.25 it over-fitted φ's noise into a
+            // head-on's range rate (+80 m/s for −100 at measurement fidelity).
             subtended_rel_sigma: 0.35,
             subtended_response: VISION_SIZE_RESPONSE.to_vec(),
             // Off by default: on rendered frames of a C172 a few pixels across the
@@ -191,55 +194,135 @@ pub struct UpdateOutcome {
     pub alpha_used: bool,
 }
 
-/// Azimuth (from north, east positive), elevation (up positive) and the
-/// logarithm of the subtended angle of a relative position and wingspan.
-/// ln φ, not φ: the size error is relative, and in logarithms range and
-/// wingspan enter linearly (ln φ ≈ ln b − ln r), which keeps the EKF's
-/// linearisation honest while range is uncertain by tens of per cent.
-pub fn measure(x: &State) -> Vector3<f64> {
-    let (n, e, d) = (x[0], x[1], x[2]);
-    let rho = n.hypot(e);
-    let r = (rho * rho + d * d).sqrt();
-    let b = x[6].max(1e-6);
-    Vector3::new(e.atan2(n), (-d).atan2(rho), (2.0 * (b / (2.0 * r)).atan()).ln())
+/// The filter's own coordinates (log-polar, after the modified spherical
+/// coordinates of bearings-only tracking): azimuth (from north, east
+/// positive), elevation (up positive), ln range, the relative velocity over
+/// the range (NED, 1/s) and ln wingspan.
+///
+/// Why not Cartesian: at first sight the range is known only to ±40 % (one
+/// φ and the wingspan prior), and a Cartesian EKF linearises the bearings
+/// about a point that may be 3× too far; in 40 of 10 000 Monte Carlo runs the
+/// first bearing update collapsed its range to a quarter and it never
+/// recovered (time-mean NEES up to 40 000). Here the bearings are state
+/// components, ln φ ≈ ln b − ln r is linear in the state, the log-normal range
+/// prior is exactly Gaussian, and the angles and the velocity over range —
+/// what the bearings observe — do not depend on the scale, which only an own
+/// acceleration or the wingspan prior fixes (thesis 4.1).
+pub type LogPolar = SVector<f64, STATE_DIM>;
+
+/// Indices into [`LogPolar`].
+pub const AZ: usize = 0;
+pub const EL: usize = 1;
+pub const LN_RANGE: usize = 2;
+pub const VEL_OVER_RANGE: usize = 3;
+pub const LN_WINGSPAN: usize = 6;
+
+/// The line of sight of an azimuth and elevation (NED, unit).
+fn line_of_sight(az: f64, el: f64) -> Vector3<f64> {
+    Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin())
 }
 
-/// ∂(az, el, ln φ)/∂x.
-pub fn measure_jacobian(x: &State) -> SMatrix<f64, 3, STATE_DIM> {
-    let (n, e, d) = (x[0], x[1], x[2]);
+/// The Cartesian state (relative position, relative velocity, wingspan) of filter coordinates.
+pub fn to_cartesian(y: &LogPolar) -> State {
+    let r = y[LN_RANGE].exp();
+    let p = line_of_sight(y[AZ], y[EL]) * r;
+    let v = y.fixed_rows::<3>(VEL_OVER_RANGE) * r;
+    State::from_column_slice(&[p.x, p.y, p.z, v.x, v.y, v.z, y[LN_WINGSPAN].exp()])
+}
+
+/// ∂[`to_cartesian`]/∂y.
+pub fn to_cartesian_jacobian(y: &LogPolar) -> Covariance {
+    let c = to_cartesian(y);
+    let r = y[LN_RANGE].exp();
+    let (saz, caz) = y[AZ].sin_cos();
+    let (sel, cel) = y[EL].sin_cos();
+    let mut j = Covariance::zeros();
+    j.fixed_view_mut::<3, 1>(0, AZ).copy_from(&(Vector3::new(-cel * saz, cel * caz, 0.0) * r));
+    j.fixed_view_mut::<3, 1>(0, EL).copy_from(&(Vector3::new(-sel * caz, -sel * saz, -cel) * r));
+    for i in 0..6 {
+        j[(i, LN_RANGE)] = c[i];
+    }
+    for i in 0..3 {
+        j[(3 + i, VEL_OVER_RANGE + i)] = r;
+    }
+    j[(6, LN_WINGSPAN)] = c[6];
+    j
+}
+
+/// Filter coordinates of a Cartesian state.
+pub fn from_cartesian(c: &State) -> LogPolar {
+    let (n, e, d) = (c[0], c[1], c[2]);
+    let r = (n * n + e * e + d * d).sqrt().max(1e-9);
+    let s = c.fixed_rows::<3>(3) / r;
+    LogPolar::from_column_slice(&[e.atan2(n), (-d).atan2(n.hypot(e)), r.ln(), s.x, s.y, s.z, c[6].max(1e-9).ln()])
+}
+
+/// ∂[`from_cartesian`]/∂c.
+pub fn from_cartesian_jacobian(c: &State) -> Covariance {
+    let (n, e, d) = (c[0], c[1], c[2]);
     let rho2 = (n * n + e * e).max(1e-12);
     let rho = rho2.sqrt();
     let r2 = rho2 + d * d;
     let r = r2.sqrt();
-    let b = x[6].max(1e-6);
-    let phi = 2.0 * (b / (2.0 * r)).atan();
+    let p = Vector3::new(n, e, d);
+    let v: Vector3<f64> = c.fixed_rows::<3>(3).into();
+    let mut g = Covariance::zeros();
+    g[(AZ, 0)] = -e / rho2;
+    g[(AZ, 1)] = n / rho2;
+    g[(EL, 0)] = d * n / (rho * r2);
+    g[(EL, 1)] = d * e / (rho * r2);
+    g[(EL, 2)] = -rho / r2;
+    for i in 0..3 {
+        g[(LN_RANGE, i)] = p[i] / r2;
+    }
+    let ds_dp = -v * p.transpose() / (r2 * r);
+    g.fixed_view_mut::<3, 3>(VEL_OVER_RANGE, 0).copy_from(&ds_dp);
+    g.fixed_view_mut::<3, 3>(VEL_OVER_RANGE, 3).copy_from(&(Matrix3::identity() / r));
+    g[(LN_WINGSPAN, 6)] = 1.0 / c[6].max(1e-9);
+    g
+}
+
+/// Azimuth, elevation and the logarithm of the subtended angle (eq 3.8).
+/// ln φ, not φ: the size error is relative, and in logarithms range and
+/// wingspan enter linearly (ln φ ≈ ln b − ln r).
+pub fn measure(y: &LogPolar) -> Vector3<f64> {
+    Vector3::new(y[AZ], y[EL], ln_subtended(y[LN_WINGSPAN] - y[LN_RANGE]))
+}
+
+/// ln φ of ln(b / r): φ = 2·atan(b / 2r).
+fn ln_subtended(ln_b_over_r: f64) -> f64 {
+    (2.0 * (ln_b_over_r.exp() / 2.0).atan()).ln()
+}
+
+/// d ln φ / d ln(b / r).
+fn ln_subtended_slope(ln_b_over_r: f64) -> f64 {
+    let q = ln_b_over_r.exp() / 2.0;
+    2.0 * q / ((1.0 + q * q) * 2.0 * q.atan())
+}
+
+/// ∂[`measure`]/∂y.
+pub fn measure_jacobian(y: &LogPolar) -> SMatrix<f64, 3, STATE_DIM> {
     let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
-    h[(0, 0)] = -e / rho2;
-    h[(0, 1)] = n / rho2;
-    h[(1, 0)] = d * n / (rho * r2);
-    h[(1, 1)] = d * e / (rho * r2);
-    h[(1, 2)] = -rho / r2;
-    let denom = r2 + b * b / 4.0;
-    let dphi_dr = -b / denom / phi;
-    h[(2, 0)] = dphi_dr * n / r;
-    h[(2, 1)] = dphi_dr * e / r;
-    h[(2, 2)] = dphi_dr * d / r;
-    h[(2, 6)] = r / denom / phi;
+    h[(0, AZ)] = 1.0;
+    h[(1, EL)] = 1.0;
+    let k = ln_subtended_slope(y[LN_WINGSPAN] - y[LN_RANGE]);
+    h[(2, LN_WINGSPAN)] = k;
+    h[(2, LN_RANGE)] = -k;
     h
 }
 
 /// [`measure`] as the camera sees it: ln φ shifted by the size response at
 /// the predicted span in pixels (`pixel_rad`: one pixel as an angle).
-pub fn measure_seen(x: &State, response: &[[f64; 3]], pixel_rad: f64) -> Vector3<f64> {
-    let mut z = measure(x);
+pub fn measure_seen(y: &LogPolar, response: &[[f64; 3]], pixel_rad: f64) -> Vector3<f64> {
+    let mut z = measure(y);
     z[2] += size_response_at(response, z[2].exp() / pixel_rad).0.ln();
     z
 }
 
-/// ∂[`measure_seen`]/∂x: the ln φ row scaled by 1 + d ln ratio / d ln φ.
-pub fn measure_seen_jacobian(x: &State, response: &[[f64; 3]], pixel_rad: f64) -> SMatrix<f64, 3, STATE_DIM> {
-    let mut h = measure_jacobian(x);
-    let span_px = measure(x)[2].exp() / pixel_rad;
+/// ∂[`measure_seen`]/∂y: the ln φ row scaled by 1 + d ln ratio / d ln φ.
+pub fn measure_seen_jacobian(y: &LogPolar, response: &[[f64; 3]], pixel_rad: f64) -> SMatrix<f64, 3, STATE_DIM> {
+    let mut h = measure_jacobian(y);
+    let span_px = measure(y)[2].exp() / pixel_rad;
     let (ratio, _, slope) = size_response_at(response, span_px);
     let scale = 1.0 + span_px * slope / ratio;
     for c in 0..STATE_DIM {
@@ -258,22 +341,28 @@ pub fn true_subtended(response: &[[f64; 3]], measured_rad: f64, pixel_rad: f64) 
     phi
 }
 
-/// α predicted from the state: the boresight azimuth minus the intruder's
-/// course, folded into [−90°, 90°).
-pub fn predicted_alpha(x: &State, own_vel_ned_mps: &Vector3<f64>, boresight_azimuth_rad: f64) -> f64 {
-    let vn = x[3] + own_vel_ned_mps.x;
-    let ve = x[4] + own_vel_ned_mps.y;
-    fold_half_turn(boresight_azimuth_rad - ve.atan2(vn))
+/// The intruder's own velocity (NED) of filter coordinates.
+fn intruder_velocity(y: &LogPolar, own_vel_ned_mps: &Vector3<f64>) -> Vector3<f64> {
+    y.fixed_rows::<3>(VEL_OVER_RANGE) * y[LN_RANGE].exp() + own_vel_ned_mps
 }
 
-/// ∂α/∂x.
-pub fn alpha_jacobian(x: &State, own_vel_ned_mps: &Vector3<f64>) -> SMatrix<f64, 1, STATE_DIM> {
-    let vn = x[3] + own_vel_ned_mps.x;
-    let ve = x[4] + own_vel_ned_mps.y;
-    let vh2 = (vn * vn + ve * ve).max(1e-12);
+/// α predicted from the state: the boresight azimuth minus the intruder's
+/// course, folded into [−90°, 90°).
+pub fn predicted_alpha(y: &LogPolar, own_vel_ned_mps: &Vector3<f64>, boresight_azimuth_rad: f64) -> f64 {
+    let v = intruder_velocity(y, own_vel_ned_mps);
+    fold_half_turn(boresight_azimuth_rad - v.y.atan2(v.x))
+}
+
+/// ∂α/∂y.
+pub fn alpha_jacobian(y: &LogPolar, own_vel_ned_mps: &Vector3<f64>) -> SMatrix<f64, 1, STATE_DIM> {
+    let v = intruder_velocity(y, own_vel_ned_mps);
+    let vh2 = (v.x * v.x + v.y * v.y).max(1e-12);
+    let (da_dvn, da_dve) = (v.y / vh2, -v.x / vh2);
+    let r = y[LN_RANGE].exp();
     let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
-    h[(0, 3)] = ve / vh2;
-    h[(0, 4)] = -vn / vh2;
+    h[(0, VEL_OVER_RANGE)] = da_dvn * r;
+    h[(0, VEL_OVER_RANGE + 1)] = da_dve * r;
+    h[(0, LN_RANGE)] = da_dvn * y[VEL_OVER_RANGE] * r + da_dve * y[VEL_OVER_RANGE + 1] * r;
     h
 }
 
@@ -287,10 +376,11 @@ pub fn wrap_pi(a: f64) -> f64 {
     a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor()
 }
 
-/// The EKF of one intruder.
+/// The EKF of one intruder, in [`LogPolar`] coordinates; its outputs are Cartesian.
 #[derive(Debug, Clone)]
 pub struct IntruderEkf {
-    pub x: State,
+    /// State and covariance in filter coordinates.
+    pub y: LogPolar,
     pub p: Covariance,
     cfg: IntruderEkfConfig,
     pub updates: u64,
@@ -308,28 +398,47 @@ impl IntruderEkf {
         let phi = true_subtended(&cfg.subtended_response, m.subtended_rad.max(0.25 * m.pixel_rad), m.pixel_rad);
         let sigma_ln_phi = Self::ln_subtended_sigma(&cfg, phi, m.pixel_rad);
         let r0 = (b0 / (2.0 * (phi / 2.0).tan())).clamp(cfg.min_initial_range_m, cfg.max_initial_range_m);
-        let rel_sigma_r = ((cfg.wingspan_sigma_m / b0).powi(2) + sigma_ln_phi.powi(2)).sqrt().min(1.0);
+        let sigma_ln_b = cfg.wingspan_sigma_m / b0;
+        let var_ln_r = sigma_ln_b.powi(2) + sigma_ln_phi.powi(2);
         let u = m.u_ned.normalize();
-        let mut x = State::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&(u * r0));
-        x.fixed_rows_mut::<3>(3).copy_from(&(-own_vel_ned_mps));
-        x[6] = b0;
-        // Position: long along the line of sight, narrow across it.
+        let (az, el) = (u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)));
+        let s0 = -own_vel_ned_mps / r0;
+        let mut y = LogPolar::zeros();
+        y[AZ] = az;
+        y[EL] = el;
+        y[LN_RANGE] = r0.ln();
+        y.fixed_rows_mut::<3>(VEL_OVER_RANGE).copy_from(&s0);
+        y[LN_WINGSPAN] = b0.ln();
         let sd = Self::direction_sigma(&cfg, m);
-        let basis = los_basis(&u);
-        let d = Matrix3::from_diagonal(&Vector3::new((r0 * rel_sigma_r).powi(2), (r0 * sd).powi(2), (r0 * sd).powi(2)));
         let mut p = Covariance::zeros();
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&(basis * d * basis.transpose()));
+        p[(AZ, AZ)] = (sd / el.cos().max(0.05)).powi(2);
+        p[(EL, EL)] = sd * sd;
+        // ln r = ln b − ln φ: range and wingspan are one unknown at first sight.
+        p[(LN_RANGE, LN_RANGE)] = var_ln_r;
+        p[(LN_WINGSPAN, LN_WINGSPAN)] = sigma_ln_b.powi(2);
+        p[(LN_RANGE, LN_WINGSPAN)] = sigma_ln_b.powi(2);
+        p[(LN_WINGSPAN, LN_RANGE)] = sigma_ln_b.powi(2);
+        // s = v·w with w = 1 / r: the velocity prior (v̄, Σ_v) over a
+        // log-normal range, by its exact second moments about s0 = v̄ / r0 (a
+        // first-order expansion in ln r under-states them by e^{σ²}: with one φ
+        // a pixel or two across, σ of ln r is 0.8, and in 1 of 10 000 Monte Carlo
+        // runs that prior was 9σ off the truth's closing speed).
         let (sh, sv) = (cfg.speed_sigma_horizontal_mps, cfg.speed_sigma_vertical_mps);
-        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&Matrix3::from_diagonal(&Vector3::new(sh * sh, sh * sh, sv * sv)));
-        // Range and wingspan are one unknown at first sight: correlate them.
-        let cov_rb = r0 * (cfg.wingspan_sigma_m / b0) * cfg.wingspan_sigma_m;
+        let vbar = -own_vel_ned_mps;
+        let w0 = 1.0 / r0;
+        let ew = w0 * (var_ln_r / 2.0).exp();
+        let ew2 = w0 * w0 * (2.0 * var_ln_r).exp();
+        let vv = vbar * vbar.transpose();
+        let ps = (Matrix3::from_diagonal(&Vector3::new(sh * sh, sh * sh, sv * sv)) + vv) * ew2 - vv * (2.0 * ew * w0)
+            + vv * (w0 * w0);
+        p.fixed_view_mut::<3, 3>(VEL_OVER_RANGE, VEL_OVER_RANGE).copy_from(&ps);
+        // Stein's lemma: Cov(w, x) = E[w′] Cov(ln r, x) = −E[w] Cov(ln r, x).
         for i in 0..3 {
-            p[(i, 6)] = u[i] * cov_rb;
-            p[(6, i)] = u[i] * cov_rb;
+            let (cr, cb) = (-vbar[i] * ew * var_ln_r, -vbar[i] * ew * sigma_ln_b.powi(2));
+            (p[(VEL_OVER_RANGE + i, LN_RANGE)], p[(LN_RANGE, VEL_OVER_RANGE + i)]) = (cr, cr);
+            (p[(VEL_OVER_RANGE + i, LN_WINGSPAN)], p[(LN_WINGSPAN, VEL_OVER_RANGE + i)]) = (cb, cb);
         }
-        p[(6, 6)] = cfg.wingspan_sigma_m.powi(2);
-        Self { x, p, cfg, updates: 0, rejected: 0, alpha_updates: 0, restarts: 0, rejected_in_a_row: 0 }
+        Self { y, p, cfg, updates: 0, rejected: 0, alpha_updates: 0, restarts: 0, rejected_in_a_row: 0 }
     }
 
     fn direction_sigma(cfg: &IntruderEkfConfig, m: &BearingMeasurement) -> f64 {
@@ -339,9 +448,7 @@ impl IntruderEkf {
     /// σ of the measured ln φ where the true φ is `phi_rad`: pixels and a
     /// share of φ. Not the size response's σ column (0.57 at 2.5 px: the
     /// scatter over all frames *and* encounters, much of it a per-encounter
-    /// bias, not white): taken as white noise it let single φ's of ±50 %
-    /// start the Cartesian EKF, and its mean NEES went to 11–35 in the Monte
-    /// Carlo (the bearings-only instability of a wide range prior).
+    /// bias, not white).
     pub fn ln_subtended_sigma(cfg: &IntruderEkfConfig, phi_rad: f64, pixel_rad: f64) -> f64 {
         let phi = phi_rad.max(1e-9);
         ((cfg.subtended_sigma_px * pixel_rad).hypot(cfg.subtended_rel_sigma * phi) / phi).max(1e-6)
@@ -351,7 +458,7 @@ impl IntruderEkf {
         &self.cfg
     }
 
-    /// The state transition over `dt_s` with the own velocity change `own_dv_ned_mps`.
+    /// The Cartesian state transition over `dt_s` with the own velocity change `own_dv_ned_mps`.
     pub fn transition(x: &State, dt_s: f64, own_dv_ned_mps: &Vector3<f64>) -> State {
         let mut y = *x;
         for i in 0..3 {
@@ -370,13 +477,18 @@ impl IntruderEkf {
         f
     }
 
-    /// Propagates by `dt_s`; the own aircraft's velocity changed by `own_dv_ned_mps` meanwhile.
+    /// Propagates by `dt_s`; the own aircraft's velocity changed by
+    /// `own_dv_ned_mps` meanwhile. The mean goes through the exact Cartesian
+    /// motion; the covariance through the chain of Jacobians, and the
+    /// process noise (white acceleration, Cartesian) through the last one.
     pub fn predict(&mut self, dt_s: f64, own_dv_ned_mps: &Vector3<f64>) {
         if dt_s <= 0.0 {
             return;
         }
-        let f = Self::transition_jacobian(dt_s);
-        self.x = Self::transition(&self.x, dt_s, own_dv_ned_mps);
+        let c0 = to_cartesian(&self.y);
+        let c1 = Self::transition(&c0, dt_s, own_dv_ned_mps);
+        let g = from_cartesian_jacobian(&c1);
+        let f = g * Self::transition_jacobian(dt_s) * to_cartesian_jacobian(&self.y);
         let qdv = self.cfg.own_dv_noise_mps.powi(2) * dt_s;
         let mut qm = Covariance::zeros();
         for i in 0..3 {
@@ -386,15 +498,21 @@ impl IntruderEkf {
             qm[(3 + i, i)] = q * dt_s.powi(2) / 2.0;
             qm[(3 + i, 3 + i)] = q * dt_s + qdv;
         }
-        qm[(6, 6)] = 1e-6 * dt_s;
-        self.p = f * self.p * f.transpose() + qm;
+        // In these coordinates the noise scales as 1 / r², and r is uncertain:
+        // E[1 / r²] over a log-normal range is e^{2σ²} / r̂² (without it the
+        // velocity over range was over-confident by a third in the Monte Carlo).
+        let scale = (2.0 * self.p[(LN_RANGE, LN_RANGE)].max(0.0)).exp();
+        let mut q = g * qm * g.transpose() * scale;
+        q[(LN_WINGSPAN, LN_WINGSPAN)] = 1e-6 * dt_s / c1[6].powi(2);
+        self.y = from_cartesian(&c1);
+        self.p = f * self.p * f.transpose() + q;
         symmetrise(&mut self.p);
     }
 
-    /// The measurement noise of (az, el, φ) at this state.
+    /// The measurement noise of (az, el, ln φ) at this state.
     fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
         let sd = Self::direction_sigma(&self.cfg, m);
-        let z = measure(&self.x);
+        let z = measure(&self.y);
         let s_az = sd / z[1].cos().max(0.05);
         let s_phi = Self::ln_subtended_sigma(&self.cfg, z[2].exp(), m.pixel_rad);
         Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
@@ -405,10 +523,10 @@ impl IntruderEkf {
         let u = m.u_ned.normalize();
         let phi_floor = 0.25 * m.pixel_rad; // a measured size of zero is a quarter pixel
         let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad.max(phi_floor).ln());
-        let zhat = measure_seen(&self.x, &self.cfg.subtended_response, m.pixel_rad);
+        let zhat = measure_seen(&self.y, &self.cfg.subtended_response, m.pixel_rad);
         let mut nu = z - zhat;
         nu[0] = wrap_pi(nu[0]);
-        let h = measure_seen_jacobian(&self.x, &self.cfg.subtended_response, m.pixel_rad);
+        let h = measure_seen_jacobian(&self.y, &self.cfg.subtended_response, m.pixel_rad);
         let r = self.noise(m);
         let s = h * self.p * h.transpose() + r;
         let s_inv = s.try_inverse();
@@ -437,13 +555,12 @@ impl IntruderEkf {
     }
 
     fn update_alpha(&mut self, a: &AlphaMeasurement, own_vel_ned_mps: &Vector3<f64>) -> bool {
-        let vn = self.x[3] + own_vel_ned_mps.x;
-        let ve = self.x[4] + own_vel_ned_mps.y;
-        if vn.hypot(ve) < self.cfg.alpha_min_speed_mps {
+        let v = intruder_velocity(&self.y, own_vel_ned_mps);
+        if v.x.hypot(v.y) < self.cfg.alpha_min_speed_mps {
             return false;
         }
-        let nu = fold_half_turn(a.alpha_rad - predicted_alpha(&self.x, own_vel_ned_mps, a.boresight_azimuth_rad));
-        let h = alpha_jacobian(&self.x, own_vel_ned_mps);
+        let nu = fold_half_turn(a.alpha_rad - predicted_alpha(&self.y, own_vel_ned_mps, a.boresight_azimuth_rad));
+        let h = alpha_jacobian(&self.y, own_vel_ned_mps);
         let prior = (h * self.p * h.transpose())[0];
         // While the course is barely known the linearisation of atan2 is
         // meaningless (and α is a line, two courses fit): wait for the bearings.
@@ -462,7 +579,7 @@ impl IntruderEkf {
         true
     }
 
-    /// x += K ν, P = (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph: stays positive).
+    /// y += K ν, P = (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph: stays positive).
     fn apply<const M: usize>(
         &mut self,
         k: &SMatrix<f64, STATE_DIM, M>,
@@ -470,51 +587,75 @@ impl IntruderEkf {
         h: &SMatrix<f64, M, STATE_DIM>,
         r: &SMatrix<f64, M, M>,
     ) {
-        self.x += k * nu;
+        self.y += k * nu;
+        self.y[AZ] = wrap_pi(self.y[AZ]);
         let a = Covariance::identity() - k * h;
         self.p = a * self.p * a.transpose() + k * r * k.transpose();
         symmetrise(&mut self.p);
         // A wingspan below a metre is no aircraft: keep the state physical.
-        self.x[6] = self.x[6].max(0.5);
+        self.y[LN_WINGSPAN] = self.y[LN_WINGSPAN].max(0.5f64.ln());
+    }
+
+    /// The Cartesian state: relative position and velocity (NED) and wingspan.
+    pub fn state(&self) -> State {
+        to_cartesian(&self.y)
     }
 
     pub fn position_ned_m(&self) -> Vector3<f64> {
-        self.x.fixed_rows::<3>(0).into()
+        self.state().fixed_rows::<3>(0).into()
     }
 
     pub fn velocity_ned_mps(&self) -> Vector3<f64> {
-        self.x.fixed_rows::<3>(3).into()
+        self.state().fixed_rows::<3>(3).into()
+    }
+
+    pub fn wingspan_m(&self) -> f64 {
+        self.y[LN_WINGSPAN].exp()
     }
 
     pub fn range_m(&self) -> f64 {
-        self.position_ned_m().norm()
+        self.y[LN_RANGE].exp()
     }
 
-    /// σ of the range, m.
+    /// σ of the range, m (r · σ of ln r).
     pub fn range_sigma_m(&self) -> f64 {
-        let u = self.position_ned_m().normalize();
-        let ppos = self.p.fixed_view::<3, 3>(0, 0);
-        (u.transpose() * ppos * u)[0].max(0.0).sqrt()
+        self.range_m() * self.p[(LN_RANGE, LN_RANGE)].max(0.0).sqrt()
     }
 
-    /// Position and velocity covariance (6 × 6).
+    /// The Cartesian covariance, linearised about the estimate.
+    pub fn cartesian_covariance(&self) -> Covariance {
+        let j = to_cartesian_jacobian(&self.y);
+        let mut c = j * self.p * j.transpose();
+        symmetrise(&mut c);
+        c
+    }
+
+    /// Position and velocity covariance (6 × 6, Cartesian, linearised).
     pub fn kinematic_covariance(&self) -> SMatrix<f64, 6, 6> {
-        self.p.fixed_view::<6, 6>(0, 0).into()
+        self.cartesian_covariance().fixed_view::<6, 6>(0, 0).into()
     }
 
-    /// Normalised estimation error squared against the true state.
+    /// The error of the estimate against a true Cartesian state, in filter
+    /// coordinates (azimuth wrapped).
+    pub fn error(&self, truth: &State) -> LogPolar {
+        let mut e = from_cartesian(truth) - self.y;
+        e[AZ] = wrap_pi(e[AZ]);
+        e
+    }
+
+    /// Normalised estimation error squared against the true state, in the
+    /// filter's own coordinates (where its covariance is Gaussian).
     pub fn nees(&self, truth: &State) -> Option<f64> {
-        let e = truth - self.x;
+        let e = self.error(truth);
         self.p.try_inverse().map(|pi| (e.transpose() * pi * e)[0])
     }
-}
 
-/// An orthonormal basis whose first column is `u`.
-fn los_basis(u: &Vector3<f64>) -> Matrix3<f64> {
-    let helper = if u.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
-    let a = u.cross(&helper).normalize();
-    let b = u.cross(&a);
-    Matrix3::from_columns(&[*u, a, b])
+    /// The NEES in Cartesian coordinates, with the linearised covariance (for
+    /// comparison with a Cartesian filter; a log-normal range is skewed there).
+    pub fn nees_cartesian(&self, truth: &State) -> Option<f64> {
+        let e = truth - self.state();
+        self.cartesian_covariance().try_inverse().map(|pi| (e.transpose() * pi * e)[0])
+    }
 }
 
 fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
@@ -525,8 +666,12 @@ fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
 mod tests {
     use super::*;
 
-    fn sample_state() -> State {
+    fn sample_cartesian() -> State {
         State::from_column_slice(&[1500.0, -420.0, -35.0, -62.0, 18.0, 1.5, 10.5])
+    }
+
+    fn other_cartesian() -> State {
+        State::from_column_slice(&[-300.0, 900.0, 120.0, 40.0, -70.0, -2.0, 9.0])
     }
 
     /// Central differences of f at x, column by column.
@@ -542,13 +687,32 @@ mod tests {
         j
     }
 
+    fn assert_close<const M: usize>(a: &SMatrix<f64, M, STATE_DIM>, n: &SMatrix<f64, M, STATE_DIM>, rel: f64) {
+        let err = (a - n).abs().max();
+        assert!(err <= rel * a.abs().max().max(1e-6) + 1e-12, "max err {err}\n{a}\n{n}");
+    }
+
+    #[test]
+    fn the_coordinates_round_trip_and_their_jacobians_match_finite_differences() {
+        for c in [sample_cartesian(), other_cartesian()] {
+            let y = from_cartesian(&c);
+            assert!((to_cartesian(&y) - c).abs().max() < 1e-9);
+            assert_close(&from_cartesian_jacobian(&c), &numeric(from_cartesian, &c), 1e-7);
+            assert_close(&to_cartesian_jacobian(&y), &numeric(to_cartesian, &y), 1e-7);
+            // The two Jacobians are each other's inverse.
+            let id = from_cartesian_jacobian(&c) * to_cartesian_jacobian(&y);
+            assert!((id - Covariance::identity()).abs().max() < 1e-9, "{id}");
+        }
+    }
+
     #[test]
     fn measurement_jacobian_matches_finite_differences() {
-        for x in [sample_state(), State::from_column_slice(&[-300.0, 900.0, 120.0, 40.0, -70.0, -2.0, 9.0])] {
-            let analytic = measure_jacobian(&x);
-            let num = numeric(measure, &x);
-            let err = (analytic - num).abs().max();
-            assert!(err < 1e-9 * analytic.abs().max().max(1e-6) + 1e-12, "max err {err}\n{analytic}\n{num}");
+        for c in [sample_cartesian(), other_cartesian()] {
+            let y = from_cartesian(&c);
+            assert_close(&measure_jacobian(&y), &numeric(measure, &y), 1e-8);
+            // φ is the Cartesian one.
+            let phi = 2.0 * (c[6] / (2.0 * c.fixed_rows::<3>(0).norm())).atan();
+            assert!((measure(&y)[2] - phi.ln()).abs() < 1e-12);
         }
     }
 
@@ -557,15 +721,11 @@ mod tests {
         let pixel_rad = 1.0 / 614.0;
         // Spans inside rows (not on a knot, where the slope jumps) and beyond the ends.
         for range_m in [3000.0, 1500.0, 1000.0, 600.0, 300.0] {
-            let mut x = sample_state();
-            let scale = range_m / x.fixed_rows::<3>(0).norm();
-            for i in 0..3 {
-                x[i] *= scale;
-            }
-            let f = |x: &State| measure_seen(x, &VISION_SIZE_RESPONSE, pixel_rad);
-            let analytic = measure_seen_jacobian(&x, &VISION_SIZE_RESPONSE, pixel_rad);
-            let err = (analytic - numeric(f, &x)).abs().max();
-            assert!(err < 1e-7 * analytic.abs().max(), "{range_m} m: max err {err}");
+            let mut y = from_cartesian(&sample_cartesian());
+            y[LN_RANGE] = f64::ln(range_m);
+            let f = |y: &LogPolar| measure_seen(y, &VISION_SIZE_RESPONSE, pixel_rad);
+            let analytic = measure_seen_jacobian(&y, &VISION_SIZE_RESPONSE, pixel_rad);
+            assert_close(&analytic, &numeric(f, &y), 1e-7);
         }
     }
 
@@ -587,19 +747,42 @@ mod tests {
     #[test]
     fn alpha_jacobian_matches_finite_differences() {
         let own = Vector3::new(30.0, 2.0, 0.0);
-        let x = sample_state();
-        let f = |x: &State| SVector::<f64, 1>::new(predicted_alpha(x, &own, 0.3));
-        let num = numeric(f, &x);
-        let err = (alpha_jacobian(&x, &own) - num).abs().max();
-        assert!(err < 1e-9, "{err}");
+        let y = from_cartesian(&sample_cartesian());
+        let f = |y: &LogPolar| SVector::<f64, 1>::new(predicted_alpha(y, &own, 0.3));
+        assert_close(&alpha_jacobian(&y, &own), &numeric(f, &y), 1e-7);
     }
 
     #[test]
     fn transition_jacobian_matches_finite_differences() {
         let dv = Vector3::new(0.2, -0.1, 0.05);
-        let x = sample_state();
+        let x = sample_cartesian();
         let num = numeric(|x| IntruderEkf::transition(x, 0.1, &dv), &x);
         assert!((IntruderEkf::transition_jacobian(0.1) - num).abs().max() < 1e-8);
+    }
+
+    #[test]
+    fn prediction_follows_the_cartesian_motion_and_its_jacobian() {
+        let m = BearingMeasurement {
+            u_ned: Vector3::new(1.0, -0.3, 0.02).normalize(),
+            subtended_rad: 0.006,
+            pixel_rad: 1.0 / 614.0,
+            attitude_sigma_rad: 0.0,
+            alpha: None,
+        };
+        let own = Vector3::new(30.0, 0.0, 0.0);
+        let mut f = IntruderEkf::new(&m, &own, IntruderEkfConfig::default());
+        f.y = from_cartesian(&sample_cartesian());
+        let dv = Vector3::new(0.2, -0.1, 0.5);
+        let before = f.state();
+        let p0 = f.p;
+        f.predict(0.1, &dv);
+        assert!((f.state() - IntruderEkf::transition(&before, 0.1, &dv)).abs().max() < 1e-9);
+        // The covariance went through the Jacobian of the whole step.
+        let step = |y: &LogPolar| from_cartesian(&IntruderEkf::transition(&to_cartesian(y), 0.1, &dv));
+        let fj = numeric(step, &from_cartesian(&before));
+        let no_noise = fj * p0 * fj.transpose();
+        assert!((f.p - no_noise).abs().max() < 1e-3 * no_noise.abs().max() + 1e-9);
+        assert!(f.p.cholesky().is_some());
     }
 
     #[test]
@@ -615,8 +798,8 @@ mod tests {
         // Own flies north at 30 m/s; the intruder flies west (270°), so the
         // relative velocity is (−30, −50). Boresight north: α = 0 − 270° ≡ 90°.
         let own = Vector3::new(30.0, 0.0, 0.0);
-        let x = State::from_column_slice(&[1000.0, 1000.0, 0.0, -30.0, -50.0, 0.0, 11.0]);
-        assert!((predicted_alpha(&x, &own, 0.0).abs() - FRAC_PI_2).abs() < 1e-9);
+        let y = from_cartesian(&State::from_column_slice(&[1000.0, 1000.0, 0.0, -30.0, -50.0, 0.0, 11.0]));
+        assert!((predicted_alpha(&y, &own, 0.0).abs() - FRAC_PI_2).abs() < 1e-9);
     }
 
     #[test]
@@ -626,18 +809,27 @@ mod tests {
         let true_phi = 2.0 * (5.5f64 / 2000.0).atan();
         let ideal = IntruderEkfConfig { subtended_response: Vec::new(), ..IntruderEkfConfig::default() };
         let seen = true_phi * size_response_at(&VISION_SIZE_RESPONSE, true_phi / pixel_rad).0;
+        let own = Vector3::new(30.0, 0.0, 0.0);
         // An unbiased φ as it is; the vision chain's short φ through its response.
         for (cfg, phi) in [(ideal, true_phi), (IntruderEkfConfig::default(), seen)] {
             let m =
                 BearingMeasurement { u_ned: u, subtended_rad: phi, pixel_rad, attitude_sigma_rad: 0.0, alpha: None };
-            let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), cfg.clone());
+            let f = IntruderEkf::new(&m, &own, cfg.clone());
             assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
             assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
+            assert!((f.velocity_ned_mps() + own).norm() < 1e-9, "the intruder's velocity starts at zero");
             assert!(f.p.cholesky().is_some(), "initial covariance is positive definite");
             // Range σ combines the wingspan and φ uncertainty.
             let rel_phi = (0.7 * pixel_rad / true_phi).hypot(0.35);
             let expect = 2000.0 * ((1.5f64 / 11.0).powi(2) + rel_phi.powi(2)).sqrt();
             assert!((f.range_sigma_m() - expect).abs() / expect < 1e-4, "{} vs {expect}", f.range_sigma_m());
+            // The Cartesian velocity covariance covers the prior's (50, 50, 5 m/s)
+            // and the range's share, but not by more than the range's e^{2σ²}.
+            let pv = f.kinematic_covariance().fixed_view::<3, 3>(3, 3).clone_owned();
+            let inflation = (2.0 * (expect / 2000.0).powi(2)).exp();
+            for (i, want) in [2500.0, 2500.0, 25.0].into_iter().enumerate() {
+                assert!(pv[(i, i)] >= want && pv[(i, i)] <= 2.0 * inflation * want, "{pv}");
+            }
         }
     }
 
@@ -657,5 +849,27 @@ mod tests {
         let out = f.update(&bad, &own);
         assert!(!out.accepted && f.rejected == 1 && f.updates == 0);
         assert!(f.update(&m, &own).accepted);
+    }
+
+    #[test]
+    fn the_nees_is_taken_in_filter_coordinates() {
+        let m = BearingMeasurement {
+            u_ned: Vector3::new(1.0, 0.1, 0.0).normalize(),
+            subtended_rad: 0.005,
+            pixel_rad: 1.0 / 614.0,
+            attitude_sigma_rad: 0.0,
+            alpha: None,
+        };
+        let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), IntruderEkfConfig::default());
+        // One σ off in ln range alone: NEES 1.
+        let mut y = f.y;
+        y[LN_RANGE] += f.p[(LN_RANGE, LN_RANGE)].sqrt();
+        let pr = f.p.fixed_view::<5, 5>(2, 2).clone_owned();
+        let mut e = SVector::<f64, 5>::zeros();
+        e[0] = y[LN_RANGE] - f.y[LN_RANGE];
+        let expect = (e.transpose() * pr.try_inverse().expect("positive") * e)[0];
+        let nees = f.nees(&to_cartesian(&y)).expect("invertible");
+        assert!((nees - expect).abs() < 1e-6 * expect, "{nees} vs {expect}");
+        assert!(f.nees_cartesian(&to_cartesian(&y)).is_some());
     }
 }

@@ -37,6 +37,17 @@ pub struct EncounterSpec {
     /// α measured (with `alpha_sigma_deg`) once the intruder is this far off the horizontal plane, px.
     pub alpha_from_height_px: Option<f64>,
     pub alpha_sigma_deg: f64,
+    /// The intruder flies the filter's own process model: white acceleration
+    /// of the filter's σ about the nominal straight track (false: exactly
+    /// straight, which leaves the filter conservative by its process noise).
+    pub intruder_white_accel: bool,
+    /// Draw the whole encounter from the filter's own model (the consistency
+    /// test's encounters): the intruder's velocity from the filter's prior
+    /// (zero mean, σ horizontal / vertical), first seen at `first_range_m`
+    /// on a line of sight uniform within ±60° azimuth and ±5° elevation of
+    /// the own course; `intruder_speed_mps`, `relative_track_deg` and the
+    /// miss distances are then unused.
+    pub from_filter_prior: bool,
 }
 
 impl Default for EncounterSpec {
@@ -54,6 +65,8 @@ impl Default for EncounterSpec {
             pixel_rad: 1.0 / 614.0,
             alpha_from_height_px: None,
             alpha_sigma_deg: 10.0,
+            intruder_white_accel: true,
+            from_filter_prior: false,
         }
     }
 }
@@ -64,32 +77,76 @@ pub struct Sample {
     pub t_s: f64,
     pub true_range_m: f64,
     pub range_error_m: f64,
+    /// NEES in the filter's coordinates (its covariance's own space).
     pub nees: f64,
-    /// NEES of position, velocity and wingspan alone (3, 3, 1 dof).
+    /// NEES of position (az, el, ln r), velocity over range and ln wingspan alone (3, 3, 1 dof).
     pub nees_parts: [f64; 3],
+    /// NEES in Cartesian coordinates with the linearised covariance (for comparison).
+    pub nees_cartesian: f64,
     pub alpha_used: bool,
 }
 
+impl Sample {
+    fn of(t_s: f64, f: &IntruderEkf, truth: &State, alpha_used: bool) -> Self {
+        let r = truth.fixed_rows::<3>(0).norm();
+        let e = f.error(truth);
+        let part = |i: usize, n: usize| {
+            let p = f.p.view((i, i), (n, n)).clone_owned();
+            let e = e.rows(i, n).clone_owned();
+            p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0])
+        };
+        Self {
+            t_s,
+            true_range_m: r,
+            range_error_m: f.range_m() - r,
+            nees: f.nees(truth).unwrap_or(f64::NAN),
+            nees_parts: [part(0, 3), part(3, 3), part(6, 1)],
+            nees_cartesian: f.nees_cartesian(truth).unwrap_or(f64::NAN),
+            alpha_used,
+        }
+    }
+}
+
 /// Runs the filter over one seeded encounter; the true wingspan is drawn
-/// from the filter's prior (so that NEES tests the filter, not the prior).
+/// from the filter's prior (log-normal, so that NEES tests the filter, not the prior).
 pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Sample> {
+    let mut out = Vec::new();
+    run_with(spec, cfg, seed, |t_s, f, truth, alpha_used| out.push(Sample::of(t_s, f, truth, alpha_used)));
+    out
+}
+
+/// [`run`], handing the filter and the true state at every measurement time to `visit`.
+pub fn run_with(
+    spec: &EncounterSpec,
+    cfg: &IntruderEkfConfig,
+    seed: u64,
+    mut visit: impl FnMut(f64, &IntruderEkf, &State, bool),
+) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let wingspan = Normal::new(cfg.wingspan_prior_m, cfg.wingspan_sigma_m)
-        .map(|d| d.sample(&mut rng))
-        .unwrap_or(cfg.wingspan_prior_m)
-        .max(2.0);
+    let sigma_ln_b = cfg.wingspan_sigma_m / cfg.wingspan_prior_m;
+    let wingspan = Normal::new(cfg.wingspan_prior_m.ln(), sigma_ln_b)
+        .map(|d| d.sample(&mut rng).exp())
+        .unwrap_or(cfg.wingspan_prior_m);
     let mut gauss = move |s: f64| -> f64 {
         let z: f64 = StandardNormal.sample(&mut rng);
         s * z
     };
     let own_v0 = Vector3::new(spec.own_speed_mps, 0.0, 0.0);
-    let trk = spec.relative_track_deg.to_radians();
-    let v_int = Vector3::new(trk.cos(), trk.sin(), 0.0) * spec.intruder_speed_mps;
-    let v_rel0 = v_int - own_v0;
-    let t_cpa = spec.first_range_m / v_rel0.norm().max(1e-6);
-    // CPA point relative to the own aircraft's position then: offset across the relative track.
-    let across = Vector3::new(-v_rel0.y, v_rel0.x, 0.0).normalize();
-    let p_rel0 = -v_rel0 * t_cpa + across * spec.horizontal_miss_m - Vector3::z() * spec.vertical_offset_m;
+    let (mut v_int, p_rel0) = if spec.from_filter_prior {
+        let (sh, sv) = (cfg.speed_sigma_horizontal_mps, cfg.speed_sigma_vertical_mps);
+        let v = Vector3::new(gauss(sh), gauss(sh), gauss(sv));
+        let az = (2.0 * unit(&mut gauss) - 1.0) * 60f64.to_radians();
+        let el = (2.0 * unit(&mut gauss) - 1.0) * 5f64.to_radians();
+        (v, Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin()) * spec.first_range_m)
+    } else {
+        let trk = spec.relative_track_deg.to_radians();
+        let v = Vector3::new(trk.cos(), trk.sin(), 0.0) * spec.intruder_speed_mps;
+        let v_rel0 = v - own_v0;
+        let t_cpa = spec.first_range_m / v_rel0.norm().max(1e-6);
+        // CPA point relative to the own aircraft's position then: offset across the relative track.
+        let across = Vector3::new(-v_rel0.y, v_rel0.x, 0.0).normalize();
+        (v, -v_rel0 * t_cpa + across * spec.horizontal_miss_m - Vector3::z() * spec.vertical_offset_m)
+    };
     let dt = 1.0 / spec.rate_hz;
     let steps = (spec.duration_s * spec.rate_hz).round() as usize;
     let (mut p_own, mut v_own) = (Vector3::zeros(), own_v0);
@@ -97,7 +154,6 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
     let sd = cfg.direction_sigma_px * spec.pixel_rad;
 
     let mut filter: Option<IntruderEkf> = None;
-    let mut out = Vec::with_capacity(steps);
     for k in 0..=steps {
         let t = k as f64 * dt;
         if k > 0 {
@@ -108,6 +164,11 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
             p_own += (v_own + v_new) * dt / 2.0;
             v_own = v_new;
             p_int += v_int * dt;
+            if spec.intruder_white_accel {
+                let (dp, dv_int) = white_accel_step(cfg, dt, &mut gauss);
+                p_int += dp;
+                v_int += dv_int;
+            }
             let dv_meas = dv + Vector3::new(gauss(1.0), gauss(1.0), gauss(1.0)) * cfg.own_dv_noise_mps * dt.sqrt();
             if let Some(f) = &mut filter {
                 f.predict(dt, &dv_meas);
@@ -153,24 +214,37 @@ pub fn run(spec: &EncounterSpec, cfg: &IntruderEkfConfig, seed: u64) -> Vec<Samp
             v_int.z - v_own.z,
             wingspan,
         ]);
-        out.push(Sample {
-            t_s: t,
-            true_range_m: r,
-            range_error_m: f.range_m() - r,
-            nees: f.nees(&truth).unwrap_or(f64::NAN),
-            nees_parts: {
-                let e = truth - f.x;
-                let part = |i: usize, n: usize| {
-                    let p = f.p.view((i, i), (n, n)).clone_owned();
-                    let e = e.rows(i, n).clone_owned();
-                    p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0])
-                };
-                [part(0, 3), part(3, 3), part(6, 1)]
-            },
-            alpha_used,
-        });
+        visit(t, f, &truth, alpha_used);
     }
-    out
+}
+
+/// A uniform draw on [0, 1) from two standard normal ones (the angle of a
+/// 2-D standard normal is uniform).
+fn unit(gauss: &mut impl FnMut(f64) -> f64) -> f64 {
+    let (a, b) = (gauss(1.0), gauss(1.0));
+    (b.atan2(a) + std::f64::consts::PI) / std::f64::consts::TAU
+}
+
+/// One step of the continuous white-acceleration model (the filter's
+/// process noise, exactly discretised): the position and velocity changes,
+/// correlated as q·[dt³/3, dt²/2; dt²/2, dt].
+fn white_accel_step(
+    cfg: &IntruderEkfConfig,
+    dt: f64,
+    gauss: &mut impl FnMut(f64) -> f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let a = (dt.powi(3) / 3.0).sqrt();
+    let c = dt * dt / 2.0 / a;
+    let d = (dt - c * c).max(0.0).sqrt();
+    let mut dp = Vector3::zeros();
+    let mut dv = Vector3::zeros();
+    for i in 0..3 {
+        let q = if i == 2 { cfg.accel_noise_vertical_mps2 } else { cfg.accel_noise_mps2 };
+        let (z1, z2) = (gauss(1.0), gauss(1.0));
+        dp[i] = q * a * z1;
+        dv[i] = q * (c * z1 + d * z2);
+    }
+    (dp, dv)
 }
 
 /// The 95 % two-sided interval of the mean of `runs` NEES values of a

@@ -326,7 +326,7 @@ impl DecisionStage {
                 id: f.id,
                 position_ned_m: f.ekf.position_ned_m().into(),
                 velocity_ned_mps: f.ekf.velocity_ned_mps().into(),
-                wingspan_m: Some(f.ekf.x[6]),
+                wingspan_m: Some(f.ekf.wingspan_m()),
                 range_m: f.ekf.range_m(),
                 range_sigma_m: f.ekf.range_sigma_m(),
                 updates: f.ekf.updates,
@@ -449,7 +449,7 @@ impl DecisionStage {
                 let p = f.ekf.position_ned_m();
                 let r = p.norm().max(1.0);
                 let angle = p.normalize().dot(&u).clamp(-1.0, 1.0).acos();
-                let sigma = (f.ekf.p.fixed_view::<3, 3>(0, 0).trace() / 3.0).sqrt() / r;
+                let sigma = (f.ekf.kinematic_covariance().fixed_view::<3, 3>(0, 0).trace() / 3.0).sqrt() / r;
                 (i, angle, 3.0 * sigma + 1f64.to_radians())
             })
             .filter(|(_, a, gate)| a < gate)

@@ -1,0 +1,63 @@
+//! The intruder filter's consistency over many seed blocks (issue 21 item 5):
+//! `blocks` disjoint blocks of 100 seeded encounters drawn from the filter's
+//! own model (`--crossing`: the 90° collision-course crossing); a block fails
+//! when its time-averaged mean NEES leaves the 95 % χ² interval of 100 runs
+//! (chance: 5 % of blocks); a run diverges when its own time-mean NEES is
+//! above 50. Usage: `nees_blocks [blocks] [first seed]`.
+use estimator::IntruderEkfConfig;
+use estimator::synthetic::{EncounterSpec, MonteCarlo, run};
+
+fn main() {
+    let crossing = std::env::args().any(|a| a == "--crossing");
+    let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let blocks = args.first().copied().unwrap_or(100);
+    let first = args.get(1).copied().unwrap_or(1);
+    let cfg = IntruderEkfConfig::default();
+    let spec = EncounterSpec { from_filter_prior: !crossing, ..EncounterSpec::default() };
+    let mut failed = 0;
+    let mut block_means = Vec::new();
+    let mut inside = Vec::new();
+    let mut worst: Vec<(f64, u64)> = Vec::new();
+    for b in 0..blocks {
+        let seed = first + b * 100;
+        let mc = MonteCarlo::run(&spec, &cfg, 100, seed);
+        let (lo, hi) = mc.interval;
+        block_means.push(mc.overall_mean_nees);
+        inside.push(mc.inside_fraction);
+        if !(mc.overall_mean_nees > lo && mc.overall_mean_nees < hi) {
+            failed += 1;
+        }
+        for i in 0..100 {
+            let s = run(&spec, &cfg, seed + i);
+            let m = s.iter().map(|x| x.nees).sum::<f64>() / s.len() as f64;
+            worst.push((m, seed + i));
+        }
+    }
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let diverged = worst.iter().filter(|w| w.0 > 50.0 || w.0.is_nan()).count();
+    println!(
+        "{}: {blocks} blocks of 100 from seed {first}: {failed} failed the 95 % interval (chance {:.1}); {diverged} of {} runs diverged (time-mean NEES > 50)",
+        if crossing { "crossing 90°" } else { "drawn from the filter's model" },
+        blocks as f64 * 0.05,
+        worst.len()
+    );
+    block_means.sort_by(f64::total_cmp);
+    let q = |p: f64| block_means[((block_means.len() - 1) as f64 * p).round() as usize];
+    println!(
+        "  block means: min {:.2}, median {:.2}, max {:.2} (95 % interval of one block {:.2}–{:.2})",
+        q(0.0),
+        q(0.5),
+        q(1.0),
+        estimator::synthetic::nees_interval(7, 100).0,
+        estimator::synthetic::nees_interval(7, 100).1
+    );
+    inside.sort_by(f64::total_cmp);
+    println!(
+        "  share of times whose mean NEES over the block's 100 runs is inside that interval: mean {:.1} %, worst block {:.1} % (a consistent filter: 95 %)",
+        inside.iter().sum::<f64>() / inside.len() as f64 * 100.0,
+        inside[0] * 100.0
+    );
+    for (m, s) in worst.iter().take(8) {
+        println!("  seed {s}: time-mean NEES {m:.1}");
+    }
+}
