@@ -3,17 +3,27 @@
 //! own model (`--crossing`: the 90° collision-course crossing); a block fails
 //! when its time-averaged mean NEES leaves the 95 % χ² interval of 100 runs
 //! (chance: 5 % of blocks); a run diverges when its own time-mean NEES is
-//! above 50. Usage: `nees_blocks [blocks] [first seed]`.
+//! above 50. Usage: `nees_blocks [blocks] [first seed] [--crossing]
+//! [--attitude]` (`--attitude`: the own attitude estimate's error, tilt σ
+//! 0.45° and heading σ 2° as in the rendered loop, biases every line of sight).
 use estimator::IntruderEkfConfig;
 use estimator::synthetic::{EncounterSpec, MonteCarlo, run};
 
 fn main() {
     let crossing = std::env::args().any(|a| a == "--crossing");
+    // The loop's attitude estimate: tilt σ 0.45°, heading σ 2° (a bias on every line of sight).
+    let attitude = std::env::args().any(|a| a == "--attitude");
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let blocks = args.first().copied().unwrap_or(100);
     let first = args.get(1).copied().unwrap_or(1);
     let cfg = IntruderEkfConfig::default();
-    let spec = EncounterSpec { from_filter_prior: !crossing, ..EncounterSpec::default() };
+    let (tilt, heading) = if attitude { (0.45f64.to_radians(), 2f64.to_radians()) } else { (0.0, 0.0) };
+    let spec = EncounterSpec {
+        from_filter_prior: !crossing,
+        attitude_sigma_rad: tilt,
+        heading_sigma_rad: heading,
+        ..EncounterSpec::default()
+    };
     let mut failed = 0;
     let mut block_means = Vec::new();
     let mut inside = Vec::new();

@@ -29,6 +29,15 @@ pub const STATE_DIM: usize = 7;
 /// wingspan (m) — the truth's form and the filter's outputs.
 pub type State = SVector<f64, STATE_DIM>;
 pub type Covariance = SMatrix<f64, STATE_DIM, STATE_DIM>;
+/// The filter's state: [`LogPolar`] and the line of sight's bias (azimuth, elevation, rad).
+pub const FILTER_DIM: usize = STATE_DIM + 2;
+pub type FilterState = SVector<f64, FILTER_DIM>;
+pub type FilterCovariance = SMatrix<f64, FILTER_DIM, FILTER_DIM>;
+/// Index of the azimuth bias in [`FilterState`] (the elevation bias follows).
+pub const LOS_BIAS: usize = STATE_DIM;
+/// The smallest σ of the line-of-sight bias, rad (keeps its covariance regular
+/// where the attitude is exact, as in the Monte Carlo).
+const LOS_BIAS_FLOOR_RAD: f64 = 1e-5;
 
 /// Filter tuning.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,10 +58,16 @@ pub struct IntruderEkfConfig {
     pub accel_noise_vertical_mps2: f64,
     /// Noise of the measured own velocity change per second, m/s.
     pub own_dv_noise_mps: f64,
-    /// Line-of-sight noise in image pixels (centroid) and an angle floor for
-    /// the attitude estimate's error, rad.
+    /// Line-of-sight noise in image pixels (centroid, white) and an angle
+    /// floor, rad.
     pub direction_sigma_px: f64,
     pub direction_floor_rad: f64,
+    /// Correlation time of the line of sight's bias, s: the own attitude
+    /// estimate's error turns every line of sight alike and drifts slowly
+    /// (on rendered frames 8–14 px for seconds on end), so it is two states
+    /// (azimuth, elevation), first-order Gauss–Markov with the attitude
+    /// estimate's σ (heading, tilt), not white noise the filter would average away.
+    pub los_bias_time_s: f64,
     /// Subtended-angle noise: px, plus a share of φ (the wingtips of a target
     /// a few pixels across are found only so well: the rendered chain's
     /// median relative error is 15–50 %).
@@ -94,6 +109,7 @@ impl Default for IntruderEkfConfig {
             own_dv_noise_mps: 0.05,
             direction_sigma_px: 0.7,
             direction_floor_rad: 0.0,
+            los_bias_time_s: 10.0,
             subtended_sigma_px: 0.7,
             // The rendered chain scatters more (σ ln 0.4–0.57 over all frames
             // and encounters, much of it a per-encounter bias, not white). 0.35
@@ -173,8 +189,10 @@ pub struct BearingMeasurement {
     pub subtended_rad: f64,
     /// One pixel as an angle for this camera (1 / focal length in px), rad.
     pub pixel_rad: f64,
-    /// σ of the own attitude estimate's tilt, rad: it shows in every line of sight.
+    /// σ of the own attitude estimate's tilt and heading, rad: they show in
+    /// every line of sight (elevation and azimuth).
     pub attitude_sigma_rad: f64,
+    pub heading_sigma_rad: f64,
     /// α and the azimuth of the camera's horizontal boresight, rad.
     pub alpha: Option<AlphaMeasurement>,
 }
@@ -379,10 +397,12 @@ pub fn wrap_pi(a: f64) -> f64 {
 /// The EKF of one intruder, in [`LogPolar`] coordinates; its outputs are Cartesian.
 #[derive(Debug, Clone)]
 pub struct IntruderEkf {
-    /// State and covariance in filter coordinates.
-    pub y: LogPolar,
-    pub p: Covariance,
+    /// State ([`LogPolar`], then the line-of-sight bias) and its covariance.
+    pub x: FilterState,
+    pub p: FilterCovariance,
     cfg: IntruderEkfConfig,
+    /// σ of the line-of-sight bias (azimuth, elevation) of the latest measurement, rad.
+    los_bias_sigma_rad: [f64; 2],
     pub updates: u64,
     pub rejected: u64,
     pub alpha_updates: u64,
@@ -410,9 +430,15 @@ impl IntruderEkf {
         y.fixed_rows_mut::<3>(VEL_OVER_RANGE).copy_from(&s0);
         y[LN_WINGSPAN] = b0.ln();
         let sd = Self::direction_sigma(&cfg, m);
-        let mut p = Covariance::zeros();
-        p[(AZ, AZ)] = (sd / el.cos().max(0.05)).powi(2);
-        p[(EL, EL)] = sd * sd;
+        let bias = Self::los_bias_sigma(m);
+        let mut p = FilterCovariance::zeros();
+        // The measured direction is the true one plus the bias plus white noise.
+        p[(AZ, AZ)] = (sd / el.cos().max(0.05)).powi(2) + bias[0].powi(2);
+        p[(EL, EL)] = sd * sd + bias[1].powi(2);
+        for (i, b) in bias.iter().enumerate() {
+            p[(LOS_BIAS + i, LOS_BIAS + i)] = b * b;
+            (p[(AZ + i, LOS_BIAS + i)], p[(LOS_BIAS + i, AZ + i)]) = (-b * b, -b * b);
+        }
         // ln r = ln b − ln φ: range and wingspan are one unknown at first sight.
         p[(LN_RANGE, LN_RANGE)] = var_ln_r;
         p[(LN_WINGSPAN, LN_WINGSPAN)] = sigma_ln_b.powi(2);
@@ -438,11 +464,39 @@ impl IntruderEkf {
             (p[(VEL_OVER_RANGE + i, LN_RANGE)], p[(LN_RANGE, VEL_OVER_RANGE + i)]) = (cr, cr);
             (p[(VEL_OVER_RANGE + i, LN_WINGSPAN)], p[(LN_WINGSPAN, VEL_OVER_RANGE + i)]) = (cb, cb);
         }
-        Self { y, p, cfg, updates: 0, rejected: 0, alpha_updates: 0, restarts: 0, rejected_in_a_row: 0 }
+        let mut x = FilterState::zeros();
+        x.fixed_rows_mut::<STATE_DIM>(0).copy_from(&y);
+        Self {
+            x,
+            p,
+            cfg,
+            los_bias_sigma_rad: bias,
+            updates: 0,
+            rejected: 0,
+            alpha_updates: 0,
+            restarts: 0,
+            rejected_in_a_row: 0,
+        }
     }
 
+    /// σ of a direction's white noise (the attitude's error is the bias's).
     fn direction_sigma(cfg: &IntruderEkfConfig, m: &BearingMeasurement) -> f64 {
-        (cfg.direction_sigma_px * m.pixel_rad).hypot(cfg.direction_floor_rad).hypot(m.attitude_sigma_rad).max(1e-7)
+        (cfg.direction_sigma_px * m.pixel_rad).hypot(cfg.direction_floor_rad).max(1e-7)
+    }
+
+    /// σ of the line-of-sight bias, azimuth (the heading's) and elevation (the tilt's), rad.
+    fn los_bias_sigma(m: &BearingMeasurement) -> [f64; 2] {
+        [m.heading_sigma_rad.max(LOS_BIAS_FLOOR_RAD), m.attitude_sigma_rad.max(LOS_BIAS_FLOOR_RAD)]
+    }
+
+    /// The filter's [`LogPolar`] coordinates.
+    pub fn y(&self) -> LogPolar {
+        self.x.fixed_rows::<STATE_DIM>(0).into()
+    }
+
+    /// The line-of-sight bias (azimuth, elevation), rad.
+    pub fn los_bias_rad(&self) -> [f64; 2] {
+        [self.x[LOS_BIAS], self.x[LOS_BIAS + 1]]
     }
 
     /// σ of the measured ln φ where the true φ is `phi_rad`: pixels and a
@@ -485,10 +539,20 @@ impl IntruderEkf {
         if dt_s <= 0.0 {
             return;
         }
-        let c0 = to_cartesian(&self.y);
+        let y0 = self.y();
+        let c0 = to_cartesian(&y0);
         let c1 = Self::transition(&c0, dt_s, own_dv_ned_mps);
         let g = from_cartesian_jacobian(&c1);
-        let f = g * Self::transition_jacobian(dt_s) * to_cartesian_jacobian(&self.y);
+        let mut f = FilterCovariance::zeros();
+        f.fixed_view_mut::<STATE_DIM, STATE_DIM>(0, 0)
+            .copy_from(&(g * Self::transition_jacobian(dt_s) * to_cartesian_jacobian(&y0)));
+        // The bias: first-order Gauss–Markov, stationary at the attitude's σ.
+        let decay = (-dt_s / self.cfg.los_bias_time_s.max(1e-3)).exp();
+        let mut qb = [0.0; 2];
+        for (i, b) in self.los_bias_sigma_rad.iter().enumerate() {
+            f[(LOS_BIAS + i, LOS_BIAS + i)] = decay;
+            qb[i] = b * b * (1.0 - decay * decay);
+        }
         let qdv = self.cfg.own_dv_noise_mps.powi(2) * dt_s;
         let mut qm = Covariance::zeros();
         for i in 0..3 {
@@ -504,15 +568,24 @@ impl IntruderEkf {
         let scale = (2.0 * self.p[(LN_RANGE, LN_RANGE)].max(0.0)).exp();
         let mut q = g * qm * g.transpose() * scale;
         q[(LN_WINGSPAN, LN_WINGSPAN)] = 1e-6 * dt_s / c1[6].powi(2);
-        self.y = from_cartesian(&c1);
-        self.p = f * self.p * f.transpose() + q;
+        let mut y1 = from_cartesian(&c1);
+        y1[AZ] = y0[AZ] + wrap_pi(y1[AZ] - y0[AZ]);
+        self.x.fixed_rows_mut::<STATE_DIM>(0).copy_from(&y1);
+        for i in 0..2 {
+            self.x[LOS_BIAS + i] *= decay;
+        }
+        let mut qf = FilterCovariance::zeros();
+        qf.fixed_view_mut::<STATE_DIM, STATE_DIM>(0, 0).copy_from(&q);
+        qf[(LOS_BIAS, LOS_BIAS)] = qb[0];
+        qf[(LOS_BIAS + 1, LOS_BIAS + 1)] = qb[1];
+        self.p = f * self.p * f.transpose() + qf;
         symmetrise(&mut self.p);
     }
 
     /// The measurement noise of (az, el, ln φ) at this state.
     fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
         let sd = Self::direction_sigma(&self.cfg, m);
-        let z = measure(&self.y);
+        let z = measure(&self.y());
         let s_az = sd / z[1].cos().max(0.05);
         let s_phi = Self::ln_subtended_sigma(&self.cfg, z[2].exp(), m.pixel_rad);
         Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
@@ -523,10 +596,21 @@ impl IntruderEkf {
         let u = m.u_ned.normalize();
         let phi_floor = 0.25 * m.pixel_rad; // a measured size of zero is a quarter pixel
         let z = Vector3::new(u.y.atan2(u.x), (-u.z).atan2(u.x.hypot(u.y)), m.subtended_rad.max(phi_floor).ln());
-        let zhat = measure_seen(&self.y, &self.cfg.subtended_response, m.pixel_rad);
+        self.los_bias_sigma_rad = Self::los_bias_sigma(m);
+        let y = self.y();
+        let mut zhat = measure_seen(&y, &self.cfg.subtended_response, m.pixel_rad);
+        zhat[0] += self.x[LOS_BIAS];
+        zhat[1] += self.x[LOS_BIAS + 1];
         let mut nu = z - zhat;
         nu[0] = wrap_pi(nu[0]);
-        let h = measure_seen_jacobian(&self.y, &self.cfg.subtended_response, m.pixel_rad);
+        let mut h = SMatrix::<f64, 3, FILTER_DIM>::zeros();
+        h.fixed_view_mut::<3, STATE_DIM>(0, 0).copy_from(&measure_seen_jacobian(
+            &y,
+            &self.cfg.subtended_response,
+            m.pixel_rad,
+        ));
+        h[(0, LOS_BIAS)] = 1.0;
+        h[(1, LOS_BIAS + 1)] = 1.0;
         let r = self.noise(m);
         let s = h * self.p * h.transpose() + r;
         let s_inv = s.try_inverse();
@@ -555,12 +639,14 @@ impl IntruderEkf {
     }
 
     fn update_alpha(&mut self, a: &AlphaMeasurement, own_vel_ned_mps: &Vector3<f64>) -> bool {
-        let v = intruder_velocity(&self.y, own_vel_ned_mps);
+        let y = self.y();
+        let v = intruder_velocity(&y, own_vel_ned_mps);
         if v.x.hypot(v.y) < self.cfg.alpha_min_speed_mps {
             return false;
         }
-        let nu = fold_half_turn(a.alpha_rad - predicted_alpha(&self.y, own_vel_ned_mps, a.boresight_azimuth_rad));
-        let h = alpha_jacobian(&self.y, own_vel_ned_mps);
+        let nu = fold_half_turn(a.alpha_rad - predicted_alpha(&y, own_vel_ned_mps, a.boresight_azimuth_rad));
+        let mut h = SMatrix::<f64, 1, FILTER_DIM>::zeros();
+        h.fixed_view_mut::<1, STATE_DIM>(0, 0).copy_from(&alpha_jacobian(&y, own_vel_ned_mps));
         let prior = (h * self.p * h.transpose())[0];
         // While the course is barely known the linearisation of atan2 is
         // meaningless (and α is a line, two courses fit): wait for the bearings.
@@ -582,23 +668,28 @@ impl IntruderEkf {
     /// y += K ν, P = (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph: stays positive).
     fn apply<const M: usize>(
         &mut self,
-        k: &SMatrix<f64, STATE_DIM, M>,
+        k: &SMatrix<f64, FILTER_DIM, M>,
         nu: &SVector<f64, M>,
-        h: &SMatrix<f64, M, STATE_DIM>,
+        h: &SMatrix<f64, M, FILTER_DIM>,
         r: &SMatrix<f64, M, M>,
     ) {
-        self.y += k * nu;
-        self.y[AZ] = wrap_pi(self.y[AZ]);
-        let a = Covariance::identity() - k * h;
+        self.x += k * nu;
+        self.x[AZ] = wrap_pi(self.x[AZ]);
+        let a = FilterCovariance::identity() - k * h;
         self.p = a * self.p * a.transpose() + k * r * k.transpose();
         symmetrise(&mut self.p);
         // A wingspan below a metre is no aircraft: keep the state physical.
-        self.y[LN_WINGSPAN] = self.y[LN_WINGSPAN].max(0.5f64.ln());
+        self.x[LN_WINGSPAN] = self.x[LN_WINGSPAN].max(0.5f64.ln());
+    }
+
+    /// The covariance of the [`LogPolar`] coordinates (the bias marginalised).
+    pub fn log_polar_covariance(&self) -> Covariance {
+        self.p.fixed_view::<STATE_DIM, STATE_DIM>(0, 0).into()
     }
 
     /// The Cartesian state: relative position and velocity (NED) and wingspan.
     pub fn state(&self) -> State {
-        to_cartesian(&self.y)
+        to_cartesian(&self.y())
     }
 
     pub fn position_ned_m(&self) -> Vector3<f64> {
@@ -610,11 +701,11 @@ impl IntruderEkf {
     }
 
     pub fn wingspan_m(&self) -> f64 {
-        self.y[LN_WINGSPAN].exp()
+        self.x[LN_WINGSPAN].exp()
     }
 
     pub fn range_m(&self) -> f64 {
-        self.y[LN_RANGE].exp()
+        self.x[LN_RANGE].exp()
     }
 
     /// σ of the range, m (r · σ of ln r).
@@ -624,8 +715,8 @@ impl IntruderEkf {
 
     /// The Cartesian covariance, linearised about the estimate.
     pub fn cartesian_covariance(&self) -> Covariance {
-        let j = to_cartesian_jacobian(&self.y);
-        let mut c = j * self.p * j.transpose();
+        let j = to_cartesian_jacobian(&self.y());
+        let mut c = j * self.log_polar_covariance() * j.transpose();
         symmetrise(&mut c);
         c
     }
@@ -638,16 +729,18 @@ impl IntruderEkf {
     /// The error of the estimate against a true Cartesian state, in filter
     /// coordinates (azimuth wrapped).
     pub fn error(&self, truth: &State) -> LogPolar {
-        let mut e = from_cartesian(truth) - self.y;
+        let mut e = from_cartesian(truth) - self.y();
         e[AZ] = wrap_pi(e[AZ]);
         e
     }
 
     /// Normalised estimation error squared against the true state, in the
-    /// filter's own coordinates (where its covariance is Gaussian).
+    /// filter's own coordinates (where its covariance is Gaussian), over the
+    /// seven kinematic and size coordinates (the bias marginalised: its truth
+    /// is the attitude estimate's error, which a scorer need not know).
     pub fn nees(&self, truth: &State) -> Option<f64> {
         let e = self.error(truth);
-        self.p.try_inverse().map(|pi| (e.transpose() * pi * e)[0])
+        self.log_polar_covariance().try_inverse().map(|pi| (e.transpose() * pi * e)[0])
     }
 
     /// The NEES in Cartesian coordinates, with the linearised covariance (for
@@ -767,21 +860,22 @@ mod tests {
             subtended_rad: 0.006,
             pixel_rad: 1.0 / 614.0,
             attitude_sigma_rad: 0.0,
+            heading_sigma_rad: 0.0,
             alpha: None,
         };
         let own = Vector3::new(30.0, 0.0, 0.0);
         let mut f = IntruderEkf::new(&m, &own, IntruderEkfConfig::default());
-        f.y = from_cartesian(&sample_cartesian());
+        f.x.fixed_rows_mut::<STATE_DIM>(0).copy_from(&from_cartesian(&sample_cartesian()));
         let dv = Vector3::new(0.2, -0.1, 0.5);
         let before = f.state();
-        let p0 = f.p;
+        let p0 = f.log_polar_covariance();
         f.predict(0.1, &dv);
         assert!((f.state() - IntruderEkf::transition(&before, 0.1, &dv)).abs().max() < 1e-9);
         // The covariance went through the Jacobian of the whole step.
         let step = |y: &LogPolar| from_cartesian(&IntruderEkf::transition(&to_cartesian(y), 0.1, &dv));
         let fj = numeric(step, &from_cartesian(&before));
         let no_noise = fj * p0 * fj.transpose();
-        assert!((f.p - no_noise).abs().max() < 1e-3 * no_noise.abs().max() + 1e-9);
+        assert!((f.log_polar_covariance() - no_noise).abs().max() < 1e-3 * no_noise.abs().max() + 1e-9);
         assert!(f.p.cholesky().is_some());
     }
 
@@ -812,8 +906,14 @@ mod tests {
         let own = Vector3::new(30.0, 0.0, 0.0);
         // An unbiased φ as it is; the vision chain's short φ through its response.
         for (cfg, phi) in [(ideal, true_phi), (IntruderEkfConfig::default(), seen)] {
-            let m =
-                BearingMeasurement { u_ned: u, subtended_rad: phi, pixel_rad, attitude_sigma_rad: 0.0, alpha: None };
+            let m = BearingMeasurement {
+                u_ned: u,
+                subtended_rad: phi,
+                pixel_rad,
+                attitude_sigma_rad: 0.0,
+                heading_sigma_rad: 0.0,
+                alpha: None,
+            };
             let f = IntruderEkf::new(&m, &own, cfg.clone());
             assert!((f.range_m() - 2000.0).abs() < 1.0, "{}", f.range_m());
             assert!((f.position_ned_m().normalize() - u).norm() < 1e-12);
@@ -841,6 +941,7 @@ mod tests {
             subtended_rad: 0.005,
             pixel_rad: 1.0 / 614.0,
             attitude_sigma_rad: 0.0,
+            heading_sigma_rad: 0.0,
             alpha: None,
         };
         let mut f = IntruderEkf::new(&m, &own, IntruderEkfConfig::default());
@@ -858,15 +959,16 @@ mod tests {
             subtended_rad: 0.005,
             pixel_rad: 1.0 / 614.0,
             attitude_sigma_rad: 0.0,
+            heading_sigma_rad: 0.0,
             alpha: None,
         };
         let f = IntruderEkf::new(&m, &Vector3::new(30.0, 0.0, 0.0), IntruderEkfConfig::default());
         // One σ off in ln range alone: NEES 1.
-        let mut y = f.y;
+        let mut y = f.y();
         y[LN_RANGE] += f.p[(LN_RANGE, LN_RANGE)].sqrt();
         let pr = f.p.fixed_view::<5, 5>(2, 2).clone_owned();
         let mut e = SVector::<f64, 5>::zeros();
-        e[0] = y[LN_RANGE] - f.y[LN_RANGE];
+        e[0] = y[LN_RANGE] - f.y()[LN_RANGE];
         let expect = (e.transpose() * pr.try_inverse().expect("positive") * e)[0];
         let nees = f.nees(&to_cartesian(&y)).expect("invertible");
         assert!((nees - expect).abs() < 1e-6 * expect, "{nees} vs {expect}");

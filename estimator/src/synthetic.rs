@@ -48,6 +48,11 @@ pub struct EncounterSpec {
     /// the own course; `intruder_speed_mps`, `relative_track_deg` and the
     /// miss distances are then unused.
     pub from_filter_prior: bool,
+    /// σ of the own attitude estimate's tilt and heading error, rad: a bias
+    /// on every line of sight, first-order Gauss–Markov with the filter's
+    /// correlation time (the filter's own model of it).
+    pub attitude_sigma_rad: f64,
+    pub heading_sigma_rad: f64,
 }
 
 impl Default for EncounterSpec {
@@ -67,6 +72,8 @@ impl Default for EncounterSpec {
             alpha_sigma_deg: 10.0,
             intruder_white_accel: true,
             from_filter_prior: false,
+            attitude_sigma_rad: 0.0,
+            heading_sigma_rad: 0.0,
         }
     }
 }
@@ -154,6 +161,9 @@ pub fn run_with(
     let sd = cfg.direction_sigma_px * spec.pixel_rad;
 
     let mut filter: Option<IntruderEkf> = None;
+    let decay = (-dt / cfg.los_bias_time_s.max(1e-3)).exp();
+    let bias_sigma = [spec.heading_sigma_rad, spec.attitude_sigma_rad];
+    let mut bias = [gauss(bias_sigma[0]), gauss(bias_sigma[1])];
     for k in 0..=steps {
         let t = k as f64 * dt;
         if k > 0 {
@@ -164,6 +174,9 @@ pub fn run_with(
             p_own += (v_own + v_new) * dt / 2.0;
             v_own = v_new;
             p_int += v_int * dt;
+            for (b, sigma) in bias.iter_mut().zip(bias_sigma) {
+                *b = decay * *b + gauss(sigma * (1.0 - decay * decay).sqrt());
+            }
             if spec.intruder_white_accel {
                 let (dp, dv_int) = white_accel_step(cfg, dt, &mut gauss);
                 p_int += dp;
@@ -177,7 +190,7 @@ pub fn run_with(
         let rel = p_int - p_own;
         let r = rel.norm();
         let (az, el) = (rel.y.atan2(rel.x), (-rel.z).atan2(rel.x.hypot(rel.y)));
-        let (az_m, el_m) = (az + gauss(sd) / el.cos(), el + gauss(sd));
+        let (az_m, el_m) = (az + bias[0] + gauss(sd) / el.cos(), el + bias[1] + gauss(sd));
         let u = Vector3::new(el_m.cos() * az_m.cos(), el_m.cos() * az_m.sin(), -el_m.sin());
         // Size errors are relative (the filter's model): log-normal about the
         // size response's median.
@@ -196,7 +209,8 @@ pub fn run_with(
             u_ned: u,
             subtended_rad: phi,
             pixel_rad: spec.pixel_rad,
-            attitude_sigma_rad: 0.0,
+            attitude_sigma_rad: spec.attitude_sigma_rad,
+            heading_sigma_rad: spec.heading_sigma_rad,
             alpha,
         };
         let mut alpha_used = false;

@@ -45,6 +45,27 @@ fn the_filter_is_consistent_over_forty_seed_blocks() {
     assert!(inside >= 0.90, "times inside {inside}");
 }
 
+/// With the rendered loop's attitude errors (tilt σ 0.45°, heading σ 2°: a
+/// slowly drifting bias on every line of sight, the filter's own model of it)
+/// the filter stays near consistent: 20 blocks of 100, each block's mean NEES
+/// below 1.25 × the interval's top (the bias's nonlinearity leaves it a
+/// little over-confident: `nees_blocks 100 1 --attitude` has 23 of 100 blocks
+/// above the interval, median block 7.51).
+#[test]
+fn the_line_of_sight_bias_keeps_the_filter_near_consistent() {
+    let cfg = IntruderEkfConfig::default();
+    let spec = EncounterSpec {
+        attitude_sigma_rad: 0.45f64.to_radians(),
+        heading_sigma_rad: 2f64.to_radians(),
+        ..model_drawn()
+    };
+    let (_, hi) = nees_interval(estimator::intruder::STATE_DIM, 100);
+    let means: Vec<f64> =
+        (0..20).map(|b| MonteCarlo::run(&spec, &cfg, 100, 3_000_000 + b * 100).overall_mean_nees).collect();
+    println!("block means with the attitude bias: {means:.2?}");
+    assert!(means.iter().all(|m| *m < 1.25 * hi), "{means:?}");
+}
+
 #[test]
 fn none_of_ten_thousand_runs_diverges() {
     let cfg = IntruderEkfConfig::default();

@@ -268,6 +268,7 @@ impl DecisionStage {
                     subtended_rad: m.subtended_angle_rad,
                     pixel_rad: cr.pixel_rad,
                     attitude_sigma_rad: own.tilt_sigma_rad,
+                    heading_sigma_rad: own.heading_sigma_rad,
                     alpha: tr
                         .alpha_mean_rad
                         .map(|a| AlphaMeasurement { alpha_rad: a, boresight_azimuth_rad: boresight_az }),

@@ -114,13 +114,18 @@ impl OwnEstimator {
     }
 
     /// σ of the attitude's tilt (roll/pitch), rad: the EKF's; 2° for the AHRS.
-    /// Heading errors turn every line of sight alike, which the relative
-    /// geometry mostly tolerates, so they are left out.
     pub fn tilt_sigma_rad(&self) -> f64 {
         self.nav.as_ref().map_or(2f64.to_radians(), |n| {
             let s = n.estimate().attitude_sigma_deg;
             (s[0].hypot(s[1]) / std::f64::consts::SQRT_2).to_radians()
         })
+    }
+
+    /// σ of the attitude's heading, rad: the EKF's; 5° for the AHRS (its
+    /// magnetometer heading, uncalibrated). Heading errors turn every line of
+    /// sight alike: the intruder filters carry them as a bias.
+    pub fn heading_sigma_rad(&self) -> f64 {
+        self.nav.as_ref().map_or(5f64.to_radians(), |n| n.estimate().attitude_sigma_deg[2].to_radians())
     }
 
     /// What the vision uses of the estimate at a frame's capture.
@@ -134,6 +139,7 @@ impl OwnEstimator {
             velocity_ned_mps: self.velocity_ned_mps()?,
             altitude_m: self.baro_alt_m?,
             tilt_sigma_rad: self.tilt_sigma_rad(),
+            heading_sigma_rad: self.heading_sigma_rad(),
         })
     }
 
@@ -183,6 +189,7 @@ impl OwnSnapshot {
 pub struct OwnMotion {
     pub velocity_ned_mps: Vector3<f64>,
     pub altitude_m: f64,
-    /// σ of the attitude estimate's tilt, rad.
+    /// σ of the attitude estimate's tilt and heading, rad.
     pub tilt_sigma_rad: f64,
+    pub heading_sigma_rad: f64,
 }

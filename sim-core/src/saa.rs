@@ -34,6 +34,9 @@ pub struct IntruderEstimate {
     pub velocity_error_mps: Option<crate::summary::ErrorStats>,
     /// Mean NEES over the filter's life (7 states; consistent ≈ 7).
     pub nees_mean: Option<f64>,
+    /// Share of the filter's steps whose NEES lies in the two-sided 95 % χ²
+    /// interval of its dimension (a consistent filter: 0.95).
+    pub nees_inside_95: Option<f64>,
     pub filters: u32,
 }
 
@@ -43,8 +46,14 @@ struct Scoring {
     bearing_err_deg: Vec<f64>,
     velocity_err: Vec<f64>,
     nees: Vec<f64>,
+    nees_inside: u32,
     rel_at: BTreeMap<String, f64>,
 }
+
+/// The two-sided 95 % interval of χ² with 7 (our filter) and 6 (an external
+/// estimate's position and velocity) degrees of freedom.
+const CHI2_95_DOF7: (f64, f64) = (1.690, 16.013);
+const CHI2_95_DOF6: (f64, f64) = (1.237, 14.449);
 
 const REPORT_AT_S: [f64; 4] = [5.0, 10.0, 15.0, 20.0];
 
@@ -115,6 +124,8 @@ impl SaaScoring {
                 }
             };
             if let Some(n) = nees {
+                let (lo, hi) = if f.ekf.is_some() { CHI2_95_DOF7 } else { CHI2_95_DOF6 };
+                s.nees_inside += u32::from((lo..=hi).contains(&n));
                 s.nees.push(n);
             }
             let age = t_s - first_t_s;
@@ -136,6 +147,7 @@ impl SaaScoring {
             iv.bearing_error_deg = stats(&s.bearing_err_deg);
             iv.velocity_error_mps = stats(&s.velocity_err);
             iv.nees_mean = (!s.nees.is_empty()).then(|| s.nees.iter().sum::<f64>() / s.nees.len() as f64);
+            iv.nees_inside_95 = (!s.nees.is_empty()).then(|| f64::from(s.nees_inside) / s.nees.len() as f64);
             iv.range_rel_error_at_s = s.rel_at.clone();
         }
         let detection_to_decision_s = match (first_confirmed_t_s, decision.first_avoid_t_s) {

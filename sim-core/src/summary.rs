@@ -325,12 +325,13 @@ impl Summary {
                 let at: Vec<String> =
                     iv.range_rel_error_at_s.iter().map(|(k, v)| format!("{k} s {:.0} %", v * 100.0)).collect();
                 s += &format!(
-                    "estimate     {}: {} filter(s) from {}; range error {} after first estimate; NEES mean {}\n",
+                    "estimate     {}: {} filter(s) from {}; range error {} after first estimate; NEES mean {}, inside its 95 % interval {}\n",
                     iv.name,
                     iv.filters,
                     opt_s(iv.first_estimate_t_s),
                     if at.is_empty() { "-".into() } else { at.join(", ") },
                     iv.nees_mean.map_or("-".into(), |n| format!("{n:.1}")),
+                    iv.nees_inside_95.map_or("-".into(), |n| format!("{:.0} % of steps", n * 100.0)),
                 );
             }
             let mode = if a.decision.avoidance_enabled { "on" } else { "off (assess only)" };
