@@ -7,7 +7,7 @@
 //! [--attitude]` (`--attitude`: the own attitude estimate's error, tilt σ
 //! 0.45° and heading σ 2° as in the rendered loop, biases every line of sight).
 use estimator::IntruderEkfConfig;
-use estimator::synthetic::{EncounterSpec, MonteCarlo, run};
+use estimator::synthetic::{EncounterSpec, MonteCarlo, nees_interval};
 
 fn main() {
     let crossing = std::env::args().any(|a| a == "--crossing");
@@ -37,11 +37,7 @@ fn main() {
         if !(mc.overall_mean_nees > lo && mc.overall_mean_nees < hi) {
             failed += 1;
         }
-        for i in 0..100 {
-            let s = run(&spec, &cfg, seed + i);
-            let m = s.iter().map(|x| x.nees).sum::<f64>() / s.len() as f64;
-            worst.push((m, seed + i));
-        }
+        worst.extend(mc.run_mean_nees.iter().zip(seed..).map(|(m, s)| (*m, s)));
     }
     worst.sort_by(|a, b| b.0.total_cmp(&a.0));
     let diverged = worst.iter().filter(|w| w.0 > 50.0 || w.0.is_nan()).count();
@@ -53,13 +49,12 @@ fn main() {
     );
     block_means.sort_by(f64::total_cmp);
     let q = |p: f64| block_means[((block_means.len() - 1) as f64 * p).round() as usize];
+    let (lo, hi) = nees_interval(estimator::intruder::STATE_DIM, 100);
     println!(
-        "  block means: min {:.2}, median {:.2}, max {:.2} (95 % interval of one block {:.2}–{:.2})",
+        "  block means: min {:.2}, median {:.2}, max {:.2} (95 % interval of one block {lo:.2}–{hi:.2})",
         q(0.0),
         q(0.5),
-        q(1.0),
-        estimator::synthetic::nees_interval(7, 100).0,
-        estimator::synthetic::nees_interval(7, 100).1
+        q(1.0)
     );
     inside.sort_by(f64::total_cmp);
     println!(

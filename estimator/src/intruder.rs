@@ -384,6 +384,12 @@ pub fn alpha_jacobian(y: &LogPolar, own_vel_ned_mps: &Vector3<f64>) -> SMatrix<f
     h
 }
 
+/// σ of an azimuth whose direction has σ `direction_sigma_rad` at elevation
+/// `el_rad` (an azimuth spreads as the line of sight nears the vertical).
+fn azimuth_sigma(direction_sigma_rad: f64, el_rad: f64) -> f64 {
+    direction_sigma_rad / el_rad.cos().max(0.05)
+}
+
 /// An angle folded into [−90°, 90°) (α is a line's direction, not a vector's).
 pub fn fold_half_turn(a: f64) -> f64 {
     a - PI * ((a + FRAC_PI_2) / PI).floor()
@@ -392,6 +398,33 @@ pub fn fold_half_turn(a: f64) -> f64 {
 /// An angle wrapped into [−180°, 180°).
 pub fn wrap_pi(a: f64) -> f64 {
     a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor()
+}
+
+/// The prior of the velocity over range s = v·w (w = 1 / r) at first
+/// sight: the velocity prior (mean −v_own, σ horizontal / vertical) over a
+/// log-normal range (median `r0_m`, variance of ln r `var_ln_r`), by its
+/// exact second moments about s0 = v̄ / r0 — a first-order expansion in ln r
+/// under-states them by e^{σ²}: with one φ a pixel or two across, σ of ln r
+/// is 0.8, and in 1 of 10 000 Monte Carlo runs that prior was 9σ off the
+/// truth's closing speed. Returns Cov(s), Cov(s, ln r) and Cov(s, ln b)
+/// (Stein's lemma: Cov(w, x) = E[w′] Cov(ln r, x) = −E[w] Cov(ln r, x); ln b
+/// covaries with ln r by its own variance).
+fn velocity_over_range_prior(
+    cfg: &IntruderEkfConfig,
+    own_vel_ned_mps: &Vector3<f64>,
+    r0_m: f64,
+    var_ln_r: f64,
+    sigma_ln_b: f64,
+) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
+    let (sh, sv) = (cfg.speed_sigma_horizontal_mps, cfg.speed_sigma_vertical_mps);
+    let vbar = -own_vel_ned_mps;
+    let w0 = 1.0 / r0_m;
+    let ew = w0 * (var_ln_r / 2.0).exp();
+    let ew2 = w0 * w0 * (2.0 * var_ln_r).exp();
+    let vv = vbar * vbar.transpose();
+    let ps = (Matrix3::from_diagonal(&Vector3::new(sh * sh, sh * sh, sv * sv)) + vv) * ew2 - vv * (2.0 * ew * w0)
+        + vv * (w0 * w0);
+    (ps, vbar.map(|v| -v * ew * var_ln_r), vbar.map(|v| -v * ew * sigma_ln_b.powi(2)))
 }
 
 /// The EKF of one intruder, in [`LogPolar`] coordinates; its outputs are Cartesian.
@@ -433,7 +466,7 @@ impl IntruderEkf {
         let bias = Self::los_bias_sigma(m);
         let mut p = FilterCovariance::zeros();
         // The measured direction is the true one plus the bias plus white noise.
-        p[(AZ, AZ)] = (sd / el.cos().max(0.05)).powi(2) + bias[0].powi(2);
+        p[(AZ, AZ)] = azimuth_sigma(sd, el).powi(2) + bias[0].powi(2);
         p[(EL, EL)] = sd * sd + bias[1].powi(2);
         for (i, b) in bias.iter().enumerate() {
             p[(LOS_BIAS + i, LOS_BIAS + i)] = b * b;
@@ -444,25 +477,11 @@ impl IntruderEkf {
         p[(LN_WINGSPAN, LN_WINGSPAN)] = sigma_ln_b.powi(2);
         p[(LN_RANGE, LN_WINGSPAN)] = sigma_ln_b.powi(2);
         p[(LN_WINGSPAN, LN_RANGE)] = sigma_ln_b.powi(2);
-        // s = v·w with w = 1 / r: the velocity prior (v̄, Σ_v) over a
-        // log-normal range, by its exact second moments about s0 = v̄ / r0 (a
-        // first-order expansion in ln r under-states them by e^{σ²}: with one φ
-        // a pixel or two across, σ of ln r is 0.8, and in 1 of 10 000 Monte Carlo
-        // runs that prior was 9σ off the truth's closing speed).
-        let (sh, sv) = (cfg.speed_sigma_horizontal_mps, cfg.speed_sigma_vertical_mps);
-        let vbar = -own_vel_ned_mps;
-        let w0 = 1.0 / r0;
-        let ew = w0 * (var_ln_r / 2.0).exp();
-        let ew2 = w0 * w0 * (2.0 * var_ln_r).exp();
-        let vv = vbar * vbar.transpose();
-        let ps = (Matrix3::from_diagonal(&Vector3::new(sh * sh, sh * sh, sv * sv)) + vv) * ew2 - vv * (2.0 * ew * w0)
-            + vv * (w0 * w0);
+        let (ps, cov_ln_r, cov_ln_b) = velocity_over_range_prior(&cfg, own_vel_ned_mps, r0, var_ln_r, sigma_ln_b);
         p.fixed_view_mut::<3, 3>(VEL_OVER_RANGE, VEL_OVER_RANGE).copy_from(&ps);
-        // Stein's lemma: Cov(w, x) = E[w′] Cov(ln r, x) = −E[w] Cov(ln r, x).
         for i in 0..3 {
-            let (cr, cb) = (-vbar[i] * ew * var_ln_r, -vbar[i] * ew * sigma_ln_b.powi(2));
-            (p[(VEL_OVER_RANGE + i, LN_RANGE)], p[(LN_RANGE, VEL_OVER_RANGE + i)]) = (cr, cr);
-            (p[(VEL_OVER_RANGE + i, LN_WINGSPAN)], p[(LN_WINGSPAN, VEL_OVER_RANGE + i)]) = (cb, cb);
+            (p[(VEL_OVER_RANGE + i, LN_RANGE)], p[(LN_RANGE, VEL_OVER_RANGE + i)]) = (cov_ln_r[i], cov_ln_r[i]);
+            (p[(VEL_OVER_RANGE + i, LN_WINGSPAN)], p[(LN_WINGSPAN, VEL_OVER_RANGE + i)]) = (cov_ln_b[i], cov_ln_b[i]);
         }
         let mut x = FilterState::zeros();
         x.fixed_rows_mut::<STATE_DIM>(0).copy_from(&y);
@@ -492,11 +511,6 @@ impl IntruderEkf {
     /// The filter's [`LogPolar`] coordinates.
     pub fn y(&self) -> LogPolar {
         self.x.fixed_rows::<STATE_DIM>(0).into()
-    }
-
-    /// The line-of-sight bias (azimuth, elevation), rad.
-    pub fn los_bias_rad(&self) -> [f64; 2] {
-        [self.x[LOS_BIAS], self.x[LOS_BIAS + 1]]
     }
 
     /// σ of the measured ln φ where the true φ is `phi_rad`: pixels and a
@@ -568,6 +582,7 @@ impl IntruderEkf {
         let scale = (2.0 * self.p[(LN_RANGE, LN_RANGE)].max(0.0)).exp();
         let mut q = g * qm * g.transpose() * scale;
         q[(LN_WINGSPAN, LN_WINGSPAN)] = 1e-6 * dt_s / c1[6].powi(2);
+        // Keep the azimuth continuous across ±180° within a step.
         let mut y1 = from_cartesian(&c1);
         y1[AZ] = y0[AZ] + wrap_pi(y1[AZ] - y0[AZ]);
         self.x.fixed_rows_mut::<STATE_DIM>(0).copy_from(&y1);
@@ -586,7 +601,7 @@ impl IntruderEkf {
     fn noise(&self, m: &BearingMeasurement) -> Matrix3<f64> {
         let sd = Self::direction_sigma(&self.cfg, m);
         let z = measure(&self.y());
-        let s_az = sd / z[1].cos().max(0.05);
+        let s_az = azimuth_sigma(sd, z[1]);
         let s_phi = Self::ln_subtended_sigma(&self.cfg, z[2].exp(), m.pixel_rad);
         Matrix3::from_diagonal(&Vector3::new(s_az * s_az, sd * sd, s_phi * s_phi))
     }

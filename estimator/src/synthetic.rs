@@ -287,6 +287,9 @@ pub struct MonteCarlo {
     /// |range error| / true range per time, sorted over the runs.
     #[serde(skip)]
     pub abs_rel_range_errors: Vec<Vec<f64>>,
+    /// Each run's NEES averaged over its times, in seed order (a run diverged
+    /// when this is large: the consistency checks take 50).
+    pub run_mean_nees: Vec<f64>,
 }
 
 impl MonteCarlo {
@@ -311,7 +314,9 @@ impl MonteCarlo {
         // The first second is the prior itself: counted like every other time.
         let inside = mean_nees.iter().filter(|v| **v >= interval.0 && **v <= interval.1).count();
         let overall = mean_nees.iter().sum::<f64>() / n.max(1) as f64;
+        let run_mean_nees = all.iter().map(|r| r.iter().map(|x| x.nees).sum::<f64>() / r.len() as f64).collect();
         Self {
+            run_mean_nees,
             runs,
             dof,
             interval,

@@ -19,7 +19,7 @@
 //!    the prior's mean 15 m/s), and only a bound is asserted.
 
 use estimator::IntruderEkfConfig;
-use estimator::synthetic::{EncounterSpec, MonteCarlo, nees_interval, run};
+use estimator::synthetic::{EncounterSpec, MonteCarlo, nees_interval};
 
 fn model_drawn() -> EncounterSpec {
     EncounterSpec { from_filter_prior: true, ..EncounterSpec::default() }
@@ -71,12 +71,13 @@ fn none_of_ten_thousand_runs_diverges() {
     let cfg = IntruderEkfConfig::default();
     let spec = model_drawn();
     let mut worst = (0.0, 0);
-    for seed in 2_000_000..2_010_000u64 {
-        let samples = run(&spec, &cfg, seed);
-        let mean = samples.iter().map(|s| s.nees).sum::<f64>() / samples.len() as f64;
-        assert!(mean.is_finite(), "seed {seed}: NEES {mean}");
-        if mean > worst.0 {
-            worst = (mean, seed);
+    for block in 0..100u64 {
+        let first = 2_000_000 + block * 100;
+        for (mean, seed) in MonteCarlo::run(&spec, &cfg, 100, first).run_mean_nees.into_iter().zip(first..) {
+            assert!(mean.is_finite(), "seed {seed}: NEES {mean}");
+            if mean > worst.0 {
+                worst = (mean, seed);
+            }
         }
     }
     println!("worst time-mean NEES of 10 000 runs: {:.1} (seed {})", worst.0, worst.1);

@@ -762,7 +762,6 @@ impl ExperimentReport {
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     }
 
-    /// Rows of one cell, pooled over the paths (mean of the paths' values).
     /// One cell's rows, one per path.
     fn cell_rows<'a>(
         &'a self,
@@ -781,6 +780,7 @@ impl ExperimentReport {
         })
     }
 
+    /// Rows of one cell, pooled over the paths (mean of the paths' values).
     fn pooled(&self, alg: &str, prec: &str, angle: &str, res: (u32, u32), tau: f64) -> Option<(f64, f64, f64)> {
         let v: Vec<&ErrorRow> = self.cell_rows(alg, prec, angle, res, tau).collect();
         if v.is_empty() {
