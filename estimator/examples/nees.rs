@@ -1,8 +1,11 @@
-//! Prints the intruder filter's Monte Carlo consistency on synthetic encounters.
+//! Prints the intruder filter's Monte Carlo consistency on synthetic
+//! encounters: 100 runs per row from seed `[first seed]` (default 1; the
+//! README's table is seed 5 000 001, a range no development looked at).
 use estimator::IntruderEkfConfig;
 use estimator::synthetic::{EncounterSpec, MonteCarlo};
 
 fn main() {
+    let first_seed: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1);
     let base = IntruderEkfConfig::default();
     let alpha = |s: f64| EncounterSpec {
         vertical_offset_m: 60.0,
@@ -47,7 +50,7 @@ fn main() {
     ] {
         let cfg =
             IntruderEkfConfig { alpha_sigma_deg: sa, use_alpha: spec.alpha_from_height_px.is_some(), ..base.clone() };
-        let mc = MonteCarlo::run(&spec, &cfg, 100, 1);
+        let mc = MonteCarlo::run(&spec, &cfg, 100, first_seed);
         let at = |t| mc.rel_range_error_at(t).map_or("-".into(), |e| format!("{:.0} %", e * 100.0));
         let median = mc.rel_range_error_quantile_at(20.0, 0.5).map_or("-".into(), |e| format!("{:.0} %", e * 100.0));
         println!(
