@@ -25,6 +25,28 @@ use crate::truth::NEAR_M;
 /// Triangles per horizon fan (`RING` in background.wgsl).
 const HORIZON_RING: u32 = 256;
 
+/// Samples per pixel and axis of a `tw` × `th` px intruder tile: a texel
+/// budget (small, distant targets get up to 64×64), not under 4×4 — unless
+/// the rotated grid's texture (up to 1.34× the tile's side) or its readback
+/// (4 bytes a texel, rows padded to 256 bytes, the buffer rounded up to a
+/// power of two) would pass the device's limits: an intruder filling a
+/// 2200×1100 frame at 4×4 needs ~270 MB where lavapipe allows 256 MB.
+fn tile_supersample(tw: u32, th: u32, max_dimension: u32, max_buffer_bytes: u64) -> u32 {
+    let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw.max(1) * th.max(1))).sqrt().floor() as u32)
+        .clamp(MIN_SUPERSAMPLE, MAX_SUPERSAMPLE);
+    let (sin, cos) = TILE_GRID_RAD.sin_cos();
+    let (twf, thf) = (f64::from(tw), f64::from(th));
+    let fits = |s: u32| {
+        let sf = f64::from(s);
+        let used_w = (sf * (twf * cos + thf * sin)).ceil() as u64 + 2;
+        let used_h = (sf * (twf * sin + thf * cos)).ceil() as u64 + 2;
+        let (bucket_w, bucket_h) = (used_w.div_ceil(64) * 64, used_h.div_ceil(64) * 64);
+        let bytes = (used_w * 4).div_ceil(256) * 256 * used_h;
+        bucket_w.max(bucket_h) <= u64::from(max_dimension) && bytes.next_power_of_two() <= max_buffer_bytes
+    };
+    (1..=s).rev().find(|&s| fits(s)).unwrap_or(1)
+}
+
 /// A target texture with its readback buffer.
 struct Target {
     view: wgpu::TextureView,
@@ -632,12 +654,8 @@ impl Renderer {
             None => (0.0, 0.0, w, h),
         };
         let (tw, th) = ((x1 - x0).max(1.0) as u32, (y1 - y0).max(1.0) as u32);
-        // Samples per pixel and axis: a texel budget (small, distant targets get
-        // up to 64×64), never under 4×4.
-        let s = ((f64::from(MAX_TILE_TEXELS) / f64::from(tw * th)).sqrt().floor() as u32)
-            .clamp(MIN_SUPERSAMPLE, MAX_SUPERSAMPLE);
-        let limit = self.device.limits().max_texture_dimension_2d;
-        let s = s.min((limit / tw.max(th)).max(1));
+        let limits = self.device.limits();
+        let s = tile_supersample(tw, th, limits.max_texture_dimension_2d, limits.max_buffer_size);
         // Tile textures persist across frames, sized in 64-texel steps (one set
         // per intruder drawn): allocating them per frame costs more than drawing.
         // The samples form a grid rotated by TILE_GRID_RAD against the pixels:
@@ -882,5 +900,22 @@ fn composite(pixels: &mut [u8], cam: &Camera, tile: &TileDraw, texels: &[u8], co
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tile_supersampling_stays_within_the_device_limits() {
+        let (dim, bytes) = (16_384, 1u64 << 28);
+        assert_eq!(tile_supersample(5, 3, dim, bytes), MAX_SUPERSAMPLE);
+        assert_eq!(tile_supersample(100, 100, dim, bytes), MIN_SUPERSAMPLE);
+        // An intruder over the whole fg2200 frame: 4×4 would need a 512 MB readback.
+        assert_eq!(tile_supersample(2200, 1100, dim, bytes), 3);
+        // A small texture limit: the rotated grid's side, not the tile's, counts.
+        assert_eq!(tile_supersample(1000, 1000, 4096, u64::MAX), 3);
+        assert_eq!(tile_supersample(10_000, 10_000, 4096, u64::MAX), 1);
     }
 }

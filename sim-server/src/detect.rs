@@ -109,6 +109,7 @@ pub fn detect_files(
     intrinsics: &Intrinsics,
     listing: Listing,
     max_objects: Option<usize>,
+    speck_offset: Option<u8>,
     out: &mut impl Write,
 ) -> Result<()> {
     if let Listing::AtLeast(s) = listing
@@ -123,6 +124,9 @@ pub fn detect_files(
         if n == 0 {
             detector.config.max_roi_area_px = 0;
         }
+    }
+    if let Some(o) = speck_offset {
+        detector.config.speck_offset = o;
     }
     for path in images {
         let img = load_gray(path)?;

@@ -376,6 +376,10 @@ enum VisionCommand {
         /// every object the threshold finds, no budget).
         #[arg(long)]
         max_objects: Option<usize>,
+        /// The speck channel's threshold, grey levels (default 3, raised to
+        /// 5 × the image's noise σ; 0: off — only the first threshold's objects).
+        #[arg(long)]
+        speck_offset: Option<u8>,
         /// Images to process.
         #[arg(required = true)]
         images: Vec<PathBuf>,
@@ -545,7 +549,20 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Vision {
-            command: VisionCommand::Detect { hfov_deg, preset, fx, fy, cx, cy, all, min_score, max_objects, images },
+            command:
+                VisionCommand::Detect {
+                    hfov_deg,
+                    preset,
+                    fx,
+                    fy,
+                    cx,
+                    cy,
+                    all,
+                    min_score,
+                    max_objects,
+                    speck_offset,
+                    images,
+                },
         } => {
             use sim_server::detect::Intrinsics;
             let intrinsics = match (hfov_deg, preset, fx, fy, cx, cy) {
@@ -561,7 +578,7 @@ fn real_main(cli: Cli) -> Result<ExitCode> {
                     sim_server::detect::Listing::AtLeast(s.unwrap_or(vision::DetectorConfig::default().score.min_score))
                 }
             };
-            sim_server::detect::detect_files(&images, &intrinsics, listing, max_objects, &mut out)?;
+            sim_server::detect::detect_files(&images, &intrinsics, listing, max_objects, speck_offset, &mut out)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Suite {

@@ -166,6 +166,31 @@ fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
 }
 
 #[test]
+fn the_default_head_on_confirms_the_intruder_beyond_2_km_with_the_orca_rig() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tmp.path().join("head-on.toml");
+    // The intruder is 2 km away at 20 s (100 m/s closing, CPA at 40 s): the
+    // run ends there, so a confirmed track is one beyond 2 km.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/head-on.toml"))
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 20.0");
+    std::fs::write(&scenario, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", scenario.to_str().unwrap(), "--seed", "3", "--out", out.to_str().unwrap(), "--json"])
+        .env_remove("SAA_SIM_NO_VISION")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = &s["vision"];
+    assert_eq!(v["false_confirmed_tracks"], 0, "{v}");
+    let range = v["intruders"][0]["first_confirmed_range_m"].as_f64().expect("confirmed within 20 s");
+    assert!(range >= 2000.0, "first confirmed at {range:.0} m");
+}
+
+#[test]
 fn vision_detect_prints_one_json_line_per_detection_and_names_unreadable_files() {
     let tmp = tempfile::tempdir().unwrap();
     let mut r = renderer();

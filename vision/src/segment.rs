@@ -33,6 +33,22 @@ pub struct DetectorConfig {
     /// (in standout order, skipping those that no longer fit; objects where a
     /// track is expected are always segmented); 0: no limit.
     pub max_roi_area_px: usize,
+    /// The speck channel's threshold, grey levels (0: off): a distant
+    /// aircraft is a speck of a pixel or two whose pre-filtered contrast
+    /// stays below `offset` until ~1.7 km with the Orca rig; objects of this
+    /// lower threshold on the frame's 2×2 means (whatever the speck's
+    /// sub-pixel position) no larger than `speck_max_px` either side, and not
+    /// part of an object of the first threshold, are candidates too. Raised
+    /// to `speck_noise_k` × the 2×2 means' noise σ where the sensor is
+    /// noisier, so that noise does not make them.
+    /// At most `max_specks` of them, those that stand out most (cloud
+    /// texture makes many).
+    pub speck_offset: u8,
+    pub speck_max_px: u32,
+    pub speck_noise_k: f64,
+    pub max_specks: usize,
+    /// The ROI margin of a speck not yet tracked, px (`roi_margin_px` once it is).
+    pub speck_roi_margin_px: usize,
     /// Eq 4.10 refinement radius, px.
     pub refine_radius_px: usize,
     /// Silhouettes softer than this are background structure (see `Detection::sharpness`).
@@ -99,6 +115,11 @@ impl Default for DetectorConfig {
             max_size_px: 400,
             max_candidates: 32,
             max_roi_area_px: 120_000,
+            speck_offset: 3,
+            speck_max_px: 4,
+            speck_noise_k: 5.0,
+            max_specks: 8,
+            speck_roi_margin_px: 10,
             refine_radius_px: 1,
             min_sharpness: 0.0,
             score: ScoreConfig::default(),
@@ -156,6 +177,11 @@ pub struct Detector {
     filtered: GrayImage,
     scratch: ThresholdScratch,
     runs: Vec<Run>,
+    speck_runs: Vec<Run>,
+    /// The speck channel's image: 2×2 means (`box2_mean`).
+    speck_image: GrayImage,
+    /// The first threshold's pixels (the speck channel skips objects that hold any).
+    marked: Vec<bool>,
 }
 
 /// Hints for one frame: where to look and what is known.
@@ -227,39 +253,66 @@ impl Detector {
         gaussian3(img, self.config.sigma_px, &mut self.filtered);
         let area = img.rect();
         self.runs.clear();
+        self.speck_runs.clear();
+        let (window, polarity) = (self.config.window_px, self.config.polarity);
         adaptive_threshold_runs(
             &self.filtered,
             area,
-            self.config.window_px,
+            window,
             self.config.offset,
-            self.config.polarity,
+            polarity,
             &mut self.scratch,
             &mut self.runs,
         );
+        let speck_offset = if self.config.speck_offset > 0 {
+            box2_mean(img, &mut self.speck_image);
+            self.speck_offset()
+        } else {
+            None
+        };
+        if let Some(o) = speck_offset {
+            adaptive_threshold_runs(
+                &self.speck_image,
+                area,
+                window,
+                o,
+                polarity,
+                &mut self.scratch,
+                &mut self.speck_runs,
+            );
+        }
+        let max = self.config.max_size_px;
+        let mut objects: Vec<(Component, bool)> = label_runs(&self.runs)
+            .into_iter()
+            .filter(|c| c.width() <= max && c.height() <= max && keep(c.centroid_px))
+            .map(|c| (c, false))
+            .collect();
+        if speck_offset.is_some() {
+            objects.extend(self.specks(img, keep).into_iter().map(|c| (c, true)));
+        }
         // A bounded cost in clutter: the objects that stand out most from
         // what surrounds them are segmented first, and at most
         // `max_candidates`; only those get their runs copied out.
-        let mut ranked: Vec<(f64, Component)> = label_runs(&self.runs)
+        let mut ranked: Vec<(f64, (Component, bool))> = objects
             .into_iter()
-            .filter(|c| {
-                c.width() <= self.config.max_size_px && c.height() <= self.config.max_size_px && keep(c.centroid_px)
-            })
-            .map(|c| (standout(&self.filtered, &c, &self.runs), c))
+            .map(|(c, speck)| (standout(&self.filtered, &c, &self.runs, speck), (c, speck)))
             .collect();
-        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.y_min.cmp(&b.1.y_min)).then(a.1.x_min.cmp(&b.1.x_min)));
+        ranked.sort_by(|a, b| {
+            b.0.total_cmp(&a.0).then(a.1.0.y_min.cmp(&b.1.0.y_min)).then(a.1.0.x_min.cmp(&b.1.0.x_min))
+        });
         if self.config.max_candidates > 0 {
             ranked.truncate(self.config.max_candidates);
         }
-        let candidates: Vec<(Component, Vec<Run>)> = ranked
+        let candidates: Vec<(Component, bool, Vec<Run>)> = ranked
             .into_iter()
-            .map(|(_, c)| {
+            .map(|(_, (c, speck))| {
                 let runs = c.runs.iter().map(|&i| self.runs[i as usize]).collect();
-                (c, runs)
+                (c, speck, runs)
             })
             .collect();
         let mut out: Vec<Detection> = Vec::new();
         let mut roi_area_px = 0usize;
-        for (c, runs) in &candidates {
+        for (c, speck, runs) in &candidates {
             let span_hint = plan
                 .span_hints
                 .iter()
@@ -267,7 +320,10 @@ impl Detector {
                 .map(|h| h.1)
                 .fold(0.0f64, f64::max);
             let size = f64::from(c.width().max(c.height())).max(span_hint);
-            let half = size / 2.0 + self.config.roi_margin_px as f64;
+            // A speck nobody tracks yet needs only the threshold box's reach around it.
+            let margin =
+                if *speck && span_hint == 0.0 { self.config.speck_roi_margin_px } else { self.config.roi_margin_px };
+            let half = size / 2.0 + margin as f64;
             let roi = Rect::around(c.centroid_px[0], c.centroid_px[1], half, half, img.width, img.height);
             // The ROI chain costs in proportion to its area: past the frame's
             // budget, objects are segmented only while they fit in it — except
@@ -288,6 +344,124 @@ impl Detector {
         }
         out
     }
+
+    /// The speck channel's threshold for this frame (its 2×2 means in
+    /// `speck_image`), if it is on and below the first threshold's.
+    fn speck_offset(&self) -> Option<u8> {
+        let cfg = &self.config;
+        if cfg.speck_offset == 0 {
+            return None;
+        }
+        let noise_floor = (cfg.speck_noise_k * noise_sigma_at(&self.speck_image, 2)).ceil();
+        let offset = f64::from(cfg.speck_offset).max(noise_floor);
+        (offset < f64::from(cfg.offset)).then_some(offset as u8)
+    }
+
+    /// The speck channel (`DetectorConfig::speck_offset`): small objects of
+    /// the lower threshold on the 2×2 means (`self.speck_runs`) that hold no
+    /// pixel of the first threshold's, the `max_specks` that stand out most,
+    /// in the frame's pixels (each 2×2 mean covers its pixel and the ones
+    /// right and below). Their runs are appended to `self.runs`, which their
+    /// components index.
+    fn specks(&mut self, img: &GrayImage, keep: &dyn Fn([f64; 2]) -> bool) -> Vec<Component> {
+        let cfg = &self.config;
+        let (w, h) = (img.width, img.height);
+        self.marked.clear();
+        self.marked.resize(w * h, false);
+        for r in &self.runs {
+            self.marked[r.y as usize * w + r.x0 as usize..r.y as usize * w + r.x1 as usize].fill(true);
+        }
+        let covered = |r: Run| {
+            let x1 = (r.x1 + 1).min(w as u32);
+            let below = (r.y as usize + 1 < h).then_some(Run { y: r.y + 1, x0: r.x0, x1 });
+            std::iter::once(Run { x1, ..r }).chain(below)
+        };
+        let marked = &self.marked;
+        let speck_runs = &self.speck_runs;
+        let holds_marked = |c: &Component| {
+            c.runs.iter().flat_map(|&i| covered(speck_runs[i as usize])).any(|r| {
+                let row = r.y as usize * w;
+                marked[row + r.x0 as usize..row + r.x1 as usize].iter().any(|&m| m)
+            })
+        };
+        let mut ranked: Vec<(f64, Component)> = label_runs(speck_runs)
+            .into_iter()
+            .filter(|c| c.width() <= cfg.speck_max_px && c.height() <= cfg.speck_max_px)
+            .filter(|c| keep([c.centroid_px[0] + 0.5, c.centroid_px[1] + 0.5]) && !holds_marked(c))
+            .map(|c| (standout(&self.speck_image, &c, speck_runs, true), c))
+            .collect();
+        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.y_min.cmp(&b.1.y_min)).then(a.1.x_min.cmp(&b.1.x_min)));
+        ranked.truncate(cfg.max_specks);
+        let mut out = Vec::with_capacity(ranked.len());
+        for (_, mut c) in ranked {
+            let first = self.runs.len() as u32;
+            let runs: Vec<Run> = c.runs.iter().flat_map(|&i| covered(self.speck_runs[i as usize])).collect();
+            self.runs.extend(runs);
+            c.runs = (first..self.runs.len() as u32).collect();
+            c.x_max = (c.x_max + 1).min(w as u32 - 1);
+            c.y_max = (c.y_max + 1).min(h as u32 - 1);
+            c.centroid_px = [c.centroid_px[0] + 0.5, c.centroid_px[1] + 0.5];
+            out.push(c);
+        }
+        out
+    }
+}
+
+/// 2×2 means of `src` (rounded; the last row and column repeat the one
+/// before): a speck's contrast whatever its sub-pixel position — the 3×3
+/// pre-filter's peak falls by a third when a one-pixel target straddles two pixels.
+fn box2_mean(src: &GrayImage, dst: &mut GrayImage) {
+    let (w, h) = (src.width, src.height);
+    if dst.width != w || dst.height != h {
+        *dst = GrayImage::new(w, h);
+    }
+    for y in 0..h {
+        let (a, b) = (src.row(y), src.row((y + 1).min(h - 1)));
+        let out = &mut dst.data[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let x1 = (x + 1).min(w - 1);
+            let sum = u16::from(a[x]) + u16::from(a[x1]) + u16::from(b[x]) + u16::from(b[x1]);
+            *o = ((sum + 2) / 4) as u8;
+        }
+    }
+}
+
+/// The noise σ of `img`, grey levels, at a spacing of `step` px: from the
+/// median absolute second difference p(x−step) − 2p(x) + p(x+step) along
+/// every eighth row (independent noise: variance 6σ²; smooth sky and cloud
+/// add little), interpolated within its integer bin (at σ ~1 the plain
+/// median moves in steps of 20 %). On the 2×2 means with a step of 2 the
+/// means are of disjoint pixels: their σ counts the noise's correlation
+/// between neighbouring pixels (optics blur, JPEG), which halving the
+/// pixels' σ would not.
+fn noise_sigma_at(img: &GrayImage, step: usize) -> f64 {
+    let mut counts = [0u32; 1021];
+    let mut n = 0u32;
+    for y in (0..img.height).step_by(8) {
+        let row = img.row(y);
+        for x in step..row.len().saturating_sub(step) {
+            let d = (i16::from(row[x - step]) - 2 * i16::from(row[x]) + i16::from(row[x + step])).unsigned_abs();
+            counts[usize::from(d)] += 1;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    // Bin k holds |d| in [k − ½, k + ½), bin 0 in [0, ½).
+    let half = f64::from(n) / 2.0;
+    let mut below = 0.0;
+    let mut median = 0.0;
+    for (k, &c) in counts.iter().enumerate() {
+        let c = f64::from(c);
+        if below + c >= half && c > 0.0 {
+            let (lo, width) = if k == 0 { (0.0, 0.5) } else { (k as f64 - 0.5, 1.0) };
+            median = lo + (half - below) / c * width;
+            break;
+        }
+        below += c;
+    }
+    1.4826 * median / 6f64.sqrt()
 }
 
 /// How far an object of the first threshold stands out, cheaply: its largest
@@ -297,8 +471,10 @@ impl Detector {
 /// its frame and sky on the other; an aircraft interrupts an even sky), and
 /// over the square root of its box's longer
 /// side (large structure — cloud edges, terrain — is rarely an aircraft and
-/// costs most to segment); specks of one or two pixels come last.
-fn standout(filtered: &GrayImage, c: &Component, all_runs: &[Run]) -> f64 {
+/// costs most to segment); specks of one or two pixels come last — unless
+/// they come from the speck channel (`speck`), whose threshold stands above
+/// the noise.
+fn standout(filtered: &GrayImage, c: &Component, all_runs: &[Run], speck: bool) -> f64 {
     let (w, h) = (filtered.width as i64, filtered.height as i64);
     let (x0, y0) = (i64::from(c.x_min) - 2, i64::from(c.y_min) - 2);
     let (x1, y1) = (i64::from(c.x_max) + 2, i64::from(c.y_max) + 2);
@@ -332,8 +508,8 @@ fn standout(filtered: &GrayImage, c: &Component, all_runs: &[Run]) -> f64 {
         .map(|(x, y)| (f64::from(filtered.get(x, y)) - mean).abs())
         .fold(0.0, f64::max);
     // One or two pixels over the threshold are mostly sensor noise: ranked after the rest.
-    let speck = if c.pixels < 3 { 1e-3 } else { 1.0 };
-    speck * peak / (1.0 + ring_sd / 3.0) / f64::from(c.width().max(c.height())).sqrt()
+    let noise_speck = if c.pixels < 3 && !speck { 1e-3 } else { 1.0 };
+    noise_speck * peak / (1.0 + ring_sd / 3.0) / f64::from(c.width().max(c.height())).sqrt()
 }
 
 /// Best score first; equal scores by position (a stable, thread-independent order).
@@ -828,4 +1004,78 @@ fn wingtips(
     let left = tip(tips_px[0], -1);
     let right = tip(tips_px[1], 1);
     ([left, right], (right[0] - left[0]).hypot(right[1] - left[1]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// White Gaussian noise of σ on a smooth sky gradient (Box–Muller over a fixed LCG).
+    fn noisy_sky(sigma: f64) -> GrayImage {
+        let (w, h) = (400usize, 240usize);
+        let mut state = 99u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let data = (0..w * h)
+            .map(|i| {
+                let g = (-2.0 * uniform().ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
+                let sky = 120.0 + 40.0 * (i / w) as f64 / h as f64;
+                (sky + sigma * g).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        GrayImage::from_vec(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn the_frame_noise_estimate_follows_the_sensor_noise() {
+        assert!(noise_sigma_at(&noisy_sky(0.0), 1) < 0.2);
+        for sigma in [2.0, 4.0] {
+            let img = noisy_sky(sigma);
+            let est = noise_sigma_at(&img, 1);
+            // The median of integer second differences: within ~15 %.
+            assert!((est / sigma - 1.0).abs() < 0.15, "σ {sigma}: estimated {est}");
+            // The 2×2 means of white noise: half of it.
+            let mut means = GrayImage::default();
+            box2_mean(&img, &mut means);
+            let est = noise_sigma_at(&means, 2);
+            assert!((est / (sigma / 2.0) - 1.0).abs() < 0.2, "σ {sigma}: 2×2 means' {est}");
+        }
+        // Blurred noise (each pixel the mean of itself and its right neighbour):
+        // the pixels' σ falls by √2, the 2×2 means' by much less.
+        let img = noisy_sky(4.0);
+        let blurred = GrayImage::from_vec(
+            img.width,
+            img.height,
+            (0..img.width * img.height)
+                .map(|i| {
+                    let j = if (i + 1) % img.width == 0 { i } else { i + 1 };
+                    ((u16::from(img.data[i]) + u16::from(img.data[j]) + 1) / 2) as u8
+                })
+                .collect(),
+        )
+        .unwrap();
+        let mut means = GrayImage::default();
+        box2_mean(&blurred, &mut means);
+        let pixels = noise_sigma_at(&blurred, 1);
+        let of_means = noise_sigma_at(&means, 2);
+        assert!(of_means > 0.75 * pixels, "pixels {pixels}, 2×2 means {of_means}");
+    }
+
+    #[test]
+    fn the_speck_channel_stands_down_where_the_noise_would_make_specks() {
+        let offset = |img: GrayImage, cfg: DetectorConfig| {
+            let mut det = Detector::new(cfg);
+            box2_mean(&img, &mut det.speck_image);
+            det.speck_offset()
+        };
+        let cfg = DetectorConfig::default();
+        // σ 1: 5 × ~0.6 (the means' own rounding adds to their 0.5) → 3 or 4
+        // grey levels; σ 3: 5 × 1.5 → 8, above the first threshold's 6.
+        assert_eq!(offset(noisy_sky(0.0), cfg.clone()), Some(3));
+        assert!(matches!(offset(noisy_sky(1.0), cfg.clone()), Some(3 | 4)));
+        assert_eq!(offset(noisy_sky(3.0), cfg.clone()), None);
+        assert_eq!(offset(noisy_sky(0.0), DetectorConfig { speck_offset: 0, ..cfg }), None);
+    }
 }

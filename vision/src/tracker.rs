@@ -35,6 +35,16 @@ pub struct TrackerConfig {
     /// aircraft's fuselage and engine stand out well above the first
     /// threshold; thin cloud filaments barely clear it).
     pub birth_min_peak_contrast: f64,
+    /// Or, for a speck whose box side is at most `birth_speck_max_px`, a
+    /// peak contrast ≥ `birth_min_speck_peak_contrast` and ≥
+    /// `birth_min_speck_snr` × its noise σ: a distant aircraft straddling
+    /// two pixels peaks at half its contrast in each (small cloud texture is
+    /// smooth and peaks lower still; on a noisy sensor noise makes such
+    /// specks). Off by default (`birth_speck_max_px` 0): under medium cloud
+    /// enough small cloud pieces pass it.
+    pub birth_speck_max_px: f64,
+    pub birth_min_speck_peak_contrast: f64,
+    pub birth_min_speck_snr: f64,
 }
 
 impl Default for TrackerConfig {
@@ -49,6 +59,12 @@ impl Default for TrackerConfig {
             birth_max_size_px: 12.0,
             birth_min_sharpness: 0.6,
             birth_min_peak_contrast: 10.0,
+            // Off: it confirms the C172 at 2.5 km in medium and high cloud
+            // with the Orca rig, but confirmed 186 cloud specks in ten
+            // intruder-free minutes under medium cloud.
+            birth_speck_max_px: 0.0,
+            birth_min_speck_peak_contrast: 5.0,
+            birth_min_speck_snr: 8.0,
         }
     }
 }
@@ -196,7 +212,10 @@ impl Tracker {
             w.max(h) <= cfg.birth_max_size_px
                 && !d.at_image_border
                 && d.sharpness >= cfg.birth_min_sharpness
-                && d.peak_contrast >= cfg.birth_min_peak_contrast
+                && (d.peak_contrast >= cfg.birth_min_peak_contrast
+                    || (w.max(h) <= cfg.birth_speck_max_px
+                        && d.peak_contrast >= cfg.birth_min_speck_peak_contrast
+                        && d.peak_contrast >= cfg.birth_min_speck_snr * d.noise_sigma))
         };
         let mut track_used = vec![false; self.tracks.len()];
         let mut det_used = vec![false; detections.len()];
@@ -314,6 +333,37 @@ mod tests {
         let many: Vec<Detection> = (0..30).map(|k| det(10.0 + 60.0 * f64::from(k), 400.0)).collect();
         tr.step(0.1, &many);
         assert_eq!(tr.tracks().len(), 16);
+    }
+
+    #[test]
+    fn a_faint_speck_is_born_at_half_the_peak_contrast_a_larger_object_needs() {
+        let speck = |peak: f64, side: u32| {
+            let mut d = det(200.0, 100.0);
+            d.bbox_px = [200, 100, 199 + side, 99 + side];
+            d.peak_contrast = peak;
+            // A clean sensor: the detector's floor.
+            d.noise_sigma = 0.6;
+            d
+        };
+        let confirms = |d: &Detection| {
+            let mut tr = Tracker::new(TrackerConfig { birth_speck_max_px: 3.0, ..TrackerConfig::default() });
+            for _ in 0..8 {
+                tr.step(0.1, std::slice::from_ref(d));
+            }
+            tr.tracks().iter().any(|t| t.confirmed)
+        };
+        // Straddling two pixels, a distant aircraft peaks at 5–9 grey levels.
+        assert!(confirms(&speck(6.0, 2)));
+        assert!(!confirms(&speck(4.0, 2)), "smooth cloud texture peaks lower");
+        // A larger object still needs the full peak contrast.
+        assert!(!confirms(&speck(6.0, 5)));
+        assert!(confirms(&speck(10.0, 5)));
+        // On a noisier sensor the speck needs 8 σ.
+        let mut noisy = speck(6.0, 2);
+        noisy.noise_sigma = 1.2;
+        assert!(!confirms(&noisy));
+        noisy.peak_contrast = 10.0;
+        assert!(confirms(&noisy));
     }
 
     #[test]

@@ -171,3 +171,23 @@ fn ego_motion_compensation_keeps_a_track_through_a_turn() {
         }
     }
 }
+
+#[test]
+fn a_faint_speck_below_the_first_threshold_is_found_by_the_speck_channel() {
+    // 2×2 px, 8 grey levels darker than the sky: ~4.6 after the pre-filter,
+    // below the first threshold's 6 (a C172 at ~2.2 km in the Orca camera).
+    let img = frame(|x, y| {
+        let sky = 150.0 + 40.0 * y as f64 / H as f64;
+        ((200..202).contains(&x) && (100..102).contains(&y)).then_some(sky - 8.0)
+    });
+    let near = |d: &vision::Detection| (d.centroid_px[0] - 200.5).abs() < 0.5 && (d.centroid_px[1] - 100.5).abs() < 0.5;
+    let found = Detector::default().detect(&img, &SearchPlan::default(), |_| true);
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert!(near(&found[0]), "{:?}", found[0]);
+    let mut first_only = Detector::default();
+    first_only.config.speck_offset = 0;
+    assert!(first_only.detect(&img, &SearchPlan::default(), |_| true).is_empty());
+    // A speck inside an object of the first threshold is that object, not a second one.
+    let both = frame(|x, y| speck(100, 60)(x, y).or_else(|| (x == 106 && y == 60).then_some(150.0)));
+    assert_eq!(Detector::default().detect(&both, &SearchPlan::default(), |_| true).len(), 1);
+}
