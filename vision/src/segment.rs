@@ -1051,7 +1051,7 @@ mod tests {
             (0..img.width * img.height)
                 .map(|i| {
                     let j = if (i + 1) % img.width == 0 { i } else { i + 1 };
-                    ((u16::from(img.data[i]) + u16::from(img.data[j]) + 1) / 2) as u8
+                    (u16::from(img.data[i]) + u16::from(img.data[j])).div_ceil(2) as u8
                 })
                 .collect(),
         )
