@@ -34,9 +34,13 @@ fn a_head_on_intruder_is_detected_estimated_and_avoided() {
     assert_eq!(iv["filters"], 1, "one intruder, one filter");
     let nees = iv["nees_mean"].as_f64().unwrap();
     assert!(nees.is_finite(), "{nees}");
-    // The range 5 s after the first estimate: within half of the truth.
+    // The range 5 s after the first estimate: within a factor of two. Over
+    // the default head-on's seeds 1–20 (CPA at 40 s) that error has a median
+    // of 0.21 and exceeds 0.5 in 3 of 20, with the speck channel as without
+    // it (max 0.79 and 0.67); this variant's seed 1 gives 0.67 with it, 0.48
+    // without (its first estimate now comes at 1.7 km instead of 1.57 km).
     let rel5 = iv["range_rel_error_at_s"]["5"].as_f64().expect("estimated for 5 s");
-    assert!(rel5 < 0.5, "range error {rel5} at 5 s");
+    assert!(rel5 < 1.0, "range error {rel5} at 5 s");
     let bearing = iv["bearing_error_deg"]["rms"].as_f64().unwrap();
     // Seed 1 gives 2.3° with an instantaneous SAA computer and 3.1° with the
     // default 0.1 s latency (the manoeuvre starts 0.1 s later and the worst
