@@ -6,6 +6,30 @@ use nalgebra::Vector3;
 use render::{BodyPose, ColorMode, IntruderPose, Mesh, Preset, Renderer, SceneConfig};
 use vision::{Detection, Detector, GrayImage, PinholeCamera, SearchPlan};
 
+/// A variant of a scenario file (`edit` applied to its text) flown with the
+/// vision on, its output under `dir/name`: the run's output and that folder.
+fn rendered_run(
+    dir: &std::path::Path,
+    name: &str,
+    scenario: &str,
+    edit: impl Fn(String) -> String,
+    args: &[&str],
+) -> (std::process::Output, std::path::PathBuf) {
+    let text = std::fs::read_to_string(format!("{}/../{scenario}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, edit(text)).unwrap();
+    let out = dir.join(name);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
+        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(args)
+        .env_remove("SAA_SIM_NO_VISION")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (o, out)
+}
+
 fn pinhole(c: &render::Camera) -> PinholeCamera {
     let k = &c.intrinsics;
     PinholeCamera { width: c.width, height: c.height, fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }
@@ -134,21 +158,11 @@ fn alpha_from_automatic_wingtips_on_rendered_frames() {
 #[test]
 fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
     let tmp = tempfile::tempdir().unwrap();
-    let scenario = tmp.path().join("range.toml");
     // Head-on at 100 m/s closing from 4.5 km; 14 s brings it to 3.1 km.
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/vision/range-fg2200-low.toml"))
-        .unwrap()
-        .replace("duration_s = 45.0", "duration_s = 14.0")
-        .replace("time_to_cpa_s = 60.0", "time_to_cpa_s = 45.0");
-    std::fs::write(&scenario, text).unwrap();
-    let out = tmp.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"])
-        .env_remove("SAA_SIM_NO_VISION")
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let edit = |t: String| {
+        t.replace("duration_s = 45.0", "duration_s = 14.0").replace("time_to_cpa_s = 60.0", "time_to_cpa_s = 45.0")
+    };
+    let (o, _) = rendered_run(tmp.path(), "range", "bench/vision/range-fg2200-low.toml", edit, &["--json"]);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let v = &s["vision"];
     println!("{}", serde_json::to_string_pretty(v).unwrap());
@@ -168,21 +182,10 @@ fn a_run_confirms_a_head_on_intruder_beyond_3_3_km_with_the_fg2200_camera() {
 #[test]
 fn the_default_head_on_confirms_the_intruder_beyond_2_km_with_the_orca_rig() {
     let tmp = tempfile::tempdir().unwrap();
-    let scenario = tmp.path().join("head-on.toml");
     // The intruder is 2 km away at 20 s (100 m/s closing, CPA at 40 s): the
     // run ends there, so a confirmed track is one beyond 2 km.
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/head-on.toml"))
-        .unwrap()
-        .replace("duration_s = 60.0", "duration_s = 20.0");
-    std::fs::write(&scenario, text).unwrap();
-    let out = tmp.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-        .args(["run", scenario.to_str().unwrap(), "--seed", "3", "--out", out.to_str().unwrap(), "--json"])
-        .env_remove("SAA_SIM_NO_VISION")
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let edit = |t: String| t.replace("duration_s = 60.0", "duration_s = 20.0");
+    let (o, _) = rendered_run(tmp.path(), "head-on", "scenarios/head-on.toml", edit, &["--seed", "3", "--json"]);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let v = &s["vision"];
     assert_eq!(v["false_confirmed_tracks"], 0, "{v}");
@@ -247,20 +250,9 @@ fn vision_detect_prints_one_json_line_per_detection_and_names_unreadable_files()
 #[test]
 fn the_vision_results_of_a_run_are_the_same_in_two_processes() {
     let tmp = tempfile::tempdir().unwrap();
-    let scenario = tmp.path().join("s.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/head-on.toml"))
-        .unwrap()
-        .replace("duration_s = 60.0", "duration_s = 3.0");
-    std::fs::write(&scenario, text).unwrap();
     let vision_messages = |name: &str| {
-        let out = tmp.path().join(name);
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_saa-sim"))
-            .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()])
-            .env_remove("SAA_SIM_NO_VISION")
-            .env("NODEVICE_SELECT", "1")
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let edit = |t: String| t.replace("duration_s = 60.0", "duration_s = 3.0");
+        let (_, out) = rendered_run(tmp.path(), name, "scenarios/head-on.toml", edit, &[]);
         let log = sim_server::telemetry::read_log(&out.join("telemetry.mcap")).unwrap();
         log.messages
             .into_iter()
