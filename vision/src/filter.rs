@@ -86,19 +86,6 @@ pub fn adaptive_threshold_runs(
     scratch: &mut ThresholdScratch,
     runs: &mut Vec<Run>,
 ) {
-    adaptive_threshold_runs_at(img, area, window, polarity, scratch, &mut [(offset, runs)]);
-}
-
-/// `adaptive_threshold_runs` at several offsets in one pass (the box sums
-/// are shared): each output's runs for its offset.
-pub fn adaptive_threshold_runs_at(
-    img: &GrayImage,
-    area: Rect,
-    window: usize,
-    polarity: Polarity,
-    scratch: &mut ThresholdScratch,
-    outputs: &mut [(u8, &mut Vec<Run>)],
-) {
     let area = area.clip(img.width, img.height);
     if area.is_empty() {
         return;
@@ -110,6 +97,7 @@ pub fn adaptive_threshold_runs_at(
     // With t = 2·sum + A and v = 2A·p, "p ≤ round(mean) − c" is t ≥ v + 2Ac
     // and "p ≥ round(mean) + c" is t + 2Ac < v + 2A (round half up): integers only.
     let two_a = 2 * box_area;
+    let two_ac = two_a * u32::from(offset);
     // Columns the horizontal box reads: the area plus r each side (replicated).
     let cx0 = area.x0.saturating_sub(r);
     let cx1 = (area.x1 + r).min(w);
@@ -155,33 +143,27 @@ pub fn adaptive_threshold_runs_at(
             *out = s;
         }
         let px = &img.row(y)[area.x0..area.x1];
-        for (offset, runs) in outputs.iter_mut() {
-            let two_ac = two_a * u32::from(*offset);
-            threshold_row(px, &scratch.sums, &mut scratch.mask, polarity, box_area, two_a, two_ac);
-            push_runs(&scratch.mask, y as u32, area.x0 as u32, runs);
-        }
-    }
-}
-
-/// One row's mask: pixels `px` against their box sums (see `adaptive_threshold_runs_at`).
-fn threshold_row(px: &[u8], sums: &[u32], mask: &mut [u8], polarity: Polarity, box_area: u32, two_a: u32, two_ac: u32) {
-    match polarity {
-        Polarity::Dark => {
-            for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                *m = u8::from(2 * s + box_area >= two_a * u32::from(p) + two_ac);
+        let sums = &scratch.sums;
+        let mask = &mut scratch.mask;
+        match polarity {
+            Polarity::Dark => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    *m = u8::from(2 * s + box_area >= two_a * u32::from(p) + two_ac);
+                }
+            }
+            Polarity::Bright => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    *m = u8::from(2 * s + box_area + two_ac < two_a * u32::from(p) + two_a);
+                }
+            }
+            Polarity::Both => {
+                for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
+                    let (t, v) = (2 * s + box_area, two_a * u32::from(p));
+                    *m = u8::from(t >= v + two_ac) | u8::from(t + two_ac < v + two_a);
+                }
             }
         }
-        Polarity::Bright => {
-            for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                *m = u8::from(2 * s + box_area + two_ac < two_a * u32::from(p) + two_a);
-            }
-        }
-        Polarity::Both => {
-            for ((m, &p), &s) in mask.iter_mut().zip(px).zip(sums) {
-                let (t, v) = (2 * s + box_area, two_a * u32::from(p));
-                *m = u8::from(t >= v + two_ac) | u8::from(t + two_ac < v + two_a);
-            }
-        }
+        push_runs(mask, y as u32, area.x0 as u32, runs);
     }
 }
 

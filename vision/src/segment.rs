@@ -297,9 +297,7 @@ impl Detector {
             .into_iter()
             .map(|(c, speck)| (standout(&self.filtered, &c, &self.runs, speck), (c, speck)))
             .collect();
-        ranked.sort_by(|a, b| {
-            b.0.total_cmp(&a.0).then(a.1.0.y_min.cmp(&b.1.0.y_min)).then(a.1.0.x_min.cmp(&b.1.0.x_min))
-        });
+        ranked.sort_by(|a, b| by_standout((a.0, &a.1.0), (b.0, &b.1.0)));
         if self.config.max_candidates > 0 {
             ranked.truncate(self.config.max_candidates);
         }
@@ -390,7 +388,7 @@ impl Detector {
             .filter(|c| keep([c.centroid_px[0] + 0.5, c.centroid_px[1] + 0.5]) && !holds_marked(c))
             .map(|c| (standout(&self.speck_image, &c, speck_runs, true), c))
             .collect();
-        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.y_min.cmp(&b.1.y_min)).then(a.1.x_min.cmp(&b.1.x_min)));
+        ranked.sort_by(|a, b| by_standout((a.0, &a.1), (b.0, &b.1)));
         ranked.truncate(cfg.max_specks);
         let mut out = Vec::with_capacity(ranked.len());
         for (_, mut c) in ranked {
@@ -405,6 +403,11 @@ impl Detector {
         }
         out
     }
+}
+
+/// Most standing out first; equal ones by position (a thread-independent order).
+fn by_standout(a: (f64, &Component), b: (f64, &Component)) -> std::cmp::Ordering {
+    b.0.total_cmp(&a.0).then(a.1.y_min.cmp(&b.1.y_min)).then(a.1.x_min.cmp(&b.1.x_min))
 }
 
 /// 2×2 means of `src` (rounded; the last row and column repeat the one
